@@ -1,0 +1,15 @@
+"""Flap's operators, registered as one list."""
+
+import bpy
+
+CLASSES = ()
+
+
+def register():
+    for cls in CLASSES:
+        bpy.utils.register_class(cls)
+
+
+def unregister():
+    for cls in reversed(CLASSES):
+        bpy.utils.unregister_class(cls)
