@@ -1,0 +1,269 @@
+"""From a rig (bones + skinned meshes) to a creature spec.
+
+Each role becomes one rigid body made of the triangles its bones dominate.
+Closed surfaces are solids and open sheets are shells of a set thickness (a wing
+membrane modelled as one sheet has no volume, so a solid treatment would give it
+no mass). The flight frame is read off the rig: left from the wings, forward
+from the torso's long axis (or the head), up from those two.
+"""
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from . import mass as mass_properties
+from .errors import MeshError, RigError, SettingError
+from .rig import Rig
+from .roles import ROLE_LABELS, ROLES, RoleAssignment, detect_roles
+from .spec import BodySpec, CreatureSpec, DragSurface, JointSpec, ServoSpec
+
+
+@dataclass(frozen=True)
+class BuildSettings:
+    """How a rig becomes bodies, joints and servos. Defaults follow the study."""
+
+    density: float = 100.0  # kg/m³, balsa
+    shell_thickness: float = 0.01  # m, thickness given to open sheets
+    motor_force_limit: float = 0.0  # N·m per wing servo; 0 = unlimited
+    servo_frequency: float = 20.0  # Hz; kp = I·ω², kv = 2·ζ·I·ω from the wing's own inertia
+    servo_damping_ratio: float = 0.25
+    elastic_frequency: float = 10.0  # Hz, head and tail joints: stiff ("very slightly elastic")
+    elastic_damping_ratio: float = 0.5
+    elastic_range: float = math.radians(30.0)
+    flap_range: float = math.pi / 2
+    feather_range: float = math.pi / 4
+    dense_mesh_triangles: int = 50_000  # above this, warn that drag gets slow
+
+    def validate(self) -> None:
+        positive = ("density", "shell_thickness", "servo_frequency", "elastic_frequency",
+                    "flap_range", "feather_range", "elastic_range")
+        for name in positive:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise SettingError(f"Setting '{name}' must be a positive number, not {value}")
+        for name in ("motor_force_limit", "servo_damping_ratio", "elastic_damping_ratio"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise SettingError(f"Setting '{name}' must be zero or positive, not {value}")
+
+
+@dataclass
+class _Piece:
+    """The triangles of one role taken from one mesh (world space)."""
+
+    vertices: np.ndarray
+    triangles: np.ndarray
+    closed: np.ndarray
+
+
+def build_creature(rig: Rig, settings: BuildSettings = BuildSettings(),
+                   overrides: dict[str, str] | None = None) -> CreatureSpec:
+    settings.validate()
+    if not rig.meshes:
+        raise MeshError(f"Armature '{rig.name}' has no skinned mesh: give a mesh an Armature modifier "
+                        "pointing at it, with vertex groups named after its bones")
+    roles = detect_roles(rig, overrides)
+    warnings: list[str] = []
+    pieces, degenerate = _split_meshes(rig, roles, warnings)
+    properties = {role: _mass(pieces[role], settings) for role in ROLES}
+    for role in ROLES:
+        if properties[role].mass > 0 or role not in roles.bones:
+            continue
+        bones = ", ".join(roles.bones[role])
+        if role == "tail":
+            warnings.append(f"Tail bones ({bones}) dominate no triangles: no tail body")
+            continue
+        raise MeshError(f"{ROLE_LABELS[role]} bones ({bones}) dominate no triangles of "
+                        f"{_mesh_names(rig)}: weight its vertices to them or change the role overrides")
+    present = [role for role in ROLES if properties[role].mass > 0]
+
+    rotation, forward_from = _flight_frame(properties)
+    if any("side by position" not in roles.found_by.get(w, "") for w in ("wing_left", "wing_right")):
+        if rotation[:, 2] @ rig.up_hint < 0:
+            warnings.append("The wings named left and right are mirrored for the rig's up axis "
+                            "(the creature would fly upside down): check the side names")
+    origin = properties["body"].com
+    anchors = {role: _bone_head(rig, roles.roots[role]) for role in present if role != "body"}
+    anchors["body"] = origin
+
+    bodies = tuple(_body(role, roles, pieces[role], properties[role], anchors, origin, rotation, settings)
+                   for role in present)
+    joints, servos = _joints(bodies, settings)
+    triangles = sum(b.surface.count for b in bodies)
+    if triangles > settings.dense_mesh_triangles:
+        warnings.append(f"{triangles} drag triangles: drag will be slow; decimate the mesh or lower "
+                        "the drag resolution")
+    to_world = np.eye(4)
+    to_world[:3, :3], to_world[:3, 3] = rotation, origin
+    source = {"armature": rig.name, "meshes": [m.name for m in rig.meshes],
+              "roles": {r: list(b) for r, b in roles.bones.items()}, "roots": roles.roots,
+              "found_by": roles.found_by, "forward_from": forward_from}
+    return CreatureSpec(name=rig.name, bodies=bodies, joints=joints, servos=servos,
+                        creature_to_world=to_world, settings=asdict(settings), source=source,
+                        dropped={"degenerate triangles": degenerate}, warnings=tuple(warnings))
+
+
+def _mesh_names(rig: Rig) -> str:
+    return ", ".join(f"mesh '{m.name}'" for m in rig.meshes)
+
+
+def _split_meshes(rig: Rig, roles: RoleAssignment, warnings: list[str]) -> tuple[dict[str, list[_Piece]], int]:
+    """Each mesh's valid triangles, grouped by the role whose bones dominate their corners."""
+    role_of_bone = roles.role_of_bone()
+    role_index = np.array([ROLES.index(role_of_bone[b.name]) if b.name in role_of_bone else -1
+                           for b in rig.bones] or [-1])
+    pieces: dict[str, list[_Piece]] = {role: [] for role in ROLES}
+    degenerate = 0
+    faceless = []
+    for mesh in rig.meshes:
+        if len(mesh.triangles) == 0:
+            faceless.append(mesh.name)
+            continue
+        vertices = np.asarray(mesh.vertices, float)
+        triangles = np.asarray(mesh.triangles, np.int64)
+        corners = vertices[triangles]
+        finite = np.isfinite(corners).all(axis=(1, 2))
+        scale = np.ptp(vertices[np.isfinite(vertices).all(axis=1)], axis=0).max(initial=0.0)
+        doubled = np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
+        valid = finite & (doubled > (1e-7 * scale) ** 2)
+        degenerate += int(np.count_nonzero(~valid))
+        triangles = triangles[valid]
+        if len(triangles) == 0:
+            continue
+
+        weights = np.zeros((len(vertices), len(ROLES)))
+        roles_of_weights = role_index[mesh.weight_bone] if len(mesh.weight_bone) else np.zeros(0, int)
+        counted = (roles_of_weights >= 0) & (mesh.weight_value > 0)
+        np.add.at(weights, (mesh.weight_vertex[counted], roles_of_weights[counted]), mesh.weight_value[counted])
+        unweighted = weights.sum(axis=1) == 0
+        used = np.zeros(len(vertices), bool)
+        used[triangles] = True
+        if np.all(unweighted[used]):
+            raise MeshError(f"Mesh '{mesh.name}': none of its vertices is weighted to a deform bone of "
+                            f"armature '{rig.name}' (vertex groups must be named after the bones)")
+        stray = int(np.count_nonzero(unweighted & used))
+        if stray:
+            warnings.append(f"Mesh '{mesh.name}': {stray} vertices weighted to no bone go with the body "
+                            "(they stay with the armature object, as in Blender)")
+        weights[unweighted, ROLES.index("body")] = 1.0
+        role_of_triangle = np.argmax(weights[triangles].sum(axis=1), axis=1)
+        closed = mass_properties.closed_triangles(triangles)
+        for index, role in enumerate(ROLES):
+            mine = role_of_triangle == index
+            if np.any(mine):
+                pieces[role].append(_Piece(vertices, triangles[mine], closed[mine]))
+    if faceless:
+        warnings.append("No faces, skipped: " + ", ".join(f"mesh '{n}'" for n in faceless))
+    if not any(pieces.values()):
+        if faceless and len(faceless) == len(rig.meshes):
+            raise MeshError(f"{_mesh_names(rig)} has no faces: the creature needs a surface")
+        raise MeshError(f"{_mesh_names(rig)} has no valid triangles ({degenerate} degenerate dropped)")
+    return pieces, degenerate
+
+
+def _mass(pieces: list[_Piece], settings: BuildSettings) -> mass_properties.MassProperties:
+    parts = []
+    for piece in pieces:
+        if np.any(piece.closed):
+            parts.append(mass_properties.solid_properties(piece.vertices, piece.triangles[piece.closed],
+                                                          settings.density))
+        if not np.all(piece.closed):
+            parts.append(mass_properties.shell_properties(piece.vertices, piece.triangles[~piece.closed],
+                                                          settings.density, settings.shell_thickness))
+    return mass_properties.combine(parts)
+
+
+def _unit(vector: np.ndarray) -> np.ndarray:
+    return vector / np.linalg.norm(vector)
+
+
+def _flight_frame(properties) -> tuple[np.ndarray, str]:
+    """Rotation whose columns are forward, left, up (world), and what forward came from."""
+    lateral = properties["wing_left"].com - properties["wing_right"].com
+    if np.linalg.norm(lateral) < 1e-9:
+        raise RigError("The left and right wings have the same centre of mass: cannot tell the "
+                       "creature's left-right axis")
+    left = _unit(lateral)
+    toward_head = properties["head"].com - properties["body"].com
+    toward_head = toward_head - left * (toward_head @ left)
+    if np.linalg.norm(toward_head) < 1e-9:
+        raise RigError("The head lies on the line between the wings: cannot tell forward")
+    forward, forward_from = _unit(toward_head), "head direction"
+    moments, axes = np.linalg.eigh(properties["body"].inertia)
+    long_axis = axes[:, 0] - left * (axes[:, 0] @ left)
+    if moments[0] < 0.5 * moments[1] and np.linalg.norm(long_axis) > 0.5:
+        long_axis = _unit(long_axis) * np.sign(long_axis @ forward)
+        if long_axis @ forward > math.cos(math.radians(45)):
+            forward, forward_from = long_axis, "torso long axis"
+    up = np.cross(forward, left)
+    return np.column_stack([forward, left, up]), forward_from
+
+
+def _bone_head(rig: Rig, name: str) -> np.ndarray:
+    return np.asarray(next(b.head for b in rig.bones if b.name == name), float)
+
+
+def _body(role, roles, pieces, world, anchors, origin, rotation, settings) -> BodySpec:
+    """One body in its own frame: origin at its joint (the torso: its centre of mass)."""
+    body_origin = anchors[role]
+    to_local = rotation.T
+    vertices, faces, closed = _local_mesh(pieces, body_origin, to_local)
+    corners = vertices[faces]
+    doubled = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    areas = 0.5 * np.linalg.norm(doubled, axis=1)
+    surface = DragSurface(centroids=corners.mean(axis=1), normals=doubled / (2 * areas[:, None]),
+                          areas=areas, closed=closed)
+    kinds = {"solid" if c else "shell" for c in closed}
+    return BodySpec(
+        name=role, bones=roles.bones[role], parent=None if role == "body" else "body",
+        pos=np.zeros(3) if role == "body" else to_local @ (body_origin - origin),
+        mass=world.mass, com=to_local @ (world.com - body_origin), inertia=to_local @ world.inertia @ rotation,
+        mass_model=" + ".join(sorted(kinds, reverse=True)), vertices=vertices, faces=faces, surface=surface)
+
+
+def _local_mesh(pieces, body_origin, to_local):
+    """The pieces' triangles as one indexed mesh in the body's frame (unused vertices dropped)."""
+    vertices, faces, closed, offset = [], [], [], 0
+    for piece in pieces:
+        used, inverse = np.unique(piece.triangles, return_inverse=True)
+        vertices.append((piece.vertices[used] - body_origin) @ to_local.T)
+        faces.append(inverse.reshape(-1, 3) + offset)
+        closed.append(piece.closed)
+        offset += len(used)
+    return np.concatenate(vertices), np.concatenate(faces), np.concatenate(closed)
+
+
+def _moment_about_axis(body: BodySpec, axis: np.ndarray) -> float:
+    """The body's moment of inertia about an axis through its origin (its joint)."""
+    r = body.com
+    about_origin = body.inertia + body.mass * (r @ r * np.eye(3) - np.outer(r, r))
+    return float(axis @ about_origin @ axis)
+
+
+def _joints(bodies, settings: BuildSettings):
+    joints, servos = [], []
+    right = np.array([0.0, -1.0, 0.0])
+    for body in bodies:
+        if body.name in ("head", "tail"):
+            omega = 2 * math.pi * settings.elastic_frequency
+            for kind, axis in (("pitch", right), ("yaw", np.array([0.0, 0.0, 1.0]))):
+                moment = _moment_about_axis(body, axis)
+                joints.append(JointSpec(f"{body.name}_{kind}", body.name, kind, axis,
+                                        (-settings.elastic_range, settings.elastic_range),
+                                        stiffness=moment * omega**2,
+                                        damping=2 * settings.elastic_damping_ratio * moment * omega))
+        elif body.name.startswith("wing"):
+            flap_axis = np.array([1.0, 0.0, 0.0]) * (1 if body.name == "wing_left" else -1)
+            span = body.com - flap_axis * (body.com @ flap_axis)
+            feather_axis = _unit(span) * np.sign(span @ right) if np.linalg.norm(span) > 1e-9 else right
+            omega = 2 * math.pi * settings.servo_frequency
+            for kind, axis, limit in (("flap", flap_axis, settings.flap_range),
+                                      ("feather", feather_axis, settings.feather_range)):
+                name = f"{body.name}_{kind}"
+                moment = _moment_about_axis(body, axis)
+                joints.append(JointSpec(name, body.name, kind, axis, (-limit, limit)))
+                servos.append(ServoSpec(name, name, kp=moment * omega**2,
+                                        kv=2 * settings.servo_damping_ratio * moment * omega,
+                                        force_limit=settings.motor_force_limit))
+    return tuple(joints), tuple(servos)

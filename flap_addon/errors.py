@@ -1,0 +1,21 @@
+"""Typed errors for input the user can fix; the message names what is at fault."""
+
+
+class FlapError(Exception):
+    """A problem with the user's creature or settings, explained for the user."""
+
+
+class RigError(FlapError):
+    """The armature or one of its bones cannot make the creature."""
+
+
+class MeshError(FlapError):
+    """A skinned mesh cannot make the creature."""
+
+
+class SettingError(FlapError):
+    """A setting is out of range."""
+
+
+class SpecError(FlapError):
+    """A creature-spec file cannot be read."""

@@ -1,0 +1,84 @@
+"""Creature spec -> MuJoCo model (via mujoco.MjSpec), and its export as MJCF.
+
+The torso floats on a free joint; head and tail hang on stiff elastic hinges;
+each wing has a flapping and a feathering hinge driven by position servos.
+Bodies carry their inertia explicitly; their meshes are visual only (no
+collisions: flat wing sheets would break MuJoCo's convex hulls).
+"""
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from .spec import CreatureSpec
+
+ROOT_JOINT = "root"
+GRAVITY = 9.8
+TIMESTEP = 1 / 240
+
+
+def build_mjspec(spec: CreatureSpec, position=(0.0, 0.0, 0.0), timestep: float = TIMESTEP,
+                 gravity: float = GRAVITY) -> mujoco.MjSpec:
+    model = mujoco.MjSpec()
+    model.modelname = spec.name
+    model.compiler.degree = False
+    model.option.timestep = timestep
+    model.option.gravity = [0.0, 0.0, -gravity]
+    model.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    parents = {None: model.worldbody}
+    for body in spec.bodies:  # the torso comes first; the others hang on it
+        pos = np.asarray(position, float) + body.pos if body.parent is None else body.pos
+        node = parents[body.parent].add_body(name=body.name, pos=pos)
+        node.explicitinertial = True
+        node.mass = body.mass
+        node.ipos = body.com
+        inertia = body.inertia
+        node.fullinertia = [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2],
+                            inertia[1, 2]]
+        if body.parent is None:
+            node.add_freejoint(name=ROOT_JOINT)
+        parents[body.name] = node
+        if len(body.faces):
+            mesh = model.add_mesh(name=f"{body.name}_surface", uservert=body.vertices.ravel(),
+                                  userface=body.faces.ravel())
+            mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
+            node.add_geom(name=f"{body.name}_surface", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh.name,
+                          contype=0, conaffinity=0, group=1, mass=0, density=0)
+    for joint in spec.joints:
+        parents[joint.body].add_joint(name=joint.name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=joint.axis,
+                                      range=list(joint.range), limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+                                      stiffness=joint.stiffness, damping=joint.damping,
+                                      armature=joint.armature)
+    ranges = {joint.name: joint.range for joint in spec.joints}
+    for servo in spec.servos:
+        actuator = model.add_actuator(name=servo.name, target=servo.joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        actuator.set_to_position(kp=servo.kp, kv=servo.kv)
+        actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        actuator.ctrlrange = list(ranges[servo.joint])
+        if servo.force_limit > 0:
+            actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            actuator.forcerange = [-servo.force_limit, servo.force_limit]
+    return model
+
+
+def compile_model(spec: CreatureSpec, **options) -> mujoco.MjModel:
+    return build_mjspec(spec, **options).compile()
+
+
+def export_model(spec: CreatureSpec, xml_path) -> dict[str, Path]:
+    """Write `<name>.xml` (MJCF), `<name>.drag.npz` (drag surfaces per body) and
+    `<name>.creature.npz` (the spec, for the command line's --creature)."""
+    xml_path = Path(xml_path)
+    stem = xml_path.with_suffix("")
+    model = build_mjspec(spec)
+    model.compile()
+    xml_path.write_text(model.to_xml())
+    drag_path = stem.with_name(stem.name + ".drag.npz")
+    drag = {}
+    for body in spec.bodies:
+        for key in ("centroids", "normals", "areas", "closed"):
+            drag[f"{body.name}/{key}"] = getattr(body.surface, key)
+    np.savez(drag_path, **drag)
+    spec_path = spec.save(stem.with_name(stem.name + ".creature.npz"))
+    return {"model": xml_path, "drag": drag_path, "spec": spec_path}

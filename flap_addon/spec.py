@@ -1,0 +1,178 @@
+"""The creature spec: the seam between Blender and the engine.
+
+Plain arrays and numbers (bodies, joints, servos, drag triangles in body
+frames), saved as a versioned .npz with a JSON header and no pickle, so the
+same creature runs inside Blender, in a child process, from the command line
+or on a farm.
+
+Frames: the creature frame has x forward (toward the head), y left, z up, its
+origin at the torso's centre of mass; every body's axes are parallel to it at
+rest. `creature_to_world` maps it to the Blender scene the rig came from.
+"""
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import SpecError
+
+SPEC_VERSION = 1
+SPEC_FORMAT = "flap-creature"
+
+
+@dataclass(frozen=True)
+class DragSurface:
+    """Per-triangle drag data in the body frame.
+
+    `closed` marks triangles of a closed surface (a solid), whose far side is
+    part of the same body; open sheets are single-sided membranes.
+    """
+
+    centroids: np.ndarray  # (T, 3)
+    normals: np.ndarray  # (T, 3), unit, outward
+    areas: np.ndarray  # (T,)
+    closed: np.ndarray  # (T,) bool
+
+    @property
+    def count(self) -> int:
+        return len(self.areas)
+
+
+@dataclass(frozen=True)
+class BodySpec:
+    name: str  # one of roles.ROLES
+    bones: tuple[str, ...]
+    parent: str | None
+    pos: np.ndarray  # (3,) origin in the parent's frame (creature frame for the torso)
+    mass: float
+    com: np.ndarray  # (3,) in this body's frame
+    inertia: np.ndarray  # (3, 3) about com, this body's axes
+    mass_model: str  # "solid", "shell" or "solid + shell"
+    vertices: np.ndarray  # (V, 3) in this body's frame, for viewing
+    faces: np.ndarray  # (F, 3) into vertices; the kept triangles
+    surface: DragSurface
+
+
+@dataclass(frozen=True)
+class JointSpec:
+    name: str
+    body: str
+    kind: str  # "flap", "feather", "pitch" or "yaw"
+    axis: np.ndarray  # (3,) unit, in the body's frame at rest
+    range: tuple[float, float]  # radians
+    stiffness: float = 0.0  # N·m/rad
+    damping: float = 0.0  # N·m·s/rad
+    armature: float = 0.0  # kg·m²
+
+
+@dataclass(frozen=True)
+class ServoSpec:
+    """A position servo on a joint; force_limit 0 means unlimited."""
+
+    name: str
+    joint: str
+    kp: float
+    kv: float
+    force_limit: float
+
+
+@dataclass(frozen=True)
+class CreatureSpec:
+    name: str
+    bodies: tuple[BodySpec, ...]
+    joints: tuple[JointSpec, ...]
+    servos: tuple[ServoSpec, ...]
+    creature_to_world: np.ndarray  # (4, 4)
+    settings: dict = field(default_factory=dict)
+    source: dict = field(default_factory=dict)  # armature, meshes, role -> bones, how found
+    dropped: dict = field(default_factory=dict)  # reason -> count
+    warnings: tuple[str, ...] = ()
+    version: int = SPEC_VERSION
+
+    def body(self, name: str) -> BodySpec:
+        return next(b for b in self.bodies if b.name == name)
+
+    @property
+    def total_mass(self) -> float:
+        return float(sum(b.mass for b in self.bodies))
+
+    @property
+    def triangle_count(self) -> int:
+        return sum(b.surface.count for b in self.bodies)
+
+    @property
+    def span(self) -> float:
+        """Tip to tip along the creature's left-right axis, in the rest pose."""
+        lateral = [self.in_creature_frame(b, b.vertices)[:, 1] for b in self.bodies if len(b.vertices)]
+        lateral = np.concatenate(lateral)
+        return float(lateral.max() - lateral.min())
+
+    def body_origin(self, body: BodySpec) -> np.ndarray:
+        """A body's origin in the creature frame (at rest)."""
+        origin = np.zeros(3)
+        while body is not None:
+            origin = origin + body.pos
+            body = self.body(body.parent) if body.parent else None
+        return origin
+
+    def in_creature_frame(self, body: BodySpec, points: np.ndarray) -> np.ndarray:
+        """Points given in a body's frame, in the creature frame (at rest)."""
+        return points + self.body_origin(body)
+
+    def save(self, path) -> Path:
+        """Write the spec atomically (a half-written file never replaces a good one)."""
+        path = Path(path)
+        arrays = {"creature_to_world": self.creature_to_world}
+        bodies = []
+        for body in self.bodies:
+            prefix = f"body/{body.name}/"
+            for key in ("pos", "com", "inertia", "vertices", "faces"):
+                arrays[prefix + key] = getattr(body, key)
+            for key in ("centroids", "normals", "areas", "closed"):
+                arrays[prefix + key] = getattr(body.surface, key)
+            bodies.append({"name": body.name, "bones": list(body.bones), "parent": body.parent,
+                           "mass": body.mass, "mass_model": body.mass_model})
+        joints = [{**j.__dict__, "axis": [float(x) for x in j.axis], "range": list(j.range)} for j in self.joints]
+        header = {"format": SPEC_FORMAT, "version": self.version, "name": self.name, "bodies": bodies,
+                  "joints": joints, "servos": [s.__dict__ for s in self.servos], "settings": self.settings,
+                  "source": self.source, "dropped": self.dropped, "warnings": list(self.warnings)}
+        arrays["header"] = np.array(json.dumps(header))
+        temporary = path.with_name(path.name + ".partial")
+        with open(temporary, "wb") as stream:
+            np.savez(stream, **arrays)
+        temporary.replace(path)
+        return path
+
+    @classmethod
+    def load(cls, path) -> "CreatureSpec":
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                arrays = {key: data[key] for key in data.files}
+        except (OSError, ValueError) as error:
+            raise SpecError(f"Cannot read creature spec '{path}': {error}") from error
+        if "header" not in arrays:
+            raise SpecError(f"'{path}' is not a Flap creature spec (no header)")
+        header = json.loads(str(arrays["header"]))
+        if header.get("format") != SPEC_FORMAT:
+            raise SpecError(f"'{path}' is not a Flap creature spec")
+        if header.get("version") != SPEC_VERSION:
+            raise SpecError(f"Creature spec '{path}' has version {header.get('version')}; this Flap "
+                            f"reads version {SPEC_VERSION}: export it again from Blender")
+        bodies = []
+        for body in header["bodies"]:
+            prefix = f"body/{body['name']}/"
+            surface = DragSurface(*(arrays[prefix + k] for k in ("centroids", "normals", "areas", "closed")))
+            bodies.append(BodySpec(name=body["name"], bones=tuple(body["bones"]), parent=body["parent"],
+                                   pos=arrays[prefix + "pos"], mass=body["mass"], com=arrays[prefix + "com"],
+                                   inertia=arrays[prefix + "inertia"], mass_model=body["mass_model"],
+                                   vertices=arrays[prefix + "vertices"], faces=arrays[prefix + "faces"],
+                                   surface=surface))
+        joints = tuple(JointSpec(**{**j, "axis": np.array(j["axis"]), "range": tuple(j["range"])})
+                       for j in header["joints"])
+        return cls(name=header["name"], bodies=tuple(bodies), joints=joints,
+                   servos=tuple(ServoSpec(**s) for s in header["servos"]),
+                   creature_to_world=arrays["creature_to_world"], settings=header["settings"],
+                   source=header["source"], dropped=header["dropped"], warnings=tuple(header["warnings"]),
+                   version=header["version"])
