@@ -1,0 +1,21 @@
+# Development and test entry points. `make test` builds .venv from
+# requirements.txt on first use (and again whenever requirements.txt changes).
+
+PYTHON ?= python3.11
+VENV := .venv
+STAMP := $(VENV)/.stamp
+
+.PHONY: test demo venv
+
+test: $(STAMP)
+	$(VENV)/bin/python -m pytest
+
+demo: $(STAMP)
+	$(VENV)/bin/python tools/demo.py
+
+venv: $(STAMP)
+
+$(STAMP): requirements.txt
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install -r requirements.txt
+	touch $@
