@@ -129,11 +129,12 @@ def solid_properties(vertices: np.ndarray, triangles: np.ndarray, density: float
 
 
 def shell_properties(vertices, triangles, density, thickness) -> MassProperties:
-    """Thin open surface (a wing membrane that is a single sheet): surface density = density*thickness, mass from triangle areas, second moments from the exact triangle formula.
+    """Thin open surface (a wing membrane that is a single sheet) as a slab of the given
+    thickness centred on it: mass from triangle areas, second moments from the exact
+    triangle formula plus the m·t²/12 of the slab's thickness.
 
-    The sheet has no extent through its thickness, so a flat plate lacks the
-    m·t²/12 terms of a slab; for membranes t is tiny and those terms vanish.
-    Zero-area triangles simply weigh nothing.
+    The thickness term is small but keeps a flat plate's inertia strictly inside the
+    triangle inequality (A + B > C), which MuJoCo checks. Zero-area triangles weigh nothing.
     """
     vertices = np.asarray(vertices, dtype=float).reshape(-1, 3)
     triangles = _as_triangles(triangles)
@@ -153,10 +154,13 @@ def shell_properties(vertices, triangles, density, thickness) -> MassProperties:
     first_moment = areas @ corner_sums / 3.0
     second_moment = _weighted_second_moment(areas / 12.0, corners, corner_sums)
     thickness = float(thickness)
+    normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    normals /= np.maximum(2.0 * areas, np.finfo(float).tiny)[:, None]
+    through_thickness = np.einsum("t,ti,tj->ij", areas * thickness**3 / 12.0, normals, normals)
     return _properties_from_moments(
         area * thickness,
         first_moment * thickness,
-        second_moment * thickness,
+        second_moment * thickness + through_thickness,
         density,
         reference,
     )

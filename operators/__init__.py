@@ -2,7 +2,11 @@
 
 import bpy
 
-CLASSES = ()
+from .add_creature import FLAP_OT_add_creature
+from .export_mjcf import FLAP_OT_export_mjcf
+from .inspect import FLAP_OT_inspect
+
+CLASSES = (FLAP_OT_add_creature, FLAP_OT_inspect, FLAP_OT_export_mjcf)
 
 
 def register():

@@ -2,7 +2,7 @@
 
 import bpy
 
-CLASSES = ()
+from .sidebar import CLASSES
 
 
 def register():

@@ -424,7 +424,7 @@ def test_sphere_cut_into_three_recombines_exactly():
 
 
 def test_rectangular_plate_shell():
-    """Thin-plate limit: the plate is a surface, so the out-of-plane m·t²/12 terms are absent."""
+    """A plate of thickness t: the in-plane axes carry the slab's m·t²/12 too."""
     width, height, thickness = 0.8, 0.35, 0.003
     vertices, triangles = plate_mesh(width, height, columns=7, rows=3)
     props = shell_properties(vertices, triangles, DENSITY, thickness)
@@ -432,7 +432,10 @@ def test_rectangular_plate_shell():
     assert props.mass == pytest.approx(mass, rel=1e-12)
     assert props.volume == pytest.approx(width * height * thickness, rel=1e-12)
     assert np.linalg.norm(props.com) < 1e-14
-    assert_close(props.inertia, mass / 12 * np.diag([height**2, width**2, width**2 + height**2]))
+    expected = mass / 12 * np.diag([height**2 + thickness**2, width**2 + thickness**2, width**2 + height**2])
+    assert_close(props.inertia, expected)
+    moments = np.linalg.eigvalsh(props.inertia)
+    assert moments[0] + moments[1] > moments[2] * (1 + 1e-6)  # MuJoCo's triangle inequality, strictly
 
 
 def test_rectangular_plate_shell_offset_and_rotated():
@@ -440,7 +443,7 @@ def test_rectangular_plate_shell_offset_and_rotated():
     local_vertices, triangles = plate_mesh(width, height, columns=5, rows=9)
     props = shell_properties(placed(local_vertices), triangles, DENSITY, thickness)
     mass = DENSITY * thickness * width * height
-    local_inertia = mass / 12 * np.diag([height**2, width**2, width**2 + height**2])
+    local_inertia = mass / 12 * np.diag([height**2 + thickness**2, width**2 + thickness**2, width**2 + height**2])
     assert props.mass == pytest.approx(mass, rel=1e-12)
     assert_close(props.com, ARBITRARY_OFFSET)
     assert_close(props.inertia, ARBITRARY_ROTATION @ local_inertia @ ARBITRARY_ROTATION.T)

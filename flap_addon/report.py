@@ -1,0 +1,32 @@
+"""What was found in a rig, as lines a person reads (panel, operator report, demo)."""
+
+import numpy as np
+
+from .roles import ROLE_LABELS
+from .spec import CreatureSpec
+
+
+def _vector(v: np.ndarray) -> str:
+    return "(" + ", ".join(f"{x:+.2f}" for x in v) + ")"
+
+
+def headline(spec: CreatureSpec) -> str:
+    return (f"'{spec.name}': {len(spec.bodies)} bodies, {spec.total_mass:.3f} kg, "
+            f"span {spec.span:.2f} m, {spec.triangle_count} triangles")
+
+
+def summary_lines(spec: CreatureSpec) -> list[str]:
+    found_by = spec.source.get("found_by", {})
+    lines = [headline(spec)]
+    for body in spec.bodies:
+        bones = ", ".join(body.bones)
+        how = f" [{found_by[body.name]}]" if body.name in found_by else ""
+        lines.append(f"{ROLE_LABELS[body.name]}: {bones}{how} — {body.surface.count} triangles, "
+                     f"{body.mass:.3f} kg ({body.mass_model})")
+    rotation = spec.creature_to_world[:3, :3]
+    lines.append(f"Flight frame: forward {_vector(rotation[:, 0])}, up {_vector(rotation[:, 2])}, "
+                 f"right {_vector(-rotation[:, 1])} (forward from {spec.source.get('forward_from', '?')})")
+    dropped = ", ".join(f"{count} {reason}" for reason, count in spec.dropped.items() if count)
+    lines.append(f"Dropped: {dropped or 'nothing'}")
+    lines.extend(f"Warning: {warning}" for warning in spec.warnings)
+    return lines

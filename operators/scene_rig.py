@@ -1,0 +1,125 @@
+"""Read the creature out of the scene: the armature, its skinned meshes in rest pose.
+
+Everything leaves here as plain arrays (`flap_addon.rig.Rig`); the engine does
+the rest. The scene is left exactly as it was found.
+"""
+
+from contextlib import contextmanager
+
+import numpy as np
+
+from ..flap_addon.errors import MeshError, RigError
+
+
+def find_armature(context):
+    """Scene.flap.armature, else the active armature, else the armature of the active skinned mesh."""
+    chosen = context.scene.flap.armature
+    if chosen is not None:
+        return chosen
+    active = context.active_object
+    if active is not None and active.type == "ARMATURE":
+        return active
+    if active is not None and active.type == "MESH":
+        for modifier in active.modifiers:
+            if modifier.type == "ARMATURE" and modifier.object is not None:
+                return modifier.object
+    raise RigError("No armature: select the creature's armature or set Flap ▸ Armature")
+
+
+def skinned_meshes(context, armature):
+    """Meshes of this scene deformed by the armature (an Armature modifier pointing at it)."""
+    return [obj for obj in context.scene.objects if obj.type == "MESH" and any(
+        m.type == "ARMATURE" and m.object == armature for m in obj.modifiers)]
+
+
+def _check_scale(armature):
+    scale = np.array(armature.matrix_world.to_scale())
+    if np.linalg.det(np.array(armature.matrix_world)[:3, :3]) < 0:
+        raise RigError(f"Armature '{armature.name}' has a negative scale {tuple(np.round(scale, 3))}: "
+                       "apply it first (Object ▸ Apply ▸ Scale)")
+    if scale.max() > scale.min() * (1 + 1e-4):
+        raise RigError(f"Armature '{armature.name}' has a non-uniform scale {tuple(np.round(scale, 3))}: "
+                       "rotating its bones would shear the mesh; apply the scale first "
+                       "(Object ▸ Apply ▸ Scale)")
+
+
+@contextmanager
+def rest_pose(context, armature):
+    """Evaluate meshes with the armature in its rest pose, then put the pose back."""
+    previous = armature.data.pose_position
+    armature.data.pose_position = "REST"
+    context.view_layer.update()
+    try:
+        yield context.evaluated_depsgraph_get()
+    finally:
+        armature.data.pose_position = previous
+        context.view_layer.update()
+
+
+def read_rig(context, armature):
+    from ..flap_addon.rig import Bone, Rig
+
+    if armature is None or armature.type != "ARMATURE":
+        raise RigError("No armature: select the creature's armature or set Flap ▸ Armature")
+    _check_scale(armature)
+    to_world = np.array(armature.matrix_world)
+    heads = _transform(to_world, np.array([bone.head_local for bone in armature.data.bones]).reshape(-1, 3))
+    tails = _transform(to_world, np.array([bone.tail_local for bone in armature.data.bones]).reshape(-1, 3))
+    bones = tuple(Bone(bone.name, bone.parent.name if bone.parent else None, head, tail, bone.use_deform)
+                  for bone, head, tail in zip(armature.data.bones, heads, tails))
+    if not bones:
+        raise RigError(f"Armature '{armature.name}' has no bones")
+    meshes = skinned_meshes(context, armature)
+    if not meshes:
+        raise MeshError(f"Armature '{armature.name}' has no skinned mesh: give the creature's mesh an "
+                        "Armature modifier pointing at it")
+    bone_index = {bone.name: i for i, bone in enumerate(bones)}
+    with rest_pose(context, armature) as depsgraph:
+        skinned = tuple(_read_mesh(obj, depsgraph, bone_index) for obj in meshes)
+    return Rig(armature.name, bones, skinned, up_hint=to_world[:3, 2] / np.linalg.norm(to_world[:3, 2]))
+
+
+def _transform(matrix, points):
+    return points @ matrix[:3, :3].T + matrix[:3, 3]
+
+
+def _read_mesh(obj, depsgraph, bone_index):
+    from ..flap_addon.rig import SkinnedMesh
+
+    evaluated = obj.evaluated_get(depsgraph)
+    mesh = evaluated.to_mesh()
+    try:
+        mesh.calc_loop_triangles()
+        vertices = np.empty(len(mesh.vertices) * 3)
+        mesh.vertices.foreach_get("co", vertices)
+        triangles = np.empty(len(mesh.loop_triangles) * 3, dtype=np.int32)
+        mesh.loop_triangles.foreach_get("vertices", triangles)
+        to_world = np.array(obj.matrix_world)
+        vertices = _transform(to_world, vertices.reshape(-1, 3))
+        triangles = triangles.reshape(-1, 3).astype(np.int64)
+        if np.linalg.det(to_world[:3, :3]) < 0:  # a mirrored object: keep normals outward
+            triangles = triangles[:, ::-1]
+        group_bone = [bone_index.get(group.name, -1) for group in obj.vertex_groups]
+        vertex, bone, weight = [], [], []
+        for v in mesh.vertices:
+            for g in v.groups:
+                if g.group < len(group_bone) and group_bone[g.group] >= 0 and g.weight > 0:
+                    vertex.append(v.index)
+                    bone.append(group_bone[g.group])
+                    weight.append(g.weight)
+    finally:
+        evaluated.to_mesh_clear()
+    return SkinnedMesh(obj.name, vertices, triangles, np.array(vertex, np.int64), np.array(bone, np.int64),
+                       np.array(weight, float))
+
+
+def creature_from_scene(context):
+    """(armature, CreatureSpec) for the scene's creature with the panel's settings and overrides."""
+    from ..flap_addon.build import BuildSettings, build_creature
+
+    settings = context.scene.flap
+    armature = find_armature(context)
+    rig = read_rig(context, armature)
+    build = BuildSettings(density=settings.density, shell_thickness=settings.shell_thickness,
+                          motor_force_limit=settings.motor_force_limit)
+    return armature, build_creature(rig, build, settings.overrides())
