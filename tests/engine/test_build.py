@@ -1,0 +1,201 @@
+"""From rig arrays to bodies, frame, joints and servos: checked against hand values."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from flap_addon.build import BuildSettings, build_creature
+from flap_addon.errors import MeshError, SettingError
+from flap_addon.paper_creature import paper_rig
+from flap_addon.rig import SkinnedMesh
+
+DENSITY = 100.0
+# Box sizes of the paper creature (paper_creature._PARTS), in metres.
+BOXES = {"body": (0.13, 0.60, 0.11), "head": (0.10, 0.16, 0.10), "tail": (0.24, 0.30, 0.02),
+         "wing_left": (1.135, 0.40, 0.01), "wing_right": (1.135, 0.40, 0.01)}
+
+
+def box_area(a, b, c):
+    return 2 * (a * b + b * c + a * c)
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return build_creature(paper_rig())
+
+
+def with_mesh(rig, **changes):
+    return dataclasses.replace(rig, meshes=(dataclasses.replace(rig.meshes[0], **changes),))
+
+
+def transformed(rig, rotation, offset, scale=1.0):
+    def move(points):
+        return scale * np.asarray(points) @ rotation.T + offset
+    bones = tuple(dataclasses.replace(b, head=move(b.head), tail=move(b.tail)) for b in rig.bones)
+    meshes = tuple(dataclasses.replace(m, vertices=move(m.vertices)) for m in rig.meshes)
+    return dataclasses.replace(rig, bones=bones, meshes=meshes, up_hint=rotation @ rig.up_hint)
+
+
+def rotation_about(axis, angle):
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
+
+
+@pytest.mark.parametrize("role", list(BOXES))
+def test_mass_and_drag_area_match_the_boxes(paper, role):
+    a, b, c = BOXES[role]
+    body = paper.body(role)
+    assert body.mass == pytest.approx(DENSITY * a * b * c, rel=1e-9)
+    assert body.mass_model == "solid"
+    assert body.surface.areas.sum() == pytest.approx(box_area(a, b, c), rel=1e-9)
+    assert np.allclose(np.linalg.norm(body.surface.normals, axis=1), 1.0)
+    outward = np.einsum("ij,ij->i", body.surface.centroids - body.com, body.surface.normals)
+    assert np.all(outward > 0)
+
+
+def test_totals_and_span(paper):
+    assert paper.total_mass == pytest.approx(2.07, rel=1e-9)
+    assert paper.span == pytest.approx(2.4, rel=1e-12)
+    assert paper.triangle_count == 488
+    assert paper.dropped == {"degenerate triangles": 0}
+    assert paper.warnings == ()
+
+
+def test_flight_frame_comes_from_the_rig(paper):
+    rotation = paper.creature_to_world[:3, :3]
+    np.testing.assert_allclose(rotation, [[0, 1, 0], [-1, 0, 0], [0, 0, 1]], atol=1e-12)  # fwd -Y, left +X
+    np.testing.assert_allclose(paper.creature_to_world[:3, 3], paper.body("body").com + [0, 0, 0], atol=1e-12)
+    assert paper.source["forward_from"] == "torso long axis"
+
+
+def test_joints_axes_and_limits(paper):
+    joints = {j.name: j for j in paper.joints}
+    assert set(joints) == {"head_pitch", "head_yaw", "tail_pitch", "tail_yaw", "wing_left_flap",
+                           "wing_left_feather", "wing_right_flap", "wing_right_feather"}
+    np.testing.assert_allclose(joints["wing_left_flap"].axis, [1, 0, 0])  # +angle lifts the left wing
+    np.testing.assert_allclose(joints["wing_right_flap"].axis, [-1, 0, 0])  # and the right one
+    for side in ("left", "right"):
+        np.testing.assert_allclose(joints[f"wing_{side}_feather"].axis, [0, -1, 0], atol=1e-12)  # nose-up
+        assert joints[f"wing_{side}_flap"].range == (-math.pi / 2, math.pi / 2)
+        assert joints[f"wing_{side}_feather"].range == (-math.pi / 4, math.pi / 4)
+    for name in ("head_pitch", "head_yaw", "tail_pitch", "tail_yaw"):
+        assert joints[name].stiffness > 0 and joints[name].damping > 0
+    # the wing joints sit at the wing bones' heads: 0.065 m beside the torso's centre line
+    np.testing.assert_allclose(paper.body("wing_left").pos, [0, 0.065, 0], atol=1e-12)
+    np.testing.assert_allclose(paper.body("head").pos, [0.30, 0, 0], atol=1e-12)
+
+
+def test_servo_gains_from_the_wing_inertia(paper):
+    servos = {s.name: s for s in paper.servos}
+    wing = paper.body("wing_left")
+    r = wing.com
+    about_joint = wing.inertia + wing.mass * (r @ r * np.eye(3) - np.outer(r, r))
+    omega = 2 * math.pi * 20.0
+    assert servos["wing_left_flap"].kp == pytest.approx(about_joint[0, 0] * omega**2, rel=1e-12)
+    assert servos["wing_left_flap"].kv == pytest.approx(2 * 0.25 * about_joint[0, 0] * omega, rel=1e-12)
+    # DESIGN.md: kp ≈ 3000 / kv ≈ 12 (flap) and 100 / 0.4 (feather) followed targets well
+    assert servos["wing_left_flap"].kp == pytest.approx(3000, rel=0.1)
+    assert servos["wing_left_feather"].kp == pytest.approx(100, rel=0.1)
+    assert all(s.force_limit == 0 for s in paper.servos)
+    limited = build_creature(paper_rig(), BuildSettings(motor_force_limit=150.0))
+    assert all(s.force_limit == 150.0 for s in limited.servos)
+
+
+def test_moving_and_turning_the_rig_moves_only_the_frame(paper):
+    rotation = rotation_about([1, 2, 3], 0.7)
+    moved = build_creature(transformed(paper_rig(), rotation, np.array([3.0, -2.0, 5.0])))
+    np.testing.assert_allclose(moved.creature_to_world[:3, :3], rotation @ paper.creature_to_world[:3, :3],
+                               atol=1e-12)
+    for original, body in zip(paper.bodies, moved.bodies):
+        assert body.mass == pytest.approx(original.mass, rel=1e-9)
+        np.testing.assert_allclose(body.com, original.com, atol=1e-12)
+        np.testing.assert_allclose(body.inertia, original.inertia, atol=1e-12)
+        np.testing.assert_allclose(body.surface.centroids, original.surface.centroids, atol=1e-12)
+
+
+def test_scale_scales_mass_by_its_cube(paper):
+    bigger = build_creature(transformed(paper_rig(), np.eye(3), np.zeros(3), scale=2.0))
+    assert bigger.total_mass == pytest.approx(8 * paper.total_mass, rel=1e-9)
+    assert bigger.span == pytest.approx(4.8, rel=1e-12)
+
+
+def test_degenerate_triangles_are_dropped_and_counted(paper):
+    rig = paper_rig()
+    mesh = rig.meshes[0]
+    vertices = np.vstack([mesh.vertices, [[np.nan, 0, 0]]])
+    bad = np.array([[0, 0, 1], [0, 1, len(vertices) - 1]])  # zero area; a NaN corner
+    rig = with_mesh(rig, vertices=vertices, triangles=np.vstack([mesh.triangles, bad]))
+    spec = build_creature(rig)
+    assert spec.dropped == {"degenerate triangles": 2}
+    assert spec.triangle_count == paper.triangle_count
+    assert spec.total_mass == pytest.approx(paper.total_mass, rel=1e-12)
+
+
+def test_unweighted_vertices_go_with_the_body():
+    rig = paper_rig()
+    mesh = rig.meshes[0]
+    tail = rig.bone_index()["tail"]
+    keep = mesh.weight_bone != tail
+    rig = with_mesh(rig, weight_vertex=mesh.weight_vertex[keep], weight_bone=mesh.weight_bone[keep],
+                    weight_value=mesh.weight_value[keep])
+    spec = build_creature(rig)
+    assert [b.name for b in spec.bodies] == ["body", "head", "wing_left", "wing_right"]
+    assert spec.body("body").mass == pytest.approx(DENSITY * (0.13 * 0.6 * 0.11 + 0.24 * 0.3 * 0.02), rel=1e-9)
+    assert any("vertices weighted to no bone go with the body" in w for w in spec.warnings)
+    assert any("Tail bones (tail) dominate no triangles" in w for w in spec.warnings)
+
+
+def test_a_mesh_weighted_to_no_bone_is_named():
+    rig = with_mesh(paper_rig(), weight_vertex=np.zeros(0, int), weight_bone=np.zeros(0, int),
+                    weight_value=np.zeros(0))
+    with pytest.raises(MeshError, match="Mesh 'FlapCreature': none of its vertices is weighted"):
+        build_creature(rig)
+
+
+def test_a_mesh_with_no_faces_is_named():
+    rig = with_mesh(paper_rig(), triangles=np.zeros((0, 3), int))
+    with pytest.raises(MeshError, match="mesh 'FlapCreature' has no faces"):
+        build_creature(rig)
+    extra = SkinnedMesh("Points", np.zeros((3, 3)), np.zeros((0, 3), int), np.zeros(0, int),
+                        np.zeros(0, int), np.zeros(0))
+    rig = paper_rig()
+    spec = build_creature(dataclasses.replace(rig, meshes=rig.meshes + (extra,)))
+    assert "No faces, skipped: mesh 'Points'" in spec.warnings
+
+
+def test_no_skinned_mesh_is_named():
+    with pytest.raises(MeshError, match="Armature 'FlapCreatureRig' has no skinned mesh"):
+        build_creature(dataclasses.replace(paper_rig(), meshes=()))
+
+
+def test_open_sheet_wings_are_shells():
+    """A wing of one layer of faces (a membrane) weighs density x thickness x area."""
+    rig = paper_rig()
+    mesh = rig.meshes[0]
+    wing_l = rig.bone_index()["wing.L"]
+    wing_vertices = mesh.weight_vertex[mesh.weight_bone == wing_l]
+    top = wing_vertices[mesh.vertices[wing_vertices, 2] > 0]
+    upper_faces = np.all(np.isin(mesh.triangles, top), axis=1)
+    others = ~np.any(np.isin(mesh.triangles, wing_vertices), axis=1)
+    spec = build_creature(with_mesh(rig, triangles=mesh.triangles[others | upper_faces]),
+                          BuildSettings(shell_thickness=0.002))
+    wing = spec.body("wing_left")
+    assert wing.mass_model == "shell"
+    assert wing.mass == pytest.approx(DENSITY * 0.002 * 1.135 * 0.40, rel=1e-9)
+    assert wing.surface.areas.sum() == pytest.approx(1.135 * 0.40, rel=1e-9)
+    assert not wing.surface.closed.any() and spec.body("body").surface.closed.all()
+
+
+def test_dense_meshes_warn():
+    spec = build_creature(paper_rig(), BuildSettings(dense_mesh_triangles=100))
+    assert any("488 drag triangles: drag will be slow" in w for w in spec.warnings)
+
+
+@pytest.mark.parametrize("setting, value", [("density", 0.0), ("shell_thickness", -1.0),
+                                            ("motor_force_limit", float("nan")), ("flap_range", float("inf"))])
+def test_bad_settings_are_named(setting, value):
+    with pytest.raises(SettingError, match=f"Setting '{setting}'"):
+        build_creature(paper_rig(), BuildSettings(**{setting: value}))
