@@ -44,10 +44,16 @@ def _check_scale(armature):
 
 
 @contextmanager
-def rest_pose(context, armature):
-    """Evaluate meshes with the armature in its rest pose, then put the pose back."""
+def rest_pose(context, armature, meshes):
+    """Evaluate meshes with the armature in its rest pose, then put the pose back.
+
+    The meshes are tagged first: some edits from Python (removing a vertex group)
+    do not tag them, and their evaluated copies would be stale.
+    """
     previous = armature.data.pose_position
     armature.data.pose_position = "REST"
+    for obj in meshes:
+        obj.update_tag(refresh={"DATA"})
     context.view_layer.update()
     try:
         yield context.evaluated_depsgraph_get()
@@ -74,7 +80,7 @@ def read_rig(context, armature):
         raise MeshError(f"Armature '{armature.name}' has no skinned mesh: give the creature's mesh an "
                         "Armature modifier pointing at it")
     bone_index = {bone.name: i for i, bone in enumerate(bones)}
-    with rest_pose(context, armature) as depsgraph:
+    with rest_pose(context, armature, meshes) as depsgraph:
         skinned = tuple(_read_mesh(obj, depsgraph, bone_index) for obj in meshes)
     return Rig(armature.name, bones, skinned, up_hint=to_world[:3, 2] / np.linalg.norm(to_world[:3, 2]))
 
@@ -99,7 +105,7 @@ def _read_mesh(obj, depsgraph, bone_index):
         triangles = triangles.reshape(-1, 3).astype(np.int64)
         if np.linalg.det(to_world[:3, :3]) < 0:  # a mirrored object: keep normals outward
             triangles = triangles[:, ::-1]
-        group_bone = [bone_index.get(group.name, -1) for group in obj.vertex_groups]
+        group_bone = [bone_index.get(group.name, -1) for group in evaluated.vertex_groups]
         vertex, bone, weight = [], [], []
         for v in mesh.vertices:
             for g in v.groups:

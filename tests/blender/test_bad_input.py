@@ -1,0 +1,118 @@
+"""Bad input gets a clear message naming what is at fault and changes nothing."""
+
+import time
+
+import bpy
+import pytest
+
+
+def counts():
+    data = bpy.data
+    return {"objects": len(data.objects), "meshes": len(data.meshes), "actions": len(data.actions),
+            "armatures": len(data.armatures), "inspection": len(bpy.context.scene.flap.inspection),
+            "pose positions": [a.pose_position for a in data.armatures]}
+
+
+def refused(match):
+    """Run flap.inspect and flap.export_mjcf; both must fail with `match` and change nothing."""
+    before = counts()
+    with pytest.raises(RuntimeError, match=match):
+        bpy.ops.flap.inspect()
+    with pytest.raises(RuntimeError, match=match):
+        bpy.ops.flap.export_mjcf(filepath=bpy.app.tempdir + "refused.xml")
+    assert counts() == before
+
+
+def creature():
+    bpy.ops.flap.add_creature()
+    armature = bpy.context.scene.flap.armature
+    mesh = next(o for o in bpy.context.scene.objects if o.type == "MESH")
+    return armature, mesh
+
+
+def inspected_mass():
+    bpy.ops.flap.inspect()
+    headline = bpy.context.scene.flap.inspection[0].text
+    return float(headline.split(" bodies, ")[1].split(" kg")[0])
+
+
+def test_no_armature():
+    refused("No armature: select the creature's armature or set Flap ▸ Armature")
+
+
+def test_a_mesh_that_is_not_skinned_is_no_creature():
+    mesh = bpy.data.objects.new("Rock", bpy.data.meshes.new("Rock"))
+    bpy.context.collection.objects.link(mesh)
+    bpy.context.view_layer.objects.active = mesh
+    refused("No armature")
+
+
+def test_armature_without_skinned_mesh():
+    armature, mesh = creature()
+    mesh.modifiers.remove(mesh.modifiers[0])
+    refused("Armature 'FlapCreatureRig' has no skinned mesh")
+
+
+def test_only_one_wing():
+    armature, _mesh = creature()
+    armature.data.bones["wing.R"].name = "arm.R"  # Blender renames the vertex group with it
+    refused(r"Only one wing found in armature 'FlapCreatureRig': left wing \(wing.L\), no right wing")
+
+
+def test_vertices_weighted_to_no_bone_go_with_the_body():
+    _armature, mesh = creature()
+    mesh.vertex_groups.remove(mesh.vertex_groups["tail"])
+    assert bpy.ops.flap.inspect() == {"FINISHED"}
+    lines = [line.text for line in bpy.context.scene.flap.inspection]
+    assert "Warning: Mesh 'FlapCreature': 18 vertices weighted to no bone go with the body (they stay with " \
+           "the armature object, as in Blender)" in lines
+    assert not any(line.startswith("Tail:") for line in lines)
+
+
+def test_a_mesh_weighted_to_no_bone_at_all():
+    _armature, mesh = creature()
+    mesh.vertex_groups.clear()
+    refused("Mesh 'FlapCreature': none of its vertices is weighted to a deform bone of armature 'FlapCreatureRig'")
+
+
+def test_a_mesh_with_no_faces():
+    _armature, mesh = creature()
+    points = bpy.data.meshes.new("Points")
+    points.from_pydata([tuple(v.co) for v in mesh.data.vertices], [], [])
+    mesh.data = points
+    refused("mesh 'FlapCreature' has no faces")
+
+
+@pytest.mark.parametrize("scale, match", [((-1.0, 1.0, 1.0), "negative scale"),
+                                          ((1.0, 1.0, 2.0), "non-uniform scale")])
+def test_armature_scale_that_would_break_the_bake(scale, match):
+    armature, _mesh = creature()
+    armature.scale = scale
+    refused(f"Armature 'FlapCreatureRig' has a {match} .*apply the scale first|Armature 'FlapCreatureRig' has a "
+            f"{match} .*apply it first")
+
+
+def test_non_uniform_mesh_scale_is_applied_to_the_geometry():
+    _armature, mesh = creature()
+    mesh.scale = (1.0, 1.0, 2.0)
+    assert inspected_mass() == pytest.approx(2 * 2.07, abs=1e-3)  # every box twice as tall
+
+
+def test_negative_mesh_scale_keeps_solids_solid():
+    _armature, mesh = creature()
+    mesh.scale = (-1.0, 1.0, 1.0)  # a mirrored mesh: its triangles turn inside out unless flipped back
+    assert inspected_mass() == pytest.approx(2.07, abs=1e-3)
+    assert "Dropped: nothing" in [line.text for line in bpy.context.scene.flap.inspection]
+
+
+def test_a_dense_mesh_is_handled_with_a_warning():
+    """About 500k triangles (simple subdivision, level 5): inspected in seconds, with a drag-cost warning."""
+    _armature, mesh = creature()
+    dense = mesh.modifiers.new("Dense", "SUBSURF")
+    dense.subdivision_type, dense.levels = "SIMPLE", 5
+    mesh.modifiers.move(1, 0)  # before the Armature modifier, as an artist's stack would be
+    start = time.perf_counter()
+    assert inspected_mass() == pytest.approx(2.07, abs=1e-3)
+    assert time.perf_counter() - start < 30
+    lines = [line.text for line in bpy.context.scene.flap.inspection]
+    assert "Warning: 499712 drag triangles: drag will be slow; decimate the mesh or lower the drag resolution" in lines

@@ -1,0 +1,89 @@
+"""flap.add_creature, flap.inspect and flap.export_mjcf on the real extension."""
+
+import importlib
+
+import bpy
+import mujoco
+import numpy as np
+import pytest
+
+from flap_addon.build import build_creature
+from flap_addon.paper_creature import paper_rig
+
+
+def scene_rig():
+    return importlib.import_module("bl_ext.flap_dev.flap.operators.scene_rig")
+
+
+def test_add_creature_builds_a_skinned_rig_at_the_cursor():
+    bpy.context.scene.cursor.location = (1.0, 2.0, 3.0)
+    assert bpy.ops.flap.add_creature() == {"FINISHED"}
+    armature = bpy.context.active_object
+    assert armature.type == "ARMATURE" and bpy.context.scene.flap.armature == armature
+    assert tuple(armature.location) == (1.0, 2.0, 3.0)
+    assert {b.name for b in armature.data.bones} == {"body", "head", "tail", "wing.L", "wing.R"}
+    assert armature.data.bones["wing.L"].parent.name == "body"
+    (mesh,) = [o for o in bpy.context.scene.objects if o.type == "MESH"]
+    assert mesh.parent == armature
+    assert [(m.type, m.object) for m in mesh.modifiers] == [("ARMATURE", armature)]
+    assert {g.name for g in mesh.vertex_groups} == {b.name for b in armature.data.bones}
+    xs = [(mesh.matrix_world @ v.co).x for v in mesh.data.vertices]
+    assert max(xs) - min(xs) == pytest.approx(2.4, abs=1e-6)
+
+
+def test_the_scene_creature_is_the_engines_built_in_one():
+    """add_creature and the command line's built-in creature are the same geometry."""
+    bpy.ops.flap.add_creature()
+    _armature, from_blender = scene_rig().creature_from_scene(bpy.context)
+    built_in = build_creature(paper_rig())
+    for a, b in zip(from_blender.bodies, built_in.bodies, strict=True):
+        assert (a.name, a.bones, a.surface.count) == (b.name, b.bones, b.surface.count)
+        assert a.mass == pytest.approx(b.mass, rel=1e-6)
+        np.testing.assert_allclose(a.inertia, b.inertia, atol=1e-8)
+        order_a, order_b = (np.lexsort(np.round(x.surface.centroids, 5).T) for x in (a, b))  # float32 in Blender
+        np.testing.assert_allclose(a.surface.centroids[order_a], b.surface.centroids[order_b], atol=1e-6)
+        np.testing.assert_allclose(a.surface.normals[order_a], b.surface.normals[order_b], atol=1e-6)
+    np.testing.assert_allclose(from_blender.creature_to_world, built_in.creature_to_world, atol=1e-6)
+
+
+def test_the_rig_is_read_in_rest_pose_and_the_pose_is_left_alone():
+    bpy.ops.flap.add_creature()
+    armature = bpy.context.active_object
+    armature.pose.bones["wing.L"].rotation_quaternion = (0.7071068, 0.0, 0.7071068, 0.0)
+    bpy.context.view_layer.update()
+    _armature, spec = scene_rig().creature_from_scene(bpy.context)
+    assert spec.span == pytest.approx(2.4, abs=1e-6)
+    assert armature.data.pose_position == "POSE"
+    assert tuple(armature.pose.bones["wing.L"].rotation_quaternion) == pytest.approx((0.7071068, 0, 0.7071068, 0))
+
+
+def test_inspect_reports_what_it_found():
+    bpy.ops.flap.add_creature()
+    assert bpy.ops.flap.inspect() == {"FINISHED"}
+    lines = [line.text for line in bpy.context.scene.flap.inspection]
+    assert lines[0] == "'FlapCreatureRig': 5 bodies, 2.070 kg, span 2.40 m, 488 triangles"
+    assert "Left wing: wing.L [name] — 204 triangles, 0.454 kg (solid)" in lines
+    assert any(line.startswith("Flight frame: forward (-0.00, -1.00, +0.00), up (+0.00, +0.00, +1.00)")
+               for line in lines)
+    assert "Dropped: nothing" in lines
+    assert bpy.context.scene.flap.inspected_armature == "FlapCreatureRig"
+
+
+def test_export_writes_a_model_mujoco_loads(tmp_path):
+    bpy.ops.flap.add_creature()
+    path = tmp_path / "creature.xml"
+    assert bpy.ops.flap.export_mjcf(filepath=str(path)) == {"FINISHED"}
+    model = mujoco.MjModel.from_xml_path(str(path))
+    assert model.body_mass.sum() == pytest.approx(2.07, rel=1e-6)
+    assert [model.body(i).name for i in range(1, model.nbody)] == ["body", "head", "tail", "wing_left",
+                                                                  "wing_right"]
+    drag = np.load(tmp_path / "creature.drag.npz")
+    assert drag["wing_left/areas"].sum() == pytest.approx(2 * (1.135 * 0.4 + 1.135 * 0.01 + 0.4 * 0.01), rel=1e-6)
+    assert (tmp_path / "creature.creature.npz").exists()
+
+
+def test_export_to_a_missing_folder_is_refused(tmp_path):
+    bpy.ops.flap.add_creature()
+    with pytest.raises(RuntimeError, match="folder '.*missing' does not exist"):
+        bpy.ops.flap.export_mjcf(filepath=str(tmp_path / "missing" / "creature.xml"))
+    assert list(tmp_path.iterdir()) == []
