@@ -87,3 +87,11 @@ def test_export_to_a_missing_folder_is_refused(tmp_path):
     with pytest.raises(RuntimeError, match="folder '.*missing' does not exist"):
         bpy.ops.flap.export_mjcf(filepath=str(tmp_path / "missing" / "creature.xml"))
     assert list(tmp_path.iterdir()) == []
+
+
+def test_panel_defaults_are_the_paper_preset():
+    from flap_addon import presets
+
+    paper = presets.load("paper")["creature"]
+    settings = bpy.context.scene.flap
+    assert {key: getattr(settings, key) for key in paper} == pytest.approx(paper)

@@ -44,8 +44,10 @@ def test_built_zip_holds_the_extension_and_no_dev_files(built_zip):
     names = zipfile.ZipFile(built_zip).namelist()
     for required in ("__init__.py", "blender_manifest.toml", "flap_addon/__init__.py"):
         assert required in names
-    for dev_dir in ("tests/", "tools/", ".venv/", ".ci/", ".git/"):
-        assert [name for name in names if name.startswith(dev_dir)] == []
+    for dev_path in ("tests/", "tools/", ".venv/", ".ci/", ".git/", ".pytest_cache/", "out/", ".gitignore",
+                     "Makefile", "requirements.txt", "pyproject.toml"):
+        assert [name for name in names if name.startswith(dev_path)] == []
+    assert "presets/paper.json" in names
 
 
 def test_identity_and_blender_version():
