@@ -6,10 +6,10 @@ import bpy
 from bpy_extras.io_utils import ExportHelper
 
 from ..flap_addon.errors import FlapError
-from .scene_rig import creature_from_scene
+from .scene_rig import ReadsCreature, creature_from_scene
 
 
-class FLAP_OT_export_mjcf(bpy.types.Operator, ExportHelper):
+class FLAP_OT_export_mjcf(ReadsCreature, bpy.types.Operator, ExportHelper):
     """Write the creature's MuJoCo model (MJCF), <name>.drag.npz and <name>.creature.npz"""
 
     bl_idname = "flap.export_mjcf"

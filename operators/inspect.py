@@ -3,10 +3,10 @@
 import bpy
 
 from ..flap_addon.errors import FlapError
-from .scene_rig import creature_from_scene
+from .scene_rig import ReadsCreature, creature_from_scene
 
 
-class FLAP_OT_inspect(bpy.types.Operator):
+class FLAP_OT_inspect(ReadsCreature, bpy.types.Operator):
     """Detect the creature's bodies, bones, triangles and masses, and show what was found"""
 
     bl_idname = "flap.inspect"

@@ -11,6 +11,17 @@ import numpy as np
 from ..flap_addon.errors import MeshError, RigError
 
 
+class ReadsCreature:
+    """Poll for operators that read the rig: bones are only up to date outside Edit Mode."""
+
+    @classmethod
+    def poll(cls, context):
+        if context.mode == "EDIT_ARMATURE":
+            cls.poll_message_set("Leave the armature's Edit Mode first")
+            return False
+        return True
+
+
 def find_armature(context):
     """Scene.flap.armature, else the active armature, else the armature of the active skinned mesh."""
     chosen = context.scene.flap.armature

@@ -116,3 +116,13 @@ def test_a_dense_mesh_is_handled_with_a_warning():
     assert time.perf_counter() - start < 30
     lines = [line.text for line in bpy.context.scene.flap.inspection]
     assert "Warning: 499712 drag triangles: drag will be slow; decimate the mesh or lower the drag resolution" in lines
+
+
+def test_the_rig_is_not_read_in_edit_mode():
+    armature, _mesh = creature()
+    bpy.ops.object.mode_set(mode="EDIT")
+    before = counts()
+    with pytest.raises(RuntimeError, match="Leave the armature's Edit Mode first"):
+        bpy.ops.flap.inspect()
+    bpy.ops.object.mode_set(mode="OBJECT")
+    assert counts() == before
