@@ -20,8 +20,11 @@ class FLAP_OT_export_mjcf(ReadsCreature, bpy.types.Operator, ExportHelper):
     filter_glob: bpy.props.StringProperty(default="*.xml", options={"HIDDEN"})
 
     def execute(self, context):
-        from ..flap_addon.model import export_model
-
+        try:
+            from ..flap_addon.model import export_model
+        except ImportError as error:
+            self.report({"ERROR"}, f"Export MuJoCo Model needs the mujoco module in Blender's Python: {error}")
+            return {"CANCELLED"}
         if not self.filepath:
             self.report({"ERROR"}, "Export MuJoCo Model: no file path given")
             return {"CANCELLED"}
