@@ -95,3 +95,13 @@ def test_panel_defaults_are_the_paper_preset():
     paper = presets.load("paper")["creature"]
     settings = bpy.context.scene.flap
     assert {key: getattr(settings, key) for key in paper} == pytest.approx(paper)
+
+
+def test_one_undo_removes_the_added_creature():
+    bpy.ops.ed.undo_push(message="before")  # background mode needs the first steps pushed by hand
+    bpy.ops.ed.undo_push(message="before")
+    bpy.ops.flap.add_creature()
+    assert len(bpy.data.objects) == 2
+    bpy.ops.ed.undo()
+    assert (len(bpy.data.objects), len(bpy.data.meshes), len(bpy.data.armatures)) == (0, 0, 0)
+    assert bpy.context.scene.flap.armature is None
