@@ -25,10 +25,13 @@ class FLAP_PT_creature(FlapPanel, bpy.types.Panel):
         row.operator("flap.export_mjcf", text="Export MJCF", icon="EXPORT")
 
 
-class FLAP_PT_roles(FlapPanel, bpy.types.Panel):
-    bl_label = "Roles"
+class FlapCreatureSubPanel(FlapPanel):
     bl_parent_id = "FLAP_PT_creature"
     bl_options = {"DEFAULT_CLOSED"}
+
+
+class FLAP_PT_roles(FlapCreatureSubPanel, bpy.types.Panel):
+    bl_label = "Roles"
 
     def draw(self, context):
         layout = self.layout
@@ -43,10 +46,8 @@ class FLAP_PT_roles(FlapPanel, bpy.types.Panel):
                 layout.prop(settings, prop, text=label)
 
 
-class FLAP_PT_body_settings(FlapPanel, bpy.types.Panel):
+class FLAP_PT_body_settings(FlapCreatureSubPanel, bpy.types.Panel):
     bl_label = "Physical Build"
-    bl_parent_id = "FLAP_PT_creature"
-    bl_options = {"DEFAULT_CLOSED"}
 
     def draw(self, context):
         layout = self.layout

@@ -358,6 +358,14 @@ def test_uv_sphere_volume_and_inertia():
 # --- cut pieces ---------------------------------------------------------------------------
 
 
+def assert_is_the_whole_box(props):
+    mass, com, inertia = expected_box()
+    assert props.mass == pytest.approx(mass, rel=1e-9)
+    assert props.volume == pytest.approx(A * B * C, rel=1e-9)
+    assert_close(props.com, com)
+    assert_close(props.inertia, inertia)
+
+
 @pytest.mark.parametrize("divisions", [2, 6])
 def test_box_cut_in_two_halves_are_capped(divisions):
     local_vertices, triangles = box_mesh(A, B, C, divisions)
@@ -376,11 +384,7 @@ def test_box_cut_in_two_halves_are_capped(divisions):
         halves.append(props)
 
     whole = combine(halves)
-    mass, com, inertia = expected_box()
-    assert whole.mass == pytest.approx(mass, rel=1e-9)
-    assert whole.volume == pytest.approx(A * B * C, rel=1e-9)
-    assert_close(whole.com, com)
-    assert_close(whole.inertia, inertia)
+    assert_is_the_whole_box(whole)
 
 
 def test_inward_winding_of_a_cut_piece():
@@ -471,11 +475,7 @@ def test_two_boxes_combine_into_one():
     right = solid_properties(placed(vertices_right + right_centre), triangles_right, DENSITY)
 
     whole = combine([left, right])
-    mass, com, inertia = expected_box()
-    assert whole.mass == pytest.approx(mass, rel=1e-9)
-    assert whole.volume == pytest.approx(A * B * C, rel=1e-9)
-    assert_close(whole.com, com)
-    assert_close(whole.inertia, inertia)
+    assert_is_the_whole_box(whole)
 
 
 def test_combine_of_disjoint_parts_equals_one_solid_of_all_triangles():
