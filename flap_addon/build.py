@@ -148,11 +148,15 @@ def _split_meshes(rig: Rig, roles: RoleAssignment, warnings: list[str]) -> tuple
                             "(they stay with the armature object, as in Blender)")
         weights[unweighted, ROLES.index("body")] = 1.0
         role_of_triangle = np.argmax(weights[triangles].sum(axis=1), axis=1)
+        # Copies of one corner (flat shading, Edge Split, glTF) are one point: a box split
+        # per face is still a closed solid.
+        points, welded = np.unique(vertices, axis=0, return_inverse=True)
+        triangles = welded.reshape(-1)[triangles]
         closed = mass_properties.closed_triangles(triangles)
         for index, role in enumerate(ROLES):
             mine = role_of_triangle == index
             if np.any(mine):
-                pieces[role].append(_Piece(vertices, triangles[mine], closed[mine]))
+                pieces[role].append(_Piece(points, triangles[mine], closed[mine]))
     if faceless:
         warnings.append("No faces, skipped: " + ", ".join(f"mesh '{n}'" for n in faceless))
     if not any(pieces.values()):

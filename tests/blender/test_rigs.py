@@ -262,13 +262,6 @@ def test_bat_wings_found_by_skinned_area_are_shells():
 # --- 5. through Blender's glTF exporter and importer ---------------------------------
 
 
-SPLIT_VERTICES_BUG = (
-    "flap_addon.mass.closed_triangles tells closed from open by shared vertex indices only, so "
-    "a closed surface whose corners are split per face (glTF's flat shading, an Edge Split "
-    "modifier) is taken for open sheets: every solid becomes a shell (body 7.488 -> 1.313 kg)"
-)
-
-
 @pytest.fixture
 def gltf():
     """Blender's glTF add-on enabled (the bpy module has it on already; left as found)."""
@@ -283,8 +276,7 @@ def gltf():
     pytest.param(rigs.bird, "smooth", "BLENDER", id="bird-smooth-BLENDER"),
     pytest.param(rigs.bird, "smooth", "TEMPERANCE", id="bird-smooth-TEMPERANCE"),
     pytest.param(lambda: moved_bird(extra_mesh=True), "smooth", "FORTUNE", id="moved-bird-smooth-FORTUNE"),
-    pytest.param(rigs.bird, "flat", "BLENDER", id="bird-flat-BLENDER",
-                 marks=pytest.mark.xfail(reason=SPLIT_VERTICES_BUG, strict=True)),
+    pytest.param(rigs.bird, "flat", "BLENDER", id="bird-flat-BLENDER"),
 ])
 def test_gltf_round_trip_keeps_roles_frame_and_masses(gltf, tmp_path, build, shading, bone_heuristic):
     """Blender's glTF importer re-orients the bones (per `bone_heuristic`), parents the
@@ -320,7 +312,6 @@ def test_gltf_round_trip_keeps_roles_frame_and_masses(gltf, tmp_path, build, sha
     assert_inspection_names_roles(inspect_lines(), creature)
 
 
-@pytest.mark.xfail(reason=SPLIT_VERTICES_BUG, strict=True)
 def test_edge_split_modifier_keeps_solids_solid():
     """The rig is read from the evaluated mesh: an Edge Split modifier (before the Armature
     modifier) splits the boxes' corners without changing their shape or weights."""

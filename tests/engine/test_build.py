@@ -199,3 +199,21 @@ def test_dense_meshes_warn():
 def test_bad_settings_are_named(setting, value):
     with pytest.raises(SettingError, match=f"Setting '{setting}'"):
         build_creature(paper_rig(), BuildSettings(**{setting: value}))
+
+
+def test_corners_split_per_face_still_make_solids(paper):
+    """Flat shading, Edge Split or a glTF import give every face its own copy of a corner."""
+    rig = paper_rig()
+    mesh = rig.meshes[0]
+    corner_of = mesh.triangles.reshape(-1)
+    weights_of_vertex = {v: [] for v in range(len(mesh.vertices))}
+    for v, b, w in zip(mesh.weight_vertex, mesh.weight_bone, mesh.weight_value):
+        weights_of_vertex[v].append((b, w))
+    split = [(i, b, w) for i, v in enumerate(corner_of) for b, w in weights_of_vertex[v]]
+    vertex, bone, weight = (np.array(column) for column in zip(*split))
+    spec = build_creature(with_mesh(rig, vertices=mesh.vertices[corner_of],
+                                    triangles=np.arange(len(corner_of)).reshape(-1, 3),
+                                    weight_vertex=vertex, weight_bone=bone, weight_value=weight))
+    for body, original in zip(spec.bodies, paper.bodies):
+        assert body.mass_model == "solid"
+        assert body.mass == pytest.approx(original.mass, rel=1e-9)
