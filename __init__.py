@@ -1,20 +1,23 @@
 """Flap: evolve flapping flight for a rigged winged creature.
 
 Blender's entry point only: each sub-package registers its own classes, and they
-are unregistered in reverse. The engine (`flap_addon`) is imported lazily by the
-operators that need it.
+are unregistered in reverse. The Blender glue is imported inside register(), so
+this file imports without bpy (the engine tests and pytest's package collection
+import it too).
 """
 
-from . import settings, operators, panels
 
-_PACKAGES = (settings, operators, panels)
+def _packages():
+    from . import operators, panels, settings
+
+    return (settings, operators, panels)
 
 
 def register():
-    for package in _PACKAGES:
+    for package in _packages():
         package.register()
 
 
 def unregister():
-    for package in reversed(_PACKAGES):
+    for package in reversed(_packages()):
         package.unregister()

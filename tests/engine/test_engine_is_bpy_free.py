@@ -45,3 +45,24 @@ def test_importing_every_engine_module_loads_no_bpy():
         [sys.executable, "-c", IMPORT_ALL], cwd=ROOT, capture_output=True, text=True
     )
     assert result.returncode == 0, result.stderr
+
+
+ENGINE_TESTS_WITHOUT_BLENDER = f"""
+import sys
+class NoBlender:
+    def find_spec(self, name, path=None, target=None):
+        if name.partition(".")[0] in {sorted(BLENDER_MODULES)!r}:
+            raise ImportError(f"{{name}} is blocked: engine tests run without Blender")
+sys.meta_path.insert(0, NoBlender())
+import pytest
+sys.exit(pytest.main(["tests/engine", "-q", "-p", "no:cacheprovider",
+                      "--deselect", "tests/engine/test_engine_is_bpy_free.py::test_engine_tests_pass_without_blender"]))
+"""
+
+
+def test_engine_tests_pass_without_blender():
+    """The engine suite where bpy cannot be imported (pytest also imports the root __init__.py)."""
+    result = subprocess.run(
+        [sys.executable, "-c", ENGINE_TESTS_WITHOUT_BLENDER], cwd=ROOT, capture_output=True, text=True
+    )
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
