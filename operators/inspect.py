@@ -23,11 +23,11 @@ class FLAP_OT_inspect(ReadsCreature, bpy.types.Operator):
             return {"CANCELLED"}
         settings = context.scene.flap
         settings.inspection.clear()
-        for line in summary_lines(spec):
+        lines = summary_lines(spec)
+        for line in lines:
             settings.inspection.add().text = line
         settings.inspected_armature = armature.name
-        for line in summary_lines(spec)[1:]:
-            print(line)
-        level = {"WARNING"} if spec.warnings else {"INFO"}
-        self.report(level, headline(spec) + (f"; {len(spec.warnings)} warning(s)" if spec.warnings else ""))
+        for line in lines[1:]:  # the Info editor keeps them all; the status bar shows the last
+            self.report({"WARNING"} if line.startswith("Warning") else {"INFO"}, line)
+        self.report({"INFO"}, headline(spec))
         return {"FINISHED"}

@@ -38,8 +38,11 @@ def find_armature(context):
 
 
 def skinned_meshes(context, armature):
-    """Meshes of this scene deformed by the armature (an Armature modifier pointing at it)."""
-    return [obj for obj in context.scene.objects if obj.type == "MESH" and any(
+    """Meshes of this view layer deformed by the armature (an Armature modifier pointing at it).
+
+    Meshes in excluded collections are not evaluated by Blender, so they are not read either.
+    """
+    return [obj for obj in context.view_layer.objects if obj.type == "MESH" and any(
         m.type == "ARMATURE" and m.object == armature for m in obj.modifiers)]
 
 
@@ -62,14 +65,16 @@ def rest_pose(context, armature, meshes):
     do not tag them, and their evaluated copies would be stale.
     """
     previous = armature.data.pose_position
-    armature.data.pose_position = "REST"
+    if previous != "REST":
+        armature.data.pose_position = "REST"
     for obj in meshes:
         obj.update_tag(refresh={"DATA"})
     context.view_layer.update()
     try:
         yield context.evaluated_depsgraph_get()
     finally:
-        armature.data.pose_position = previous
+        if previous != "REST":
+            armature.data.pose_position = previous
         context.view_layer.update()
 
 

@@ -126,3 +126,14 @@ def test_the_rig_is_not_read_in_edit_mode():
         bpy.ops.flap.inspect()
     bpy.ops.object.mode_set(mode="OBJECT")
     assert counts() == before
+
+
+def test_a_mesh_in_an_excluded_collection_is_not_read():
+    _armature, mesh = creature()
+    hidden = bpy.data.collections.new("Hidden")
+    bpy.context.scene.collection.children.link(hidden)
+    for collection in list(mesh.users_collection):
+        collection.objects.unlink(mesh)
+    hidden.objects.link(mesh)
+    bpy.context.view_layer.layer_collection.children["Hidden"].exclude = True
+    refused("Armature 'FlapCreatureRig' has no skinned mesh")
