@@ -316,7 +316,7 @@ def test_edge_split_modifier_keeps_solids_solid():
     """The rig is read from the evaluated mesh: an Edge Split modifier (before the Armature
     modifier) splits the boxes' corners without changing their shape or weights."""
     creature = rigs.bird()
-    modifier = creature.meshes[0].modifiers.new("Split", "EDGE_SPLIT")
+    creature.meshes[0].modifiers.new("Split", "EDGE_SPLIT")
     creature.meshes[0].modifiers.move(1, 0)
     assert [m.type for m in creature.meshes[0].modifiers] == ["EDGE_SPLIT", "ARMATURE"]
     spec = spec_of()
