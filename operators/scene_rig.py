@@ -49,8 +49,8 @@ def skinned_meshes(context, armature):
 def _check_scale(armature):
     scale = np.array(armature.matrix_world.to_scale())
     if np.linalg.det(np.array(armature.matrix_world)[:3, :3]) < 0:
-        raise RigError(f"Armature '{armature.name}' has a negative scale {tuple(np.round(scale, 3))}: "
-                       "apply it first (Object ▸ Apply ▸ Scale)")
+        raise RigError(f"Armature '{armature.name}' is mirrored (a negative scale on it or a parent): "
+                       "apply the scale first (Object ▸ Apply ▸ Scale)")
     if scale.max() > scale.min() * (1 + 1e-4):
         raise RigError(f"Armature '{armature.name}' has a non-uniform scale {tuple(np.round(scale, 3))}: "
                        "rotating its bones would shear the mesh; apply the scale first "

@@ -83,13 +83,14 @@ def test_a_mesh_with_no_faces():
     refused("mesh 'FlapCreature' has no faces")
 
 
-@pytest.mark.parametrize("scale, match", [((-1.0, 1.0, 1.0), "negative scale"),
-                                          ((1.0, 1.0, 2.0), "non-uniform scale")])
+@pytest.mark.parametrize("scale, match", [
+    ((-1.0, 1.0, 1.0), r"is mirrored \(a negative scale on it or a parent\): apply the scale first"),
+    ((1.0, 1.0, 2.0), r"has a non-uniform scale \(1.0, 1.0, 2.0\): rotating its bones would shear the mesh"),
+])
 def test_armature_scale_that_would_break_the_bake(scale, match):
     armature, _mesh = creature()
     armature.scale = scale
-    refused(f"Armature 'FlapCreatureRig' has a {match} .*apply the scale first|Armature 'FlapCreatureRig' has a "
-            f"{match} .*apply it first")
+    refused(f"Armature 'FlapCreatureRig' {match}")
 
 
 def test_non_uniform_mesh_scale_is_applied_to_the_geometry():
