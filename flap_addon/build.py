@@ -87,7 +87,7 @@ def build_creature(rig: Rig, settings: BuildSettings = BuildSettings(),
     anchors = {role: _bone_head(rig, roles.roots[role]) for role in present if role != "body"}
     anchors["body"] = origin
 
-    bodies = tuple(_body(role, roles, pieces[role], properties[role], anchors, origin, rotation, settings)
+    bodies = tuple(_body(role, roles, pieces[role], properties[role], anchors, origin, rotation)
                    for role in present)
     joints, servos = _joints(bodies, settings)
     triangles = sum(b.surface.count for b in bodies)
@@ -125,7 +125,7 @@ def _split_meshes(rig: Rig, roles: RoleAssignment, warnings: list[str]) -> tuple
         corners = vertices[triangles]
         finite = np.isfinite(corners).all(axis=(1, 2))
         scale = np.ptp(vertices[np.isfinite(vertices).all(axis=1)], axis=0).max(initial=0.0)
-        doubled = np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
+        doubled = np.linalg.norm(mass_properties.area_vectors(corners), axis=1)
         valid = finite & (doubled > (1e-7 * scale) ** 2)
         degenerate += int(np.count_nonzero(~valid))
         triangles = triangles[valid]
@@ -208,13 +208,13 @@ def _bone_head(rig: Rig, name: str) -> np.ndarray:
     return np.asarray(next(b.head for b in rig.bones if b.name == name), float)
 
 
-def _body(role, roles, pieces, world, anchors, origin, rotation, settings) -> BodySpec:
+def _body(role, roles, pieces, world, anchors, origin, rotation) -> BodySpec:
     """One body in its own frame: origin at its joint (the torso: its centre of mass)."""
     body_origin = anchors[role]
     to_local = rotation.T
     vertices, faces, closed = _local_mesh(pieces, body_origin, to_local)
     corners = vertices[faces]
-    doubled = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    doubled = mass_properties.area_vectors(corners)
     areas = 0.5 * np.linalg.norm(doubled, axis=1)
     surface = DragSurface(centroids=corners.mean(axis=1), normals=doubled / (2 * areas[:, None]),
                           areas=areas, closed=closed)

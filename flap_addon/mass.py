@@ -128,6 +128,11 @@ def solid_properties(vertices: np.ndarray, triangles: np.ndarray, density: float
     return _properties_from_moments(volume, first_moment, second_moment, density, reference)
 
 
+def area_vectors(corners: np.ndarray) -> np.ndarray:
+    """(M, 3) per triangle: its normal times twice its area (corners (M, 3, 3), counter-clockwise)."""
+    return np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+
+
 def shell_properties(vertices, triangles, density, thickness) -> MassProperties:
     """Thin open surface (a wing membrane that is a single sheet) as a slab of the given
     thickness centred on it: mass from triangle areas, second moments from the exact
@@ -143,9 +148,8 @@ def shell_properties(vertices, triangles, density, thickness) -> MassProperties:
 
     reference = vertices[np.unique(triangles)].mean(axis=0)
     corners = (vertices - reference)[triangles]
-    areas = 0.5 * np.linalg.norm(
-        np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1
-    )
+    doubled_normals = area_vectors(corners)
+    areas = 0.5 * np.linalg.norm(doubled_normals, axis=1)
     area = areas.sum()
     if area <= 0.0:
         return MassProperties(mass=0.0, com=reference, inertia=np.zeros((3, 3)), volume=0.0)
@@ -154,8 +158,7 @@ def shell_properties(vertices, triangles, density, thickness) -> MassProperties:
     first_moment = areas @ corner_sums / 3.0
     second_moment = _weighted_second_moment(areas / 12.0, corners, corner_sums)
     thickness = float(thickness)
-    normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-    normals /= np.maximum(2.0 * areas, np.finfo(float).tiny)[:, None]
+    normals = doubled_normals / np.maximum(2.0 * areas, np.finfo(float).tiny)[:, None]
     through_thickness = np.einsum("t,ti,tj->ij", areas * thickness**3 / 12.0, normals, normals)
     return _properties_from_moments(
         area * thickness,
@@ -280,9 +283,7 @@ def _is_flat(total_volume, tetra_volumes, corners, largest_coordinate) -> bool:
     the volume by at most that times the surface area; summing the
     tetrahedra adds eps·Σ|Vᵢ|.
     """
-    surface_area = 0.5 * np.linalg.norm(
-        np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1
-    ).sum()
+    surface_area = 0.5 * np.linalg.norm(area_vectors(corners), axis=1).sum()
     round_off = np.finfo(float).eps * (largest_coordinate * surface_area + np.abs(tetra_volumes).sum())
     return abs(total_volume) <= _FLAT_SOLID_ROUND_OFF_FACTOR * round_off
 

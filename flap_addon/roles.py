@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import RigError
+from .mass import area_vectors
 from .rig import Rig
 
 ROLES = ("body", "head", "tail", "wing_left", "wing_right")
@@ -102,7 +103,6 @@ class _Tree:
             if parent is not None:
                 self.children[parent].append(name)
         self.midpoint = {name: (bones[name].head + bones[name].tail) / 2 for name in self.names}
-        self.head = {name: bones[name].head for name in self.names}
         self.depth: dict[str, int] = {}
         for name in self.names:
             depth, parent = 0, self.parent[name]
@@ -128,9 +128,9 @@ def skinned_area_by_bone(rig: Rig) -> tuple[dict[str, float], dict[str, np.ndarr
     for mesh in rig.meshes:
         if len(mesh.triangles) == 0 or len(mesh.weight_vertex) == 0:
             continue
-        dominant = _dominant_bone(mesh, len(rig.bones))
+        dominant = _dominant_bone(mesh)
         corners = mesh.vertices[mesh.triangles]
-        tri_area = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
+        tri_area = 0.5 * np.linalg.norm(area_vectors(corners), axis=1)
         tri_area = np.where(np.isfinite(tri_area), tri_area, 0.0)
         centroid = np.nan_to_num(corners.mean(axis=1))
         for corner in range(3):
@@ -148,7 +148,7 @@ def skinned_area_by_bone(rig: Rig) -> tuple[dict[str, float], dict[str, np.ndarr
     return area, centroid_by_bone
 
 
-def _dominant_bone(mesh, bone_count: int) -> np.ndarray:
+def _dominant_bone(mesh) -> np.ndarray:
     """(N,) index of the bone with the largest weight on each vertex, -1 where none."""
     order = np.lexsort((mesh.weight_value, mesh.weight_vertex))
     vertex, bone, value = mesh.weight_vertex[order], mesh.weight_bone[order], mesh.weight_value[order]
@@ -166,7 +166,6 @@ def detect_roles(rig: Rig, overrides: dict[str, str] | None = None) -> RoleAssig
     the role, whatever the names said (deeper overrides win over shallower).
     """
     tree = _Tree(rig)
-    area, centroid = skinned_area_by_bone(rig)
     role: dict[str, str] = {}
     found_by: dict[str, str] = {}
     for name in tree.top_down:
@@ -182,7 +181,7 @@ def detect_roles(rig: Rig, overrides: dict[str, str] | None = None) -> RoleAssig
         wing_method = "name"
     else:
         wing_method = "skinned area"
-        for chain in _wings_by_area(tree, role, area, centroid):
+        for chain in _wings_by_area(tree, role, *skinned_area_by_bone(rig)):
             for name in chain:
                 role[name] = "wing"
 
