@@ -14,7 +14,7 @@ class FLAP_OT_inspect(ReadsCreature, bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        from ..flap_addon.report import headline, summary_lines
+        from ..flap_addon.report import summary_lines
 
         try:
             armature, spec = creature_from_scene(context)
@@ -27,7 +27,8 @@ class FLAP_OT_inspect(ReadsCreature, bpy.types.Operator):
         for line in lines:
             settings.inspection.add().text = line
         settings.inspected_armature = armature.name
-        for line in lines[1:]:  # the Info editor keeps them all; the status bar shows the last
+        headline, *details = lines
+        for line in details:  # the Info editor keeps them all; the status bar shows the last
             self.report({"WARNING"} if line.startswith("Warning") else {"INFO"}, line)
-        self.report({"INFO"}, headline(spec))
+        self.report({"INFO"}, headline)
         return {"FINISHED"}
