@@ -28,6 +28,11 @@ class BuildSettings:
     motor_force_limit: float = 0.0  # N·m per wing servo; 0 = unlimited
     servo_frequency: float = 20.0  # Hz; kp = I·ω², kv = 2·ζ·I·ω from the wing's own inertia
     servo_damping_ratio: float = 0.25
+    # Rotor inertia on the wing joints, as a fraction of the wing's own moment. The
+    # torso's roll inertia is ~1% of a wing's, so without it the servo's relative mode
+    # rings far above 1/timestep and the explicit step blows up (measured: 15 of 40
+    # random controllers at 1/240 s). 0.3 puts that mode near 1/timestep at 20 Hz.
+    servo_armature: float = 0.3
     elastic_frequency: float = 10.0  # Hz, head and tail joints: stiff ("very slightly elastic")
     elastic_damping_ratio: float = 0.5
     elastic_range: float = math.radians(30.0)
@@ -42,7 +47,7 @@ class BuildSettings:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise SettingError(f"Setting '{name}' must be a positive number, not {value}")
-        for name in ("motor_force_limit", "servo_damping_ratio", "elastic_damping_ratio"):
+        for name in ("motor_force_limit", "servo_damping_ratio", "servo_armature", "elastic_damping_ratio"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise SettingError(f"Setting '{name}' must be zero or positive, not {value}")
@@ -266,7 +271,8 @@ def _joints(bodies, settings: BuildSettings):
                                       ("feather", feather_axis, settings.feather_range)):
                 name = f"{body.name}_{kind}"
                 moment = _moment_about_axis(body, axis)
-                joints.append(JointSpec(name, body.name, kind, axis, (-limit, limit)))
+                joints.append(JointSpec(name, body.name, kind, axis, (-limit, limit),
+                                        armature=settings.servo_armature * moment))
                 servos.append(ServoSpec(name, name, kp=moment * omega**2,
                                         kv=2 * settings.servo_damping_ratio * moment * omega,
                                         force_limit=settings.motor_force_limit))

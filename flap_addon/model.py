@@ -3,7 +3,8 @@
 The torso floats on a free joint; head and tail hang on stiff elastic hinges;
 each wing has a flapping and a feathering hinge driven by position servos.
 Bodies carry their inertia explicitly; their meshes are visual only (no
-collisions: flat wing sheets would break MuJoCo's convex hulls).
+collisions: flat wing sheets would break MuJoCo's convex hulls). A site at each
+body's centre of mass carries a velocimeter and a gyro: the twist the drag needs.
 """
 
 from pathlib import Path
@@ -39,6 +40,12 @@ def build_mjspec(spec: CreatureSpec, position=(0.0, 0.0, 0.0), timestep: float =
         if body.parent is None:
             node.add_freejoint(name=ROOT_JOINT)
         parents[body.name] = node
+        # The drag needs each body's own twist at its centre of mass, in its own axes.
+        node.add_site(name=f"{body.name}_com", pos=body.com)
+        model.add_sensor(name=f"{body.name}_velocity", type=mujoco.mjtSensor.mjSENS_VELOCIMETER,
+                         objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"{body.name}_com")
+        model.add_sensor(name=f"{body.name}_spin", type=mujoco.mjtSensor.mjSENS_GYRO,
+                         objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"{body.name}_com")
         if len(body.faces):
             mesh = model.add_mesh(name=f"{body.name}_surface", uservert=body.vertices.ravel(),
                                   userface=body.faces.ravel())

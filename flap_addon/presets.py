@@ -1,13 +1,58 @@
-"""Named settings in `presets/*.json`, shared by the command line and the Blender panel."""
+"""Named settings in `presets/*.json`, shared by the command line and the Blender panel.
+
+A preset has three sections, each a settings class of its own: "creature"
+(BuildSettings: how the rig becomes bodies and servos), "flight" (FlightSettings:
+physics and task) and "evolution" (EvolutionSettings: the genetic algorithm).
+A missing key keeps its default; an unknown one is refused by name.
+"""
 
 import json
-from dataclasses import fields
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 from .build import BuildSettings
 from .errors import SettingError
+from .flight import FlightSettings
+from .ga import EvolutionSettings
 
 PRESETS_DIR = Path(__file__).resolve().parent.parent / "presets"
+_SECTIONS = {"creature": BuildSettings, "flight": FlightSettings, "evolution": EvolutionSettings}
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Everything a run needs besides the creature and the seed."""
+
+    creature: BuildSettings = field(default_factory=BuildSettings)
+    flight: FlightSettings = field(default_factory=FlightSettings)
+    evolution: EvolutionSettings = field(default_factory=EvolutionSettings)
+
+    def to_dict(self) -> dict:
+        return {name: asdict(getattr(self, name)) for name in _SECTIONS}
+
+    @classmethod
+    def from_dict(cls, values: dict) -> "Settings":
+        unknown = sorted(set(values) - set(_SECTIONS) - {"description"})
+        if unknown:
+            raise SettingError(f"Unknown preset section(s): {', '.join(unknown)}")
+        return cls(**{name: _section(name, kind, values.get(name, {})) for name, kind in _SECTIONS.items()})
+
+    def replace(self, section: str, **changes) -> "Settings":
+        """A copy with some settings of one section changed (validated)."""
+        merged = {**asdict(getattr(self, section)), **changes}
+        return Settings(**{**{name: getattr(self, name) for name in _SECTIONS},
+                           section: _section(section, _SECTIONS[section], merged)})
+
+
+def _section(name: str, kind, values: dict):
+    known = {f.name for f in fields(kind)}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise SettingError(f"Unknown {name} setting(s) in preset: {', '.join(unknown)}")
+    values = {key: tuple(value) if isinstance(value, list) else value for key, value in values.items()}
+    settings = kind(**values)
+    settings.validate()
+    return settings
 
 
 def available() -> list[str]:
@@ -24,13 +69,10 @@ def load(name: str) -> dict:
         raise SettingError(f"Preset '{name}' ({path}) is not valid JSON: {error}") from error
 
 
+def settings(name: str) -> Settings:
+    return Settings.from_dict(load(name))
+
+
 def build_settings(preset: dict) -> BuildSettings:
-    """The preset's "creature" section as BuildSettings; unknown keys are refused by name."""
-    creature = preset.get("creature", {})
-    known = {f.name for f in fields(BuildSettings)}
-    unknown = sorted(set(creature) - known)
-    if unknown:
-        raise SettingError(f"Unknown creature setting(s) in preset: {', '.join(unknown)}")
-    settings = BuildSettings(**creature)
-    settings.validate()
-    return settings
+    """The preset's "creature" section as BuildSettings."""
+    return _section("creature", BuildSettings, preset.get("creature", {}))

@@ -1,0 +1,77 @@
+"""`python -m flap_addon evolve|replay|bench`: the engine without Blender."""
+
+import argparse
+import sys
+from pathlib import Path
+
+from . import presets
+from .errors import FlapError
+from .evolution import EvolutionRun, builtin_creature
+from .flight import DRAG_RULES
+from .spec import CreatureSpec
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m flap_addon", description=__doc__)
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    evolve = commands.add_parser("evolve", help="evolve a wing controller, one line per generation")
+    evolve.add_argument("--preset", default="paper", help=f"settings file in presets/ ({', '.join(presets.available())})")
+    evolve.add_argument("--generations", type=int, required=True, help="generations in all (with --resume: "
+                        "the total to reach)")
+    evolve.add_argument("--seed", type=int, default=0)
+    evolve.add_argument("--out", type=Path, required=True, help="run directory")
+    evolve.add_argument("--creature", type=Path, help="creature spec (.creature.npz from Export MuJoCo); "
+                        "default: the built-in paper creature")
+    evolve.add_argument("--resume", action="store_true", help="continue the run in --out exactly")
+    evolve.add_argument("--threads", type=int, default=0, help="simulation threads (0: all CPUs); "
+                        "results do not depend on it")
+
+    replay = commands.add_parser("replay", help="re-fly a run's champion and write a trace")
+    replay.add_argument("run", type=Path, help="run directory written by evolve")
+    replay.add_argument("--out", type=Path, required=True, help="trace CSV to write")
+    replay.add_argument("--drag", choices=DRAG_RULES, help="drag rule (default: the run's)")
+    replay.add_argument("--cd", type=float, help="drag coefficient (default: the run's)")
+
+    bench = commands.add_parser("bench", help="time a generation against bare MuJoCo stepping")
+    bench.add_argument("--quick", action="store_true", help="fewer repeats and sizes (a smoke run)")
+
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "evolve":
+            return _evolve(args)
+        if args.command == "replay":
+            return _replay(args)
+        from .bench import run_bench
+        run_bench(quick=args.quick)
+        return 0
+    except FlapError as error:
+        print(f"flap: {error}", file=sys.stderr)
+        return 2
+
+
+def _evolve(args) -> int:
+    if args.resume:
+        run = EvolutionRun.resume(args.out, threads=args.threads)
+        print(f"Resuming {args.out} at generation {run.generation} (seed {run.seed})", flush=True)
+    else:
+        settings = presets.settings(args.preset)
+        spec = CreatureSpec.load(args.creature) if args.creature else builtin_creature(settings)
+        run = EvolutionRun.start(args.out, spec, settings, args.seed, threads=args.threads)
+        print(f"Evolving '{spec.name}' ({spec.triangle_count} triangles) with preset '{args.preset}', "
+              f"seed {args.seed}, into {args.out}", flush=True)
+    while run.generation < args.generations:
+        print(run.step().line(), flush=True)
+    champion = run.champion
+    if champion is not None:
+        print(f"Champion: fitness {champion['fitness']:.1f} from generation {champion['generation']}; "
+              f"{args.out / 'champion.json'}", flush=True)
+    return 0
+
+
+def _replay(args) -> int:
+    from .replay import describe, replay, write_trace
+    champion, evaluation = replay(args.run, drag=args.drag, drag_coefficient=args.cd)
+    write_trace(evaluation, args.out)
+    print(f"Replayed {args.run}: {describe(champion, evaluation)}; trace in {args.out}")
+    return 0

@@ -1,0 +1,115 @@
+"""Per-triangle quasi-steady drag (PAPER.md), as linear algebra in body frames.
+
+Each triangle with centroid r (relative to its body's centre of mass) and unit
+normal n has normal velocity v_n = [n, r×n] · [v, ω]. Stacking those rows gives a
+fixed matrix J, so for a whole batch of creatures
+
+    t = J · twist,   f = -½·ρ·Cd·A ⊙ t|t|,   wrench = Jᵀ · f
+
+with the force along each normal, against its motion, and the torque about the
+body's centre of mass. `NumpyDrag` is the reference implementation behind the
+`wrenches(twists)` interface; a compiled one can replace it and be checked
+against it and against `reference_wrenches`, the slow world-frame loop.
+
+Replaying one creature must reproduce what it did among forty, so the batch
+never changes the arithmetic: BLAS sums in an order that depends on a matrix's
+shape, hence creatures are multiplied in blocks of a fixed number of rows.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .spec import BodySpec
+
+BLOCK_ROWS = 8  # creatures per matrix product: fixes the summation order
+
+
+@dataclass(frozen=True)
+class DragSurfaces:
+    """The drag triangles (or panels) of one creature, every body's in one table."""
+
+    jacobian: np.ndarray  # (T, 6): rows [n, (r - com) × n] in the body frame
+    coefficient: np.ndarray  # (T,): ½·ρ·Cd·A
+    body_index: np.ndarray  # (T,): which body (index into the creature's bodies)
+    body_count: int
+
+    @classmethod
+    def from_bodies(cls, bodies: tuple[BodySpec, ...], air_density: float, drag_coefficient: float,
+                    surfaces=None) -> "DragSurfaces":
+        """`surfaces` replaces each body's own triangles (e.g. merged panels)."""
+        rows, coefficients, owners = [], [], []
+        for index, body in enumerate(bodies):
+            surface = body.surface if surfaces is None else surfaces[index]
+            lever = surface.centroids - body.com
+            rows.append(np.hstack([surface.normals, np.cross(lever, surface.normals)]))
+            coefficients.append(0.5 * air_density * drag_coefficient * surface.areas)
+            owners.append(np.full(surface.count, index))
+        return cls(np.vstack(rows), np.concatenate(coefficients), np.concatenate(owners), len(bodies))
+
+    @property
+    def count(self) -> int:
+        return len(self.coefficient)
+
+
+class NumpyDrag:
+    """Body-frame drag wrenches of a batch of creatures from their body twists."""
+
+    def __init__(self, surfaces: DragSurfaces, capacity: int):
+        width = 6 * surfaces.body_count
+        # Block-diagonal J: a triangle's row sees only its own body's twist. The zeros
+        # add nothing (exactly), so each product is the same sum as per body.
+        self._block = np.zeros((width, surfaces.count))
+        for column, body in enumerate(surfaces.body_index):
+            self._block[6 * body:6 * body + 6, column] = surfaces.jacobian[column]
+        self._block_transposed = np.ascontiguousarray(self._block.T)
+        self._negative_coefficient = -surfaces.coefficient
+        blocks = -(-capacity // BLOCK_ROWS)
+        self._twists = np.zeros((blocks, BLOCK_ROWS, width))
+        self._normal_speed = np.empty((blocks, BLOCK_ROWS, surfaces.count))
+        self._force = np.empty_like(self._normal_speed)
+        self._wrenches = np.empty((blocks, BLOCK_ROWS, width))
+        self.capacity = blocks * BLOCK_ROWS
+        self.body_count = surfaces.body_count
+
+    def wrenches(self, twists: np.ndarray) -> np.ndarray:
+        """(n, bodies, 6) twists [v, ω] at each body's centre of mass, body frame ->
+        (n, bodies, 6) wrenches [force, torque about the centre of mass], body frame.
+
+        The result is a view into a buffer that the next call overwrites.
+        """
+        count = len(twists)
+        blocks = -(-count // BLOCK_ROWS)
+        flat = self._twists.reshape(-1, self._twists.shape[-1])
+        flat[:count] = twists.reshape(count, -1)
+        flat[count:blocks * BLOCK_ROWS] = 0.0
+        speed, force, wrench = (self._normal_speed[:blocks], self._force[:blocks], self._wrenches[:blocks])
+        np.matmul(self._twists[:blocks], self._block, out=speed)
+        np.abs(speed, out=force)
+        np.multiply(force, speed, out=force)
+        np.multiply(force, self._negative_coefficient, out=force)
+        np.matmul(force, self._block_transposed, out=wrench)
+        return wrench.reshape(-1, self.body_count, 6)[:count]
+
+
+def reference_wrenches(bodies: tuple[BodySpec, ...], air_density: float, drag_coefficient: float,
+                       positions, rotations, linear, angular) -> np.ndarray:
+    """The slow, obvious world-frame version, one triangle at a time, for tests.
+
+    positions: each body's origin (world), rotations its axes (world, 3×3), linear the
+    velocity of its centre of mass and angular its angular velocity (world).
+    Returns (bodies, 6) world wrenches [force, torque about the centre of mass].
+    """
+    result = np.zeros((len(bodies), 6))
+    for index, body in enumerate(bodies):
+        rotation = np.asarray(rotations[index])
+        com = positions[index] + rotation @ body.com
+        for centroid, normal, area in zip(body.surface.centroids, body.surface.normals, body.surface.areas):
+            point = positions[index] + rotation @ centroid
+            world_normal = rotation @ normal
+            velocity = linear[index] + np.cross(angular[index], point - com)
+            normal_speed = float(world_normal @ velocity)
+            force = -0.5 * air_density * drag_coefficient * area * normal_speed * abs(normal_speed) * world_normal
+            result[index, :3] += force
+            result[index, 3:] += np.cross(point - com, force)
+    return result

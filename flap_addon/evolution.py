@@ -1,0 +1,181 @@
+"""An evolution run on disk: generations, history, champion and exact resume.
+
+A run directory holds the creature it evolves (`creature.npz`), `history.csv`
+(one row a generation), `champion.json` (the best genome so far with its
+settings and fitness) and `checkpoint.npz` (the GA's whole state). Every file
+is replaced atomically after each generation, so an interrupted run resumes
+from its last finished generation and produces the history an unbroken run
+would have produced (the `seconds` column aside, which is wall time).
+"""
+
+import csv
+import io
+import json
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from . import controller
+from .build import build_creature
+from .errors import SettingError
+from .ga import RealCodedGA
+from .paper_creature import paper_rig
+from .presets import Settings
+from .simulator import FlightSimulator
+from .spec import CreatureSpec
+
+CHECKPOINT_FORMAT = "flap-checkpoint"
+CHECKPOINT_VERSION = 1
+HISTORY_COLUMNS = ("generation", "best", "mean", "worst", "seconds", "failures", "airborne", "closest")
+_MANIFEST = Path(__file__).resolve().parent.parent / "blender_manifest.toml"
+
+
+def versions() -> dict:
+    """The versions a result depends on, recorded with it."""
+    flap = "unknown"
+    if _MANIFEST.is_file():
+        import tomllib
+        flap = tomllib.loads(_MANIFEST.read_text(encoding="utf-8")).get("version", flap)
+    return {"flap": flap, "mujoco": mujoco.__version__, "numpy": np.__version__}
+
+
+def builtin_creature(settings: Settings) -> CreatureSpec:
+    """The paper creature, from the same geometry as `flap.add_creature`."""
+    return build_creature(paper_rig(), settings.creature)
+
+
+@dataclass(frozen=True)
+class GenerationStats:
+    generation: int
+    best: float
+    mean: float
+    worst: float
+    seconds: float
+    failures: int
+    airborne: int  # creatures flown this generation that stayed up the whole duration
+    closest: float  # smallest head-to-target distance of those, m
+
+    def line(self) -> str:
+        return (f"generation {self.generation:5d}  best {self.best:10.1f}  mean {self.mean:10.1f}  "
+                f"worst {self.worst:10.1f}  {self.seconds:6.2f} s  failures {self.failures}")
+
+
+class EvolutionRun:
+    """One seed's evolution in one directory."""
+
+    def __init__(self, directory, spec: CreatureSpec, settings: Settings, seed: int, threads: int = 0):
+        self.directory = Path(directory)
+        self.spec, self.settings, self.seed = spec, settings, seed
+        genes = controller.genome_length(settings.flight.hidden_units)
+        self.ga = RealCodedGA(settings.evolution, genes, seed)
+        self.history: list[GenerationStats] = []
+        self.champion: dict | None = None
+        self.simulator = FlightSimulator(spec, settings.flight, settings.evolution.population, threads)
+
+    @classmethod
+    def start(cls, directory, spec: CreatureSpec, settings: Settings, seed: int, threads: int = 0):
+        directory = Path(directory)
+        if (directory / "checkpoint.npz").exists():
+            raise SettingError(f"'{directory}' already holds a run: pass --resume to continue it, "
+                               "or choose another --out")
+        directory.mkdir(parents=True, exist_ok=True)
+        spec.save(directory / "creature.npz")
+        return cls(directory, spec, settings, seed, threads)
+
+    @classmethod
+    def resume(cls, directory, threads: int = 0) -> "EvolutionRun":
+        directory = Path(directory)
+        path = directory / "checkpoint.npz"
+        if not path.is_file():
+            raise SettingError(f"No run to resume in '{directory}' (no checkpoint.npz)")
+        with np.load(path, allow_pickle=False) as data:
+            header = json.loads(str(data["header"]))
+            population, fitness = data["population"], data["fitness"]
+            champion_genome = data["champion_genome"] if "champion_genome" in data.files else None
+        if header.get("format") != CHECKPOINT_FORMAT or header.get("version") != CHECKPOINT_VERSION:
+            raise SettingError(f"'{path}' is not a Flap checkpoint of version {CHECKPOINT_VERSION}")
+        settings = Settings.from_dict(header["settings"])
+        run = cls(directory, CreatureSpec.load(directory / "creature.npz"), settings, header["seed"], threads)
+        run.ga = RealCodedGA.from_state(settings.evolution, {**header["ga"], "population": population,
+                                                             "fitness": fitness})
+        run.history = [GenerationStats(**row) for row in header["history"]]
+        run.champion = header["champion"]
+        if run.champion is not None:
+            run.champion["genome"] = champion_genome
+        return run
+
+    @property
+    def generation(self) -> int:
+        return self.ga.generation
+
+    def step(self) -> GenerationStats:
+        """Evaluate one generation, breed the next, and save everything."""
+        began = time.perf_counter()
+        evaluated = np.flatnonzero(np.isnan(self.ga.fitness))
+        evaluation = self.simulator.evaluate(self.ga.ask())
+        generation = self.ga.generation
+        genomes, fitness = self.ga.tell(evaluation.fitness)
+        finite = fitness[np.isfinite(fitness)]
+        best = int(np.argmax(fitness))
+        if self.champion is None or fitness[best] > self.champion["fitness"]:
+            flown = int(np.searchsorted(evaluated, best))  # a new best was flown just now
+            self.champion = {"genome": genomes[best].copy(), "fitness": float(fitness[best]),
+                             "generation": generation, "airborne": bool(evaluation.airborne[flown]),
+                             "closest": float(evaluation.closest[flown])}
+        stats = GenerationStats(
+            generation=generation, best=float(fitness[best]),
+            mean=float(finite.mean()) if len(finite) else float("nan"),
+            worst=float(finite.min()) if len(finite) else float("nan"),
+            seconds=time.perf_counter() - began, failures=int(evaluation.failed.sum()),
+            airborne=int(evaluation.airborne.sum()), closest=float(evaluation.closest.min()))
+        self.history.append(stats)
+        self.save()
+        return stats
+
+    def save(self) -> None:
+        state = self.ga.state()
+        champion = None if self.champion is None else {k: v for k, v in self.champion.items() if k != "genome"}
+        header = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, "seed": self.seed,
+                  "settings": self.settings.to_dict(), "versions": versions(),
+                  "ga": {"generation": state["generation"], "rng": state["rng"]},
+                  "history": [stats.__dict__ for stats in self.history], "champion": champion}
+        arrays = {"header": np.array(json.dumps(header)), "population": state["population"],
+                  "fitness": state["fitness"]}
+        if self.champion is not None:
+            arrays["champion_genome"] = self.champion["genome"]
+        _write_atomically(self.directory / "checkpoint.npz", lambda stream: np.savez(stream, **arrays))
+        _write_atomically(self.directory / "history.csv", lambda stream: stream.write(self.history_csv().encode()))
+        if self.champion is not None:
+            _write_atomically(self.directory / "champion.json",
+                              lambda stream: stream.write(json.dumps(self.champion_record(), indent=1).encode()))
+
+    def history_csv(self) -> str:
+        text = io.StringIO()
+        writer = csv.writer(text, lineterminator="\n")
+        writer.writerow(HISTORY_COLUMNS)
+        for stats in self.history:
+            writer.writerow([getattr(stats, column) if column in ("generation", "failures", "airborne")
+                             else repr(getattr(stats, column)) for column in HISTORY_COLUMNS])
+        return text.getvalue()
+
+    def champion_record(self) -> dict:
+        """champion.json: enough to replay the champion anywhere (floats round-trip exactly)."""
+        return {"format": "flap-champion", "version": 1, "creature": self.spec.name, "seed": self.seed,
+                "generation": self.champion["generation"], "fitness": self.champion["fitness"],
+                "airborne": self.champion["airborne"], "closest": self.champion["closest"],
+                "genome": [float(x) for x in self.champion["genome"]], "settings": self.settings.to_dict(),
+                "versions": versions()}
+
+
+def _write_atomically(path: Path, write) -> None:
+    """Write beside the file, flush to disk, then rename over it: never half a file."""
+    temporary = path.with_name(path.name + ".partial")
+    with open(temporary, "wb") as stream:
+        write(stream)
+        stream.flush()
+        os.fsync(stream.fileno())
+    temporary.replace(path)

@@ -1,0 +1,67 @@
+"""The flight task and its physics: time steps, air, start, target, controller scale.
+
+Defaults are the study's values (PAPER.md); every number is a setting so that a
+preset file can change it.
+"""
+
+import math
+from dataclasses import dataclass
+
+from .errors import SettingError
+
+DRAG_RULES = ("substep", "held")
+
+
+@dataclass(frozen=True)
+class FlightSettings:
+    control_step: float = 1 / 60  # s, one network evaluation and one fitness term
+    substeps: int = 4  # physics steps per control step (1/240 s)
+    gravity: float = 9.8  # m/s²
+    air_density: float = 1.28  # kg/m³
+    drag_coefficient: float = 1.1  # Cd of every triangle
+    # "substep": drag recomputed every physics step; "held": once per control step (the study)
+    drag: str = "substep"
+    duration: float = 20.0  # s, at most
+    start: tuple[float, float, float] = (0.0, 0.0, 20.0)  # head position, Blender frame (z up)
+    target: tuple[float, float, float] = (40.0, 40.0, 40.0)
+    floor: float = 10.0  # m; the evaluation ends when the head is this low
+    flap_amplitude: float = 4 * math.pi / 9  # rad, eq. (5)-(6)
+    feather_amplitude: float = 2 * math.pi / 9  # rad, eq. (7)-(8)
+    hidden_units: int = 20
+    # Degrees: neighbouring triangles whose normals differ by less are merged into one
+    # drag panel (0 = exact, one panel per triangle); for dense artist meshes.
+    drag_merge_angle: float = 0.0
+
+    def validate(self) -> None:
+        positive = ("control_step", "duration", "air_density", "drag_coefficient", "flap_amplitude",
+                    "feather_amplitude")
+        for name in positive:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise SettingError(f"Setting '{name}' must be a positive number, not {value}")
+        for name in ("gravity", "drag_merge_angle"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise SettingError(f"Setting '{name}' must be zero or positive, not {value}")
+        for name in ("substeps", "hidden_units"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and value >= 1):
+                raise SettingError(f"Setting '{name}' must be a whole number of at least 1, not {value}")
+        if self.drag not in DRAG_RULES:
+            raise SettingError(f"Setting 'drag' must be one of {', '.join(DRAG_RULES)}, not '{self.drag}'")
+        for name in ("start", "target"):
+            point = getattr(self, name)
+            if len(point) != 3 or not all(math.isfinite(x) for x in point):
+                raise SettingError(f"Setting '{name}' must be three finite numbers (x, y, z), not {point}")
+        if not math.isfinite(self.floor):
+            raise SettingError(f"Setting 'floor' must be a finite height, not {self.floor}")
+        if self.start[2] <= self.floor:
+            raise SettingError(f"The start height {self.start[2]} m must be above the floor ({self.floor} m)")
+
+    @property
+    def timestep(self) -> float:
+        return self.control_step / self.substeps
+
+    @property
+    def control_steps(self) -> int:
+        return int(round(self.duration / self.control_step))

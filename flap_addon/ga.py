@@ -1,0 +1,126 @@
+"""The real-coded genetic algorithm (PAPER.md), as ask/tell with serialisable state.
+
+Each generation keeps the best `elites` unchanged and fills the rest with
+children of tournament-selected parents: blend crossover BLX-α, then Gaussian
+mutation of each gene with a small probability. A failed evaluation scores -inf
+and so never wins a tournament. All randomness comes from the GA's own
+`numpy.random.Generator`, whose state is part of the saved state.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import SettingError
+
+FAILED = -math.inf
+
+
+@dataclass(frozen=True)
+class EvolutionSettings:
+    population: int = 40
+    elites: int = 2  # carried over unchanged
+    tournament_size: int = 2
+    blx_alpha: float = 0.5
+    mutation_probability: float = 0.01  # per gene
+    mutation_scale: float = 0.5  # standard deviation of a mutation
+    initial_range: float = 3.0  # genes start uniform in ±this (DESIGN.md: it decides take-off)
+    reevaluate_elites: bool = False  # evaluation is deterministic, so by default they keep their score
+
+    def validate(self) -> None:
+        if not (isinstance(self.population, int) and self.population >= 2):
+            raise SettingError(f"Setting 'population' must be a whole number of at least 2, not {self.population}")
+        if not (isinstance(self.elites, int) and 0 <= self.elites < self.population):
+            raise SettingError(f"Setting 'elites' must be a whole number from 0 to population - 1, not {self.elites}")
+        if not (isinstance(self.tournament_size, int) and 1 <= self.tournament_size <= self.population):
+            raise SettingError(f"Setting 'tournament_size' must be from 1 to the population, "
+                               f"not {self.tournament_size}")
+        for name in ("blx_alpha", "mutation_scale"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                raise SettingError(f"Setting '{name}' must be zero or positive, not {getattr(self, name)}")
+        if not 0 <= self.mutation_probability <= 1:
+            raise SettingError(f"Setting 'mutation_probability' must be from 0 to 1, not {self.mutation_probability}")
+        if not (math.isfinite(self.initial_range) and self.initial_range > 0):
+            raise SettingError(f"Setting 'initial_range' must be a positive number, not {self.initial_range}")
+
+
+class RealCodedGA:
+    """ask() gives the genomes to evaluate; tell() their fitness, in the same order."""
+
+    def __init__(self, settings: EvolutionSettings, genes: int, seed: int):
+        settings.validate()
+        self.settings = settings
+        self.rng = np.random.default_rng(seed)
+        self.generation = 0
+        self.population = self.rng.uniform(-settings.initial_range, settings.initial_range,
+                                           (settings.population, genes))
+        self.fitness = np.full(settings.population, np.nan)  # nan: not evaluated yet
+
+    def ask(self) -> np.ndarray:
+        """The members of the current population that need an evaluation."""
+        return self.population[self._pending()]
+
+    def tell(self, fitness) -> tuple[np.ndarray, np.ndarray]:
+        """Score the asked genomes and breed the next population.
+
+        Returns the generation just scored: its genomes and their fitness.
+        """
+        pending = self._pending()
+        fitness = np.asarray(fitness, dtype=float)
+        if fitness.shape != (pending.sum(),):
+            raise ValueError(f"tell() needs {pending.sum()} fitness values, got {fitness.shape}")
+        self.fitness[pending] = np.where(np.isnan(fitness), FAILED, fitness)
+        scored = (self.population.copy(), self.fitness.copy())
+        self._breed()
+        return scored
+
+    def _pending(self) -> np.ndarray:
+        return np.isnan(self.fitness)
+
+    def _breed(self) -> None:
+        settings = self.settings
+        order = np.argsort(-self.fitness, kind="stable")
+        elites = self.population[order[:settings.elites]]
+        children = settings.population - settings.elites
+        mothers = self.population[self._tournament(children)]
+        fathers = self.population[self._tournament(children)]
+        offspring = blend_crossover(mothers, fathers, settings.blx_alpha, self.rng)
+        offspring = gaussian_mutation(offspring, settings.mutation_probability, settings.mutation_scale, self.rng)
+        kept = np.full(settings.elites, np.nan) if settings.reevaluate_elites else self.fitness[order[:settings.elites]]
+        self.population = np.vstack([elites, offspring])
+        self.fitness = np.concatenate([kept, np.full(children, np.nan)])
+        self.generation += 1
+
+    def _tournament(self, count: int) -> np.ndarray:
+        """Indices of `count` winners, each the fittest of tournament_size drawn at random."""
+        entrants = self.rng.integers(0, self.settings.population, (count, self.settings.tournament_size))
+        return entrants[np.arange(count), np.argmax(self.fitness[entrants], axis=1)]
+
+    def state(self) -> dict:
+        """Everything needed to continue exactly: arrays and JSON-ready values."""
+        return {"generation": self.generation, "population": self.population.copy(),
+                "fitness": self.fitness.copy(), "rng": self.rng.bit_generator.state}
+
+    @classmethod
+    def from_state(cls, settings: EvolutionSettings, state: dict) -> "RealCodedGA":
+        ga = cls.__new__(cls)
+        ga.settings = settings
+        ga.rng = np.random.default_rng()
+        ga.rng.bit_generator.state = state["rng"]
+        ga.generation = int(state["generation"])
+        ga.population = np.array(state["population"], dtype=float)
+        ga.fitness = np.array(state["fitness"], dtype=float)
+        return ga
+
+
+def blend_crossover(mothers: np.ndarray, fathers: np.ndarray, alpha: float, rng: np.random.Generator):
+    """BLX-α: each gene uniform on the parents' interval widened by α of its length each side."""
+    low, high = np.minimum(mothers, fathers), np.maximum(mothers, fathers)
+    reach = alpha * (high - low)
+    return rng.uniform(low - reach, high + reach)
+
+
+def gaussian_mutation(genomes: np.ndarray, probability: float, scale: float, rng: np.random.Generator):
+    mutated = rng.random(genomes.shape) < probability
+    return genomes + mutated * rng.normal(0.0, scale, genomes.shape)
