@@ -33,13 +33,12 @@ class FlightSettings:
     drag_merge_angle: float = 0.0
 
     def validate(self) -> None:
-        positive = ("control_step", "duration", "air_density", "drag_coefficient", "flap_amplitude",
-                    "feather_amplitude")
+        positive = ("control_step", "duration", "flap_amplitude", "feather_amplitude")
         for name in positive:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise SettingError(f"Setting '{name}' must be a positive number, not {value}")
-        for name in ("gravity", "drag_merge_angle"):
+        for name in ("gravity", "air_density", "drag_coefficient", "drag_merge_angle"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise SettingError(f"Setting '{name}' must be zero or positive, not {value}")

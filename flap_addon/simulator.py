@@ -1,36 +1,27 @@
 """Fly a batch of genomes on `mujoco.batch`: controller, drag, fitness, deaths.
 
-One persistent batch holds a simulation per creature. Every control step the
-networks set the servo targets; the drag wrenches go into `xfrc_applied` every
-physics substep ("substep") or once per control step ("held"); then the fitness
-term of eq. (10) is added. Creatures whose head falls to the floor stop costing
+Every control step the networks set the servo targets, the creatures fly one
+control step in an `AeroBatch` (physics and drag), and the fitness term of
+eq. (10) is added. Creatures whose head falls to the floor stop costing
 time. A state MuJoCo had to reset (its warning counters rise), a non-finite
 state or a non-finite control marks the creature failed: it scores worst and
 stops, and the run goes on.
 """
 
-from collections import deque
 from dataclasses import dataclass
 
-import mujoco
-import mujoco.batch
 import numpy as np
 
 from . import controller
-from .drag import DragSurfaces, NumpyDrag
+from .aero_batch import AeroBatch
+from .drag import DragSurfaces
 from .flight import FlightSettings
 from .ga import FAILED
-from .model import build_mjspec
 from .spec import CreatureSpec
 
 WINGS = {"right_flap": "wing_right_flap", "left_flap": "wing_left_flap",
          "right_feather": "wing_right_feather", "left_feather": "wing_left_feather"}
-_VELOCITY_STAGE = int(mujoco.mjtStage.mjSTAGE_VEL)
 TRACE_FIELDS = ("time", "head", "com", "orientation", "target_angles", "angles", "fitness")
-# MuJoCo's own messages about unstable simulations, newest last. Each one is also
-# counted in the simulation's warning counters, which is how a death is detected;
-# kept here instead of being printed and appended to MUJOCO_LOG.TXT in the cwd.
-RECENT_MUJOCO_WARNINGS: deque[str] = deque(maxlen=20)
 
 
 @dataclass
@@ -57,36 +48,28 @@ def head_body(spec: CreatureSpec) -> str:
 
 
 class FlightSimulator:
-    """A creature's MuJoCo model, batched for `capacity` creatures at once."""
+    """Evaluates genomes on a creature, up to `capacity` at once."""
 
     def __init__(self, spec: CreatureSpec, flight: FlightSettings, capacity: int, threads: int = 0,
                  drag_surfaces: DragSurfaces | None = None):
-        flight.validate()
-        mujoco.set_mju_user_warning(RECENT_MUJOCO_WARNINGS.append)
         missing = [joint for joint in WINGS.values() if joint not in {s.joint for s in spec.servos}]
         if missing:
             raise ValueError(f"Creature '{spec.name}' has no servo on {', '.join(missing)}")
         self.spec, self.flight, self.capacity = spec, flight, capacity
         head = spec.body(head_body(spec))
         start_offset = np.asarray(flight.start, float) - spec.in_creature_frame(head, head.com)
-        self.model = build_mjspec(spec, position=start_offset, timestep=flight.timestep,
-                                  gravity=flight.gravity).compile()
-        self.batch = mujoco.batch.Batch(self.model, capacity, threads, persistent=True)
-        self.surfaces = drag_surfaces or DragSurfaces.from_bodies(spec.bodies, flight.air_density,
-                                                                 flight.drag_coefficient)
-        self.drag = NumpyDrag(self.surfaces, capacity)
-        self._bodies = np.array([self.model.body(b.name).id for b in spec.bodies])
-        self._head = self.model.body(head.name).id
-        self._torso = self.model.body("body").id
-        self._servo_columns = np.array([self.model.actuator(WINGS[name]).id for name in controller.TARGET_NAMES])
-        self._angle_columns = np.array([self.model.jnt_qposadr[self.model.joint(WINGS[name]).id]
+        self.air = AeroBatch(spec, flight, capacity, start_offset, threads, drag_surfaces)
+        model = self.air.model
+        self._head = model.body(head.name).id
+        self._torso = model.body("body").id
+        self._servo_columns = np.array([model.actuator(WINGS[name]).id for name in controller.TARGET_NAMES])
+        self._angle_columns = np.array([model.jnt_qposadr[model.joint(WINGS[name]).id]
                                         for name in controller.TARGET_NAMES])
         self._target = np.asarray(flight.target, float)
         self._start_distance = max(float(np.linalg.norm(self._target - np.asarray(flight.start, float))), 1e-9)
-        b = self.batch
-        self._qpos, self._ctrl, self._xfrc = b.bind("qpos"), b.bind("ctrl"), b.bind("xfrc_applied")
-        self._sensors, self._xipos, self._xmat = b.bind("sensordata"), b.bind("xipos"), b.bind("xmat")
-        self._subtree_com, self._xquat = b.bind("subtree_com"), b.bind("xquat")
+        air = self.air
+        self._qpos, self._ctrl, self._xipos, self._xmat = air.qpos, air.ctrl, air.xipos, air.xmat
+        self._subtree_com, self._xquat = air.subtree_com, air.xquat
 
     def evaluate(self, genomes: np.ndarray, early_stop: bool = True, trace: bool = False) -> Evaluation:
         """Fly each genome once from the start, for at most the duration."""
@@ -97,17 +80,15 @@ class FlightSimulator:
             raise ValueError(f"{count} genomes for a batch of {self.capacity}")
         network = controller.Network.from_genomes(genomes, flight.hidden_units)
         ids = np.arange(count)
-        self.batch.reset(ids, stage=_VELOCITY_STAGE)
-        self._xfrc[:count] = 0.0
+        self.air.reset(ids)
         fitness, phase = np.zeros(count), np.zeros(count)
         failed, steps = np.zeros(count, bool), np.zeros(count, int)
         closest = np.full(count, np.inf)
         previous_flaps = self._qpos[:count][:, self._angle_columns[:2]].copy()
-        warnings = self._warnings(ids)
+        warnings = self.air.warnings(ids)
         alive = ids
         total_steps = flight.control_steps
         records = {name: [] for name in TRACE_FIELDS} if trace else None
-        substeps = (1, flight.substeps) if flight.drag == "substep" else (flight.substeps, 1)
         for step in range(total_steps):
             rows = alive
             net = network.take(rows) if len(rows) < count else network
@@ -119,11 +100,8 @@ class FlightSimulator:
             previous_flaps[rows] = flaps
             bad = ~np.isfinite(targets).all(axis=1)
             self._ctrl[rows[:, None], self._servo_columns] = np.where(bad[:, None], 0.0, targets)
-            steps_per_call, calls = substeps
-            for _ in range(calls):
-                self._apply_drag(rows)
-                self.batch.step(rows, nstep=steps_per_call, stage=_VELOCITY_STAGE)
-            now = self._warnings(rows)
+            self.air.advance(rows)
+            now = self.air.warnings(rows)
             bad |= now != warnings[rows]
             warnings[rows] = now
             head = self._xipos[rows, self._head]
@@ -150,9 +128,6 @@ class FlightSimulator:
             result.trace = {name: np.array(values) for name, values in records.items()}
         return result
 
-    def _warnings(self, rows: np.ndarray) -> np.ndarray:
-        return self.batch.warning[rows, :, 1].sum(axis=1)
-
     def _inputs(self, rows: np.ndarray, previous_flaps: np.ndarray):
         """The network's nine inputs (PAPER.md), angles in radians, distance in start distances."""
         head_axes = self._xmat[rows, self._head].reshape(-1, 3, 3)  # columns: forward, left, up
@@ -168,15 +143,6 @@ class FlightSimulator:
         inputs = np.column_stack([elevation, azimuth, distance / self._start_distance, flaps,
                                   flaps - previous_flaps, pitch, heading])
         return inputs, flaps
-
-    def _apply_drag(self, rows: np.ndarray) -> None:
-        nbodies = len(self._bodies)
-        twists = self._sensors[rows].reshape(-1, nbodies, 6)
-        local = self.drag.wrenches(twists)
-        axes = self._xmat[rows][:, self._bodies].reshape(-1, nbodies, 3, 3)
-        force = (axes * local[:, :, None, :3]).sum(axis=3)
-        torque = (axes * local[:, :, None, 3:]).sum(axis=3)
-        self._xfrc[rows[:, None], self._bodies] = np.concatenate([force, torque], axis=2)
 
     def _record(self, records, time, rows, count, targets, fitness) -> None:
         """Trace rows for every creature of the evaluation (fallen ones keep their last values)."""

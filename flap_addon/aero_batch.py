@@ -1,0 +1,73 @@
+"""A batch of simulations of one creature in still air, on `mujoco.batch`.
+
+One persistent batch holds a simulation per creature. Each body's twist at its
+centre of mass comes from a velocimeter and a gyro on a site there (body axes);
+the drag wrenches go into `xfrc_applied` (world axes, at the centre of mass)
+every physics substep ("substep") or once per control step ("held").
+"""
+
+from collections import deque
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from .drag import DragSurfaces, NumpyDrag
+from .flight import FlightSettings
+from .model import build_mjspec
+from .spec import CreatureSpec
+
+VELOCITY_STAGE = int(mujoco.mjtStage.mjSTAGE_VEL)
+# MuJoCo's own messages about unstable simulations, newest last. Each one is also
+# counted in the simulation's warning counters, which is how a death is detected;
+# kept here instead of being printed and appended to MUJOCO_LOG.TXT in the cwd.
+RECENT_MUJOCO_WARNINGS: deque[str] = deque(maxlen=20)
+
+
+class AeroBatch:
+    """`capacity` simulations of `spec`, its torso origin placed at `position`."""
+
+    def __init__(self, spec: CreatureSpec, flight: FlightSettings, capacity: int, position=(0.0, 0.0, 0.0),
+                 threads: int = 0, drag_surfaces: DragSurfaces | None = None):
+        flight.validate()
+        mujoco.set_mju_user_warning(RECENT_MUJOCO_WARNINGS.append)
+        self.spec, self.flight, self.capacity = spec, flight, capacity
+        self.model = build_mjspec(spec, position=position, timestep=flight.timestep,
+                                  gravity=flight.gravity).compile()
+        self.batch = mujoco.batch.Batch(self.model, capacity, threads, persistent=True)
+        self.surfaces = drag_surfaces or DragSurfaces.from_bodies(spec.bodies, flight.air_density,
+                                                                 flight.drag_coefficient)
+        self.drag = NumpyDrag(self.surfaces, capacity)
+        self.bodies = np.array([self.model.body(b.name).id for b in spec.bodies])
+        bind = self.batch.bind
+        self.qpos, self.qvel, self.ctrl, self.xfrc = bind("qpos"), bind("qvel"), bind("ctrl"), bind("xfrc_applied")
+        self.sensors, self.xipos, self.xmat = bind("sensordata"), bind("xipos"), bind("xmat")
+        self.subtree_com, self.xquat = bind("subtree_com"), bind("xquat")
+        # (physics steps per call, calls) for one control step
+        self._schedule = (1, flight.substeps) if flight.drag == "substep" else (flight.substeps, 1)
+
+    def reset(self, rows: np.ndarray) -> None:
+        """Back to the model's initial state, with derived fields current and no drag applied."""
+        self.batch.reset(rows, stage=VELOCITY_STAGE)
+        self.xfrc[rows] = 0.0
+
+    def advance(self, rows: np.ndarray) -> None:
+        """One control step of physics for these simulations, drag as the settings say."""
+        steps_per_call, calls = self._schedule
+        for _ in range(calls):
+            self.apply_drag(rows)
+            self.batch.step(rows, nstep=steps_per_call, stage=VELOCITY_STAGE)
+
+    def apply_drag(self, rows: np.ndarray) -> None:
+        """Drag wrenches from the current state into xfrc_applied."""
+        count = len(self.bodies)
+        twists = self.sensors[rows].reshape(-1, count, 6)
+        local = self.drag.wrenches(twists)
+        axes = self.xmat[rows][:, self.bodies].reshape(-1, count, 3, 3)
+        force = (axes * local[:, :, None, :3]).sum(axis=3)
+        torque = (axes * local[:, :, None, 3:]).sum(axis=3)
+        self.xfrc[rows[:, None], self.bodies] = np.concatenate([force, torque], axis=2)
+
+    def warnings(self, rows: np.ndarray) -> np.ndarray:
+        """How many times MuJoCo found each simulation's state bad (and reset it)."""
+        return self.batch.warning[rows, :, 1].sum(axis=1)
