@@ -27,11 +27,14 @@ class BuildSettings:
     shell_thickness: float = 0.01  # m, thickness given to open sheets
     motor_force_limit: float = 0.0  # N·m per wing servo; 0 = unlimited
     servo_frequency: float = 20.0  # Hz; kp = I·ω², kv = 2·ζ·I·ω from the wing's own inertia
-    servo_damping_ratio: float = 0.25
+    # Half of critical: at 0.25 (kv ≈ 12, DESIGN.md) 6 of 80 random controllers went
+    # numerically unstable under held drag, at 0.5 none (lag at 6 Hz: ~18° instead of ~9°).
+    servo_damping_ratio: float = 0.5
     # Rotor inertia on the wing joints, as a fraction of the wing's own moment. The
     # torso's roll inertia is ~1% of a wing's, so without it the servo's relative mode
-    # rings far above 1/timestep and the explicit step blows up (measured: 15 of 40
-    # random controllers at 1/240 s). 0.3 puts that mode near 1/timestep at 20 Hz.
+    # rings far above 1/timestep and the explicit step blows up: of 160 random
+    # controllers flown 20 s at 1/240 s, 87 (unlimited) and 158 (100 N·m limit) did
+    # without armature, 3 and 0 with 0.3, which puts that mode near 1/timestep.
     servo_armature: float = 0.3
     elastic_frequency: float = 10.0  # Hz, head and tail joints: stiff ("very slightly elastic")
     elastic_damping_ratio: float = 0.5

@@ -1,9 +1,12 @@
-"""`make demo`: the paper creature from an empty scene to a MuJoCo model and back.
+"""`make demo`: the paper creature from an empty scene to evolved flight.
 
 Adds the creature with the real extension, inspects it, exports its model, loads
-that file in MuJoCo and prints the summary.
+that file in MuJoCo and prints the summary; then evolves the exported creature
+with the engine's command line (preset `quick`) and replays the champion.
 """
 
+import shutil
+import subprocess
 import sys
 from pathlib import Path
 
@@ -17,6 +20,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 OUT = ROOT / "out" / "demo"
+GENERATIONS = 60
 
 
 def main() -> None:
@@ -41,7 +45,21 @@ def main() -> None:
         low, high = np.degrees(model.jnt_range[joint])
         print(f"  joint {model.joint(joint).name:<19} axis {np.round(model.jnt_axis[joint], 3)} "
               f"range {low:+.0f}°..{high:+.0f}°")
+    evolve(xml.with_suffix("").with_name(xml.stem + ".creature.npz"))
     print(f"\nFiles in {OUT.relative_to(ROOT)}: " + ", ".join(sorted(p.name for p in OUT.iterdir())))
+
+
+def evolve(creature: Path) -> None:
+    """The exported creature through the engine's command line, as a farm job would run it."""
+    run = OUT / "evolution"
+    shutil.rmtree(run, ignore_errors=True)
+    engine = [sys.executable, "-m", "flap_addon"]
+    print(f"\n{' '.join(engine[1:])} evolve --preset quick --generations {GENERATIONS} --seed 1 ...")
+    subprocess.run(engine + ["evolve", "--preset", "quick", "--generations", str(GENERATIONS), "--seed", "1",
+                             "--creature", str(creature), "--out", str(run)], cwd=ROOT, check=True)
+    subprocess.run(engine + ["replay", str(run), "--out", str(run / "trace.csv")], cwd=ROOT, check=True)
+    print(f"Run in {run.relative_to(ROOT)}: history.csv (a row a generation), champion.json (genome, "
+          "settings, fitness), checkpoint.npz (resume with --resume), trace.csv (the champion's flight)")
 
 
 if __name__ == "__main__":

@@ -95,11 +95,14 @@ def test_servo_gains_from_the_wing_inertia(paper):
     about_joint = wing.inertia + wing.mass * (r @ r * np.eye(3) - np.outer(r, r))
     omega = 2 * math.pi * 20.0
     assert servos["wing_left_flap"].kp == pytest.approx(about_joint[0, 0] * omega**2, rel=1e-12)
-    assert servos["wing_left_flap"].kv == pytest.approx(2 * 0.25 * about_joint[0, 0] * omega, rel=1e-12)
-    # DESIGN.md: kp ≈ 3000 / kv ≈ 12 (flap) and 100 / 0.4 (feather) followed targets well
+    assert servos["wing_left_flap"].kv == pytest.approx(2 * 0.5 * about_joint[0, 0] * omega, rel=1e-12)
+    # DESIGN.md: kp ≈ 3000 (flap) and 100 (feather) followed targets well; damping is
+    # ours (0.5 of critical: see BuildSettings.servo_damping_ratio)
     assert servos["wing_left_flap"].kp == pytest.approx(3000, rel=0.1)
     assert servos["wing_left_feather"].kp == pytest.approx(100, rel=0.1)
     assert all(s.force_limit == 0 for s in paper.servos)
+    joints = {j.name: j for j in paper.joints}
+    assert joints["wing_left_flap"].armature == pytest.approx(0.3 * about_joint[0, 0], rel=1e-12)
     limited = build_creature(paper_rig(), BuildSettings(motor_force_limit=150.0))
     assert all(s.force_limit == 150.0 for s in limited.servos)
 
