@@ -5,7 +5,7 @@ import sys
 from pathlib import Path
 
 from . import presets
-from .errors import FlapError
+from .errors import FlapError, SettingError
 from .evolution import EvolutionRun, builtin_creature
 from .flight import DRAG_RULES
 from .spec import CreatureSpec
@@ -23,6 +23,8 @@ def main(argv=None) -> int:
     evolve.add_argument("--out", type=Path, required=True, help="run directory")
     evolve.add_argument("--creature", type=Path, help="creature spec (.creature.npz from Export MuJoCo); "
                         "default: the built-in paper creature")
+    evolve.add_argument("--target", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                        help="where to fly, in Blender's frame (default: the preset's)")
     evolve.add_argument("--resume", action="store_true", help="continue the run in --out exactly")
     evolve.add_argument("--threads", type=int, default=0, help="simulation threads (0: all CPUs); "
                         "results do not depend on it")
@@ -52,10 +54,15 @@ def main(argv=None) -> int:
 
 def _evolve(args) -> int:
     if args.resume:
+        if args.target or args.creature:
+            raise SettingError("--resume continues a run with its own creature and settings: "
+                            "drop --target/--creature")
         run = EvolutionRun.resume(args.out, threads=args.threads)
         print(f"Resuming {args.out} at generation {run.generation} (seed {run.seed})", flush=True)
     else:
         settings = presets.settings(args.preset)
+        if args.target:
+            settings = settings.replace("flight", target=tuple(args.target))
         spec = CreatureSpec.load(args.creature) if args.creature else builtin_creature(settings)
         run = EvolutionRun.start(args.out, spec, settings, args.seed, threads=args.threads)
         print(f"Evolving '{spec.name}' ({spec.triangle_count} triangles) with preset '{args.preset}', "
