@@ -30,7 +30,8 @@ from .spec import CreatureSpec
 
 CHECKPOINT_FORMAT = "flap-checkpoint"
 CHECKPOINT_VERSION = 1
-HISTORY_COLUMNS = ("generation", "best", "mean", "worst", "seconds", "failures", "airborne", "closest")
+HISTORY_COLUMNS = ("generation", "best", "mean", "worst", "seconds", "failures", "airborne", "closest",
+                   "champion_airborne")
 _MANIFEST = Path(__file__).resolve().parent.parent / "blender_manifest.toml"
 
 
@@ -58,6 +59,7 @@ class GenerationStats:
     failures: int
     airborne: int  # creatures flown this generation that stayed up the whole duration
     closest: float  # smallest head-to-target distance of those, m
+    champion_airborne: int  # 1 once the best so far stays up the whole duration
 
     def line(self) -> str:
         return (f"generation {self.generation:5d}  best {self.best:10.1f}  mean {self.mean:10.1f}  "
@@ -131,7 +133,8 @@ class EvolutionRun:
             mean=float(finite.mean()) if len(finite) else float("nan"),
             worst=float(finite.min()) if len(finite) else float("nan"),
             seconds=time.perf_counter() - began, failures=int(evaluation.failed.sum()),
-            airborne=int(evaluation.airborne.sum()), closest=float(evaluation.closest.min()))
+            airborne=int(evaluation.airborne.sum()), closest=float(evaluation.closest.min()),
+            champion_airborne=int(self.champion["airborne"]))
         self.history.append(stats)
         self.save()
         return stats
@@ -158,7 +161,8 @@ class EvolutionRun:
         writer = csv.writer(text, lineterminator="\n")
         writer.writerow(HISTORY_COLUMNS)
         for stats in self.history:
-            writer.writerow([getattr(stats, column) if column in ("generation", "failures", "airborne")
+            writer.writerow([getattr(stats, column) if column in ("generation", "failures", "airborne",
+                                                                   "champion_airborne")
                              else repr(getattr(stats, column)) for column in HISTORY_COLUMNS])
         return text.getvalue()
 
