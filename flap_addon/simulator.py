@@ -8,6 +8,7 @@ state or a non-finite control marks the creature failed: it scores worst and
 stops, and the run goes on.
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,6 +46,16 @@ class Evaluation:
 def head_body(spec: CreatureSpec) -> str:
     """The body whose position and heading the fitness uses."""
     return "head" if any(b.name == "head" for b in spec.bodies) else "body"
+
+
+def _atan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """atan2 from the C library, one element at a time.
+
+    numpy's vectorised arctan2 gave results 1 ulp apart for the same numbers at
+    different memory alignments (measured here, AVX-512): enough for a chaotic
+    flight to differ between two identical runs.
+    """
+    return np.array(list(map(math.atan2, y.tolist(), x.tolist())), dtype=float)
 
 
 class FlightSimulator:
@@ -134,12 +145,12 @@ class FlightSimulator:
         to_target = self._target - self._xipos[rows, self._head]
         local = (head_axes * to_target[:, :, None]).sum(axis=1)
         distance = np.sqrt((local * local).sum(axis=1))
-        elevation = np.arctan2(local[:, 2], np.hypot(local[:, 0], local[:, 1]))
-        azimuth = np.arctan2(local[:, 1], local[:, 0])
+        elevation = _atan2(local[:, 2], np.sqrt(local[:, 0] * local[:, 0] + local[:, 1] * local[:, 1]))
+        azimuth = _atan2(local[:, 1], local[:, 0])
         flaps = self._qpos[rows][:, self._angle_columns[:2]]
         torso_forward = self._xmat[rows, self._torso][:, 0::3]
-        pitch = np.arcsin(np.clip(torso_forward[:, 2], -1.0, 1.0))
-        heading = np.arctan2(torso_forward[:, 1], torso_forward[:, 0])
+        pitch = _atan2(torso_forward[:, 2], np.sqrt(torso_forward[:, 0] ** 2 + torso_forward[:, 1] ** 2))
+        heading = _atan2(torso_forward[:, 1], torso_forward[:, 0])
         inputs = np.column_stack([elevation, azimuth, distance / self._start_distance, flaps,
                                   flaps - previous_flaps, pitch, heading])
         return inputs, flaps
