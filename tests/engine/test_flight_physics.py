@@ -1,0 +1,241 @@
+"""Whole-creature physics of the flight simulation: momentum with drag off, servo stability.
+
+Real MuJoCo, the paper creature. Internal forces (servos, joint limits, springs,
+armature) cannot move the centre of mass or change the angular momentum: with drag
+off the centre of mass must fall at g whatever the wings do. Two tests marked
+`xfail(strict=True)` record where the simulation at the study's 1/240 s does not
+meet that (see their reasons); the tests beside them show it is time-step error.
+"""
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from flap_addon import controller
+from flap_addon.aero_batch import AeroBatch
+from flap_addon.build import BuildSettings, build_creature
+from flap_addon.flight import FlightSettings
+from flap_addon.model import build_mjspec
+from flap_addon.paper_creature import paper_rig
+from flap_addon.simulator import WINGS, FlightSimulator
+
+G = 9.8
+HIGH = (0.0, 0.0, 1000.0)  # start far above anything, so nothing ends a flight early
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return build_creature(paper_rig())
+
+
+def wing_servos(model):
+    """Actuator ids of the four wing servos, in controller.TARGET_NAMES order."""
+    return np.array([model.actuator(WINGS[name]).id for name in controller.TARGET_NAMES])
+
+
+def wing_dofs(model):
+    return np.array([model.jnt_dofadr[model.joint(WINGS[name]).id] for name in controller.TARGET_NAMES])
+
+
+def random_flapping(rng, count):
+    """Sine targets in the study's range (eq. 5-8): flap up to 4π/9, feather up to 2π/9, 2-9 Hz,
+    every wing its own amplitude, frequency and phase."""
+    amplitude = rng.uniform(0.3, 1.0, (count, 4)) * np.array([4, 4, 2, 2]) * math.pi / 9
+    return amplitude, rng.uniform(2.0, 9.0, (count, 4)), rng.uniform(0.0, 2 * math.pi, (count, 4))
+
+
+def flap_in_vacuum(spec, flapping, substeps=4, seconds=1.0):
+    """Fly `flapping` targets (set once per 1/60 s control step) with drag off; the whole
+    creature's centre of mass after every control step, (steps, n, 3), and its start."""
+    amplitude, frequency, phase = flapping
+    count = len(amplitude)
+    flight = FlightSettings(air_density=0.0, substeps=substeps, drag="held")  # one MuJoCo call a step
+    air = AeroBatch(spec, flight, count, HIGH, threads=1)
+    rows, servos, torso = np.arange(count), wing_servos(air.model), air.model.body("body").id
+    air.reset(rows)
+    start = air.subtree_com[:, torso].copy()
+    path = []
+    for step in range(int(round(seconds / flight.control_step))):
+        air.ctrl[rows[:, None], servos] = amplitude * np.sin(2 * math.pi * frequency * step * flight.control_step
+                                                             + phase)
+        air.advance(rows)
+        assert not np.any(air.xfrc[rows]), "air density 0 must apply no drag at all"
+        path.append(air.subtree_com[:, torso].copy())
+    assert not np.any(air.warnings(rows))
+    return np.array(path), start, flight
+
+
+def free_fall(start, flight, steps):
+    """Where a point released at rest is after `steps` control steps of MuJoCo's
+    semi-implicit Euler (v += g·dt, then x += v·dt): z0 - g·dt²·n(n+1)/2 after n substeps,
+    which is ½·g·dt·t below the exact z0 - ½·g·t² (2 cm after 1 s at 1/240 s)."""
+    n = flight.substeps * np.arange(1, steps + 1)
+    fall = G * flight.timestep**2 * n * (n + 1) / 2
+    return start[None, :, :] - fall[:, None, None] * np.array([0.0, 0.0, 1.0])
+
+
+# --- 7. drag off: the centre of mass falls at g -------------------------------------------
+
+
+def test_centre_of_mass_falls_at_g_when_the_wings_hold_still(paper):
+    """Any attitude, wings held at random angles by their servos: the creature falls as one
+    body, exactly as MuJoCo integrates a falling point (checks gravity's sign and size and
+    that zero air density means no drag)."""
+    rng = np.random.default_rng(70)
+    count = 6
+    flight = FlightSettings(air_density=0.0)
+    air = AeroBatch(paper, flight, count, HIGH, threads=1)
+    model, rows = air.model, np.arange(count)
+    servos, torso = wing_servos(model), model.body("body").id
+    air.reset(rows)
+    quaternion = rng.normal(size=(count, 4))
+    air.qpos[rows, 3:7] = quaternion / np.linalg.norm(quaternion, axis=1, keepdims=True)
+    angles = rng.uniform(-1, 1, (count, 4)) * model.actuator_ctrlrange[servos, 1]
+    air.qpos[rows[:, None], model.jnt_qposadr[model.actuator_trnid[servos, 0]]] = angles
+    air.ctrl[rows[:, None], servos] = angles
+    air.batch.forward(rows, stage=mujoco.mjtStage.mjSTAGE_VEL)
+    start = air.subtree_com[:, torso].copy()
+    path = []
+    for _ in range(60):
+        air.advance(rows)
+        path.append(air.subtree_com[:, torso].copy())
+    path = np.array(path)
+    np.testing.assert_allclose(path, free_fall(start, flight, 60), rtol=0, atol=1e-9)
+    exact = start[:, 2] - 0.5 * G * 1.0**2
+    np.testing.assert_allclose(path[-1, :, 2], exact - 0.5 * G * flight.timestep * 1.0, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(air.qvel[rows, 2], -G * 1.0, rtol=1e-12)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "BUG (numerical): at the study's 1/240 s, MuJoCo's implicitfast integrator "
+    "(model.py) lets flapping wings move the creature's centre of mass with no external "
+    "force: 0.35 m in 1 s for these flights, up to 11 m for random U(±3) genomes (see "
+    "test_vacuum_drift_is_time_step_error)"))
+def test_centre_of_mass_falls_at_g_whatever_the_wings_do(paper):
+    """The issue's requirement: with drag off, random flapping leaves the centre of mass on
+    the free-fall path (1e-6 m over 1 s)."""
+    flapping = random_flapping(np.random.default_rng(71), 8)
+    path, start, flight = flap_in_vacuum(paper, flapping)
+    np.testing.assert_allclose(path, free_fall(start, flight, len(path)), rtol=0, atol=1e-6)
+
+
+def vacuum_drift(spec, flapping, substeps):
+    """Largest distance of the centre of mass from its free-fall path within 1 s."""
+    path, start, flight = flap_in_vacuum(spec, flapping, substeps)
+    return float(np.linalg.norm(path - free_fall(start, flight, len(path)), axis=2).max())
+
+
+def rk4_vacuum_drift(spec, flapping, substeps):
+    """The same flights under MuJoCo's RK4 integrator (plain MjData), which integrates the
+    fall itself exactly: distance from z0 - ½·g·t²."""
+    mjspec = build_mjspec(spec, position=HIGH, timestep=1 / 60 / substeps, gravity=G)
+    mjspec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    model = mjspec.compile()
+    data, servos, torso = mujoco.MjData(model), wing_servos(model), model.body("body").id
+    worst = 0.0
+    for amplitude, frequency, phase in zip(*flapping):
+        mujoco.mj_resetData(model, data)
+        mujoco.mj_forward(model, data)
+        start = data.subtree_com[torso].copy()
+        for step in range(60):
+            data.ctrl[servos] = amplitude * np.sin(2 * math.pi * frequency * step / 60 + phase)
+            mujoco.mj_step(model, data, substeps)
+            mujoco.mj_kinematics(model, data)
+            mujoco.mj_comPos(model, data)
+            t = (step + 1) / 60
+            worst = max(worst, float(np.linalg.norm(data.subtree_com[torso] - start + [0, 0, 0.5 * G * t * t])))
+        assert not np.any(data.warning.number)
+    return worst
+
+
+def test_vacuum_drift_is_time_step_error(paper):
+    """Why the test above fails: the drift is the integrator's, not a force (a force would
+    not vanish with the step). Under implicitfast it shrinks in proportion to the time step,
+    under RK4 with its fourth power. Measured here, largest of 8 flights: implicitfast 0.35 m
+    at 1/240 s, 0.086 m at 1/960 s, 0.026 m at 1/3840 s; RK4 0.096 m at 1/240 s, 0.2 mm at
+    1/960 s. The wing joints reach 30-67 rad/s, i.e. up to 16° per 1/240 s step."""
+    flapping = random_flapping(np.random.default_rng(71), 8)
+    drifts = [vacuum_drift(paper, flapping, substeps) for substeps in (4, 16, 64)]
+    assert drifts[0] > 0.1  # large enough at the default step to matter for flight
+    assert drifts[0] / drifts[1] > 3 and drifts[1] / drifts[2] > 3
+    rk4 = [rk4_vacuum_drift(paper, flapping, substeps) for substeps in (4, 16)]
+    assert rk4[0] < drifts[0] and rk4[0] / rk4[1] > 100
+
+
+# --- 8. force-limited servos stay stable; the torso does not spin up -----------------------
+
+
+def bang_bang(rng, count):
+    """Wing targets switching between the extremes of their ranges at 1-6 Hz, each wing at its
+    own rate and phase (left and right out of step: the torso gets every reaction)."""
+    return rng.uniform(1.0, 6.0, (count, 4)), rng.uniform(0.0, 2 * math.pi, (count, 4))
+
+
+def fly_bang_bang(spec, flight, seconds, seed=80, count=8):
+    """Torso angular speed (gyro) and fastest wing-joint speed after every control step,
+    (steps, n) each, and the warning counts."""
+    air = AeroBatch(spec, flight, count, HIGH, threads=1)
+    model, rows = air.model, np.arange(count)
+    servos, dofs = wing_servos(model), wing_dofs(model)
+    spin_sensor = model.sensor_adr[model.sensor("body_spin").id]
+    extreme = model.actuator_ctrlrange[servos, 1]
+    frequency, phase = bang_bang(np.random.default_rng(seed), count)
+    air.reset(rows)
+    spin, joints = [], []
+    for step in range(int(round(seconds / flight.control_step))):
+        wave = np.sin(2 * math.pi * frequency * step * flight.control_step + phase)
+        air.ctrl[rows[:, None], servos] = extreme * np.where(wave >= 0, 1.0, -1.0)
+        air.advance(rows)
+        spin.append(np.linalg.norm(air.sensors[:, spin_sensor:spin_sensor + 3], axis=1))
+        joints.append(np.abs(air.qvel[:, dofs]).max(axis=1))
+        if not (np.isfinite(air.qpos).all() and np.isfinite(air.qvel).all()):
+            pytest.fail(f"non-finite state at step {step}")
+    return np.array(spin), np.array(joints), air.warnings(rows)
+
+
+@pytest.mark.parametrize("limit", [100.0, 300.0])
+def test_force_limited_servos_stay_stable_when_saturated(limit):
+    """20 s of bang-bang targets on servos limited to `limit` N·m, in the study's air.
+
+    The torso (roll inertia 0.002 kg·m² against 0.2 per wing) counter-rotates against its
+    wings: angular momentum allows it about the wings' own joint speed, not more, and
+    nothing near a quarter turn per 1/240 s step, where the integrator stops meaning
+    anything. A numerical spin-up (DESIGN.md: limits without armature) breaks both and ends
+    in a MuJoCo reset. Measured: torso up to 89 rad/s (100 N·m) and 160 rad/s (300 N·m), at
+    most 1.22× the fastest wing joint; with servo_armature=0 all 8 reset at both limits."""
+    spec = build_creature(paper_rig(), BuildSettings(motor_force_limit=limit))
+    assert all(servo.force_limit == limit for servo in spec.servos)
+    flight = FlightSettings()
+    spin, joints, warnings = fly_bang_bang(spec, flight, 20.0)
+    assert not np.any(warnings)
+    assert np.all(joints.max(axis=0) > 50)  # the servos really are driven hard
+    assert np.all(spin.max(axis=0) < 1.5 * joints.max(axis=0))
+    assert spin.max() < (math.pi / 2) / flight.timestep  # 377 rad/s
+    half = len(spin) // 2  # bounded, not growing: the second 10 s are no worse than the first
+    assert np.all(spin[half:].max(axis=0) < 1.5 * spin[:half].max(axis=0))
+
+
+@pytest.mark.parametrize("limit", [100.0, 300.0])
+def test_force_limited_servos_survive_random_genomes(limit):
+    """The evolution's own controllers, genes U(±3) (DESIGN.md: the initialisation that takes
+    off), flown the whole 20 s: none fails."""
+    spec = build_creature(paper_rig(), BuildSettings(motor_force_limit=limit))
+    simulator = FlightSimulator(spec, FlightSettings(start=HIGH, floor=-1e9), 8, threads=1)
+    genomes = np.random.default_rng(81).uniform(-3, 3, (8, controller.genome_length(20)))
+    evaluation = simulator.evaluate(genomes, early_stop=False)
+    assert not np.any(evaluation.failed)
+    assert np.all(evaluation.steps == 1200) and np.all(np.isfinite(evaluation.fitness))
+    assert np.isfinite(simulator.air.qvel[:8]).all()
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "BUG (numerical): with drag off, force-limited servos blow up despite the armature: "
+    "the creature's angular momentum, which no internal force can change, grows at 1/240 s "
+    "under implicitfast until MuJoCo resets the state (3 of 8 within 10 s here); RK4 at the "
+    "same step keeps it below 0.08 kg·m²/s and never resets"))
+def test_force_limited_servos_stay_stable_with_drag_off():
+    spec = build_creature(paper_rig(), BuildSettings(motor_force_limit=100.0))
+    _, _, warnings = fly_bang_bang(spec, FlightSettings(air_density=0.0), 10.0)
+    assert not np.any(warnings)
