@@ -16,10 +16,11 @@ def main(argv=None) -> int:
     commands = parser.add_subparsers(dest="command", required=True)
 
     evolve = commands.add_parser("evolve", help="evolve a wing controller, one line per generation")
-    evolve.add_argument("--preset", default="paper", help=f"settings file in presets/ ({', '.join(presets.available())})")
+    evolve.add_argument("--preset", help=f"settings file in presets/ ({', '.join(presets.available())}); "
+                        "default: paper")
     evolve.add_argument("--generations", type=int, required=True, help="generations in all (with --resume: "
                         "the total to reach)")
-    evolve.add_argument("--seed", type=int, default=0)
+    evolve.add_argument("--seed", type=int, help="fixes the run (default 0)")
     evolve.add_argument("--out", type=Path, required=True, help="run directory")
     evolve.add_argument("--creature", type=Path, help="creature spec (.creature.npz from Export MuJoCo); "
                         "default: the built-in paper creature")
@@ -60,13 +61,14 @@ def _evolve(args) -> int:
         run = EvolutionRun.resume(args.out, threads=args.threads)
         print(f"Resuming {args.out} at generation {run.generation} (seed {run.seed})", flush=True)
     else:
-        settings = presets.settings(args.preset)
+        preset, seed = args.preset or "paper", 0 if args.seed is None else args.seed
+        settings = presets.settings(preset)
         if args.target:
             settings = settings.replace("flight", target=tuple(args.target))
         spec = CreatureSpec.load(args.creature) if args.creature else builtin_creature(settings)
-        run = EvolutionRun.start(args.out, spec, settings, args.seed, threads=args.threads)
-        print(f"Evolving '{spec.name}' ({spec.triangle_count} triangles) with preset '{args.preset}', "
-              f"seed {args.seed}, into {args.out}", flush=True)
+        run = EvolutionRun.start(args.out, spec, settings, seed, threads=args.threads)
+        print(f"Evolving '{spec.name}' ({spec.triangle_count} triangles) with preset '{preset}', "
+              f"seed {seed}, into {args.out}", flush=True)
     while run.generation < args.generations:
         print(run.step().line(), flush=True)
     champion = run.champion

@@ -58,7 +58,7 @@ class GenerationStats:
     seconds: float
     failures: int
     airborne: int  # creatures flown this generation that stayed up the whole duration
-    closest: float  # smallest head-to-target distance of those, m
+    closest: float  # smallest head-to-target distance of any creature flown this generation, m
     champion_airborne: int  # 1 once the best so far stays up the whole duration
 
     def line(self) -> str:
@@ -104,7 +104,10 @@ class EvolutionRun:
         run = cls(directory, CreatureSpec.load(directory / "creature.npz"), settings, header["seed"], threads)
         run.ga = RealCodedGA.from_state(settings.evolution, {**header["ga"], "population": population,
                                                              "fitness": fitness})
-        run.history = [GenerationStats(**row) for row in header["history"]]
+        try:
+            run.history = [GenerationStats(**row) for row in header["history"]]
+        except TypeError as error:
+            raise SettingError(f"'{path}' has a history this Flap cannot read ({error})") from error
         run.champion = header["champion"]
         if run.champion is not None:
             run.champion["genome"] = champion_genome
