@@ -5,13 +5,16 @@ PYTHON ?= python3.11
 VENV := .venv
 STAMP := $(VENV)/.stamp
 
-.PHONY: test demo venv
+.PHONY: test demo venv bench
 
 test: $(STAMP)
 	$(VENV)/bin/python -m pytest
 
 demo: $(STAMP)
 	$(VENV)/bin/python tools/demo.py
+
+bench: $(STAMP)
+	$(VENV)/bin/python -m flap_addon bench
 
 venv: $(STAMP)
 

@@ -13,6 +13,7 @@ import mujoco.batch
 import numpy as np
 
 from .drag import DragSurfaces, NumpyDrag
+from .drag_panels import merged_surfaces
 from .flight import FlightSettings
 from .model import build_mjspec
 from .spec import CreatureSpec
@@ -35,8 +36,10 @@ class AeroBatch:
         self.model = build_mjspec(spec, position=position, timestep=flight.timestep,
                                   gravity=flight.gravity).compile()
         self.batch = mujoco.batch.Batch(self.model, capacity, threads, persistent=True)
-        self.surfaces = drag_surfaces or DragSurfaces.from_bodies(spec.bodies, flight.air_density,
-                                                                 flight.drag_coefficient)
+        if drag_surfaces is None:  # triangles merged into panels when drag_merge_angle > 0
+            drag_surfaces = DragSurfaces.from_bodies(spec.bodies, flight.air_density, flight.drag_coefficient,
+                                                     surfaces=merged_surfaces(spec.bodies, flight.drag_merge_angle))
+        self.surfaces = drag_surfaces
         self.drag = NumpyDrag(self.surfaces, capacity)
         self.bodies = np.array([self.model.body(b.name).id for b in spec.bodies])
         bind = self.batch.bind

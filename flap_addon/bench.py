@@ -1,0 +1,353 @@
+"""`python -m flap_addon bench`: what a generation costs against bare MuJoCo stepping.
+
+A benchmark, not a test: it prints tables, for whoever optimises the flight
+loop. Everything runs on one model (the paper creature) in one process, and
+each round times every case once, so a burst of load elsewhere on a small,
+shared machine hits them all alike; times are medians over rounds. Dense
+creatures are made by subdividing the paper creature's triangles
+(`subdivide`), which the drag-panel tests reuse.
+"""
+
+import dataclasses
+import functools
+import os
+import statistics
+import time
+from collections import defaultdict
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from . import controller, presets
+from .aero_batch import VELOCITY_STAGE, AeroBatch
+from .build import build_creature
+from .drag import DragSurfaces, NumpyDrag
+from .drag_panels import merged_surfaces
+from .mass import area_vectors
+from .paper_creature import paper_rig
+from .simulator import FlightSimulator
+from .spec import BodySpec, CreatureSpec, DragSurface
+
+POPULATION = 40
+TARGETS = {"held": 2.0, "substep": 3.0}  # generation ÷ bare physics
+MERGE_ANGLE = 5.0  # degrees, the merged variant of the triangle scaling
+SEED = 0
+# What AeroBatch binds: every call copies these out of each simulation.
+AERO_OUTPUTS = ("sensordata", "xipos", "xmat", "subtree_com", "xquat")
+
+
+def subdivide(spec: CreatureSpec, segments: int) -> CreatureSpec:
+    """The creature with every triangle cut into segments² (each edge into `segments`)."""
+    return dataclasses.replace(spec, bodies=tuple(subdivide_body(b, segments) for b in spec.bodies))
+
+
+def subdivide_body(body: BodySpec, segments: int) -> BodySpec:
+    """Same shape, mass and area in segments² times the triangles, neighbours still sharing
+    vertices (points on an original edge are numbered by the edge, so both sides agree)."""
+    n, faces = segments, np.asarray(body.faces)
+    # Lattice point (i, j) of a triangle abc: a + (b - a)·i/n + (c - a)·j/n, i + j <= n.
+    lattice = [(i, j) for j in range(n + 1) for i in range(n + 1 - j)]
+    index = {point: k for k, point in enumerate(lattice)}
+    edges = np.sort(faces[:, [0, 1, 1, 2, 0, 2]].reshape(-1, 2), axis=1)
+    unique, edge = np.unique(edges, axis=0, return_inverse=True)
+    edge = edge.reshape(-1, 3)
+    first_edge_point = len(body.vertices)
+    first_inner_point = first_edge_point + len(unique) * (n - 1)
+    ids = np.empty((len(faces), len(lattice)), np.int64)
+    for corner, point in enumerate(((0, 0), (n, 0), (0, n))):
+        ids[:, index[point]] = faces[:, corner]
+    steps = np.arange(1, n)
+    for side, start, points in ((0, 0, [(s, 0) for s in steps]), (1, 1, [(n - s, s) for s in steps]),
+                                (2, 0, [(0, s) for s in steps])):
+        from_low_end = faces[:, start] == unique[edge[:, side], 0]
+        along = np.where(from_low_end[:, None], steps, n - steps)
+        ids[:, [index[p] for p in points]] = first_edge_point + edge[:, side, None] * (n - 1) + along - 1
+    inner = [k for k, (i, j) in enumerate(lattice) if i > 0 and j > 0 and i + j < n]
+    ids[:, inner] = first_inner_point + np.arange(len(faces) * len(inner)).reshape(len(faces), -1)
+    corners = body.vertices[faces]
+    weights = np.array(lattice, float) / n
+    points = (corners[:, None, 0] + weights[None, :, :1] * (corners[:, None, 1] - corners[:, None, 0])
+              + weights[None, :, 1:] * (corners[:, None, 2] - corners[:, None, 0]))
+    vertices = np.empty((first_inner_point + len(faces) * len(inner), 3))
+    vertices[ids.reshape(-1)] = points.reshape(-1, 3)
+    small = []
+    for j in range(n):
+        for i in range(n - j):
+            small.append((index[i, j], index[i + 1, j], index[i, j + 1]))
+            if i + j < n - 1:
+                small.append((index[i + 1, j], index[i + 1, j + 1], index[i, j + 1]))
+    new_faces = ids[:, np.array(small)].reshape(-1, 3)
+    new_corners = vertices[new_faces]
+    doubled = area_vectors(new_corners)
+    areas = 0.5 * np.linalg.norm(doubled, axis=1)
+    surface = DragSurface(centroids=new_corners.mean(axis=1), normals=doubled / (2 * areas[:, None]),
+                          areas=areas, closed=np.repeat(body.surface.closed, len(small)))
+    return dataclasses.replace(body, vertices=vertices, faces=new_faces, surface=surface)
+
+
+def wrench_errors(bodies, surfaces, twists: np.ndarray, chunk: int = 64) -> tuple[float, float]:
+    """Worst body's RMS force and torque error of `surfaces` against exact per-triangle drag,
+    relative to the exact RMS, over (n, bodies, 6) body twists (in chunks: dense meshes are big)."""
+    exact = NumpyDrag(DragSurfaces.from_bodies(bodies, 1.0, 1.0), chunk)
+    merged = NumpyDrag(DragSurfaces.from_bodies(bodies, 1.0, 1.0, surfaces=surfaces), chunk)
+    reference, error = np.zeros((len(bodies), 2)), np.zeros((len(bodies), 2))  # force, torque
+    for start in range(0, len(twists), chunk):
+        part = twists[start:start + chunk]
+        wrench = exact.wrenches(part).copy()
+        for total, values in ((reference, wrench), (error, merged.wrenches(part) - wrench)):
+            total += (values.reshape(len(part), len(bodies), 2, 3) ** 2).sum(axis=(0, 3))
+    relative = np.sqrt(error / reference)
+    return float(relative[:, 0].max()), float(relative[:, 1].max())
+
+
+def run_bench(quick: bool = False) -> None:
+    repeats = 1 if quick else 5
+    settings = presets.settings("paper")
+    if quick:
+        settings = settings.replace("flight", duration=2.0)
+    flight = settings.flight
+    spec = build_creature(paper_rig(), settings.creature)
+    substeps = flight.control_steps * flight.substeps
+    genomes = _genomes(settings, POPULATION)
+    simulators = {drag: FlightSimulator(spec, settings.replace("flight", drag=drag).flight, POPULATION)
+                  for drag in TARGETS}
+    model = simulators["held"].air.model
+    print(f"Flap bench: paper creature ({spec.triangle_count} triangles), population {POPULATION}, "
+          f"{flight.duration:g} s = {substeps} substeps; MuJoCo {mujoco.__version__}, numpy {np.__version__}")
+    print(f"threads: 0 = all CPUs ({simulators['held'].air.batch.nthread} threads; os.cpu_count() "
+          f"{os.cpu_count()}) for bare and full alike; medians of {repeats} interleaved rounds; "
+          f"load average {os.getloadavg()[0]:.1f} at the start\n")
+    cases = {"one step() call": _bare_case(model, substeps, substeps),
+             "per control step": _bare_case(model, substeps, flight.substeps),
+             "per substep": _bare_case(model, substeps, 1),
+             "per substep, AeroBatch's outputs bound": _bare_case(model, substeps, 1, AERO_OUTPUTS)}
+    failures = {}
+    for drag, simulator in simulators.items():
+        failures[drag] = int(simulator.evaluate(genomes, early_stop=False).failed.sum())  # also a warm-up
+        cases[drag] = functools.partial(simulator.evaluate, genomes, early_stop=False)
+    times = {name: [] for name in cases}
+    for _ in range(repeats):
+        for name, case in cases.items():
+            times[name].append(_timed(case))
+    median = {name: statistics.median(values) for name, values in times.items()}
+    physics = median["one step() call"]
+
+    print("Bare mujoco.batch.Batch stepping, constant ctrl, nothing bound but ctrl:")
+    for name, chunk in (("one step() call", substeps), ("per control step", flight.substeps),
+                        ("per substep", 1), ("per substep, AeroBatch's outputs bound", 1)):
+        print(f"  {name:<40} nstep={chunk:<5} {median[name]:7.3f} s  {_per_substep(median[name], POPULATION, substeps)}")
+    print("\nFull generation (FlightSimulator.evaluate, early_stop=False), paper preset, genomes "
+          f"U(±{settings.evolution.initial_range:g}), seed {SEED}:")
+    chunked = {"held": "per control step", "substep": "per substep"}
+    for drag in TARGETS:
+        ratio = statistics.median(a / b for a, b in zip(times[drag], times["one step() call"]))
+        in_calls = statistics.median(a / b for a, b in zip(times[drag], times[chunked[drag]]))
+        verdict = "ok" if ratio <= TARGETS[drag] else "over"
+        print(f"  drag {drag:<8} {median[drag]:7.3f} s  {_per_substep(median[drag], POPULATION, substeps)}  "
+              f"÷ bare {ratio:4.2f} (target ≤ {TARGETS[drag]:.1f}: {verdict}; ÷ bare in the same calls "
+              f"{in_calls:4.2f})  failed creatures {failures[drag]}")
+
+    twists = _flight_twists(simulators["substep"], genomes)
+    _profile(simulators, genomes, physics, {drag: median[name] for drag, name in chunked.items()})
+    _triangle_scaling(spec, settings, model, twists, quick)
+    print(f"\nload average {os.getloadavg()[0]:.1f} at the end")
+
+
+def _genomes(settings, count: int) -> np.ndarray:
+    genes = controller.genome_length(settings.flight.hidden_units)
+    spread = settings.evolution.initial_range
+    return np.random.default_rng(SEED).uniform(-spread, spread, (count, genes))
+
+
+def _bare_case(model, substeps: int, chunk: int, bound=(), population: int = POPULATION):
+    """Bare stepping of `population` simulations from the start, `chunk` substeps a call."""
+    batch = mujoco.batch.Batch(model, population, 0, persistent=True)
+    for name in bound:
+        batch.bind(name)
+    ctrl = batch.bind("ctrl")
+
+    def fly():
+        batch.reset(stage=VELOCITY_STAGE)
+        ctrl[:] = 0.1
+        for _ in range(substeps // chunk):
+            batch.step(nstep=chunk, stage=VELOCITY_STAGE)
+    return fly
+
+
+def _flight_twists(simulator: FlightSimulator, genomes: np.ndarray, every: int = 100) -> np.ndarray:
+    """Body twists met in flight (every `every`-th drag evaluation), for the panel errors."""
+    air, samples, calls = simulator.air, [], [0]
+    apply_drag = air.apply_drag
+
+    def recording(rows):
+        calls[0] += 1
+        if calls[0] % every == 0:
+            samples.append(air.sensors[rows].reshape(len(rows), len(air.bodies), 6).copy())
+        apply_drag(rows)
+
+    air.apply_drag = recording
+    try:
+        simulator.evaluate(genomes, early_stop=False)
+    finally:
+        del air.apply_drag
+    twists = np.concatenate(samples)
+    return twists[np.isfinite(twists).all(axis=(1, 2))]
+
+
+class _Timers:
+    """Seconds spent in wrapped callables, by name."""
+
+    def __init__(self):
+        self.seconds = defaultdict(float)
+
+    def wrap(self, name, function):
+        def timed(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                self.seconds[name] += time.perf_counter() - start
+        return timed
+
+
+def _profile(simulators: dict, genomes: np.ndarray, physics: float, chunked: dict[str, float]) -> None:
+    """Where a generation's time goes beyond bare physics, held and per-substep drag side by side.
+
+    `chunked`: bare stepping in the calls each drag rule makes (nstep=4 or 1).
+    """
+    columns = {drag: _profile_rows(simulator, genomes, physics, chunked[drag])
+               for drag, simulator in simulators.items()}
+    totals = {drag: rows[-1][1] for drag, rows in columns.items()}
+    print(f"\nProfile of one generation ({len(genomes)} creatures, seconds and share; timers around calls, "
+          "indented rows: that line alone, repeated on the live arrays):")
+    print(f"  {'':<66}" + "".join(f"{drag:>16}" for drag in columns))
+    for index, (label, _) in enumerate(columns["substep"]):
+        cells = []
+        for drag, rows in columns.items():
+            value = rows[index][1]
+            share = "" if label.startswith("  ") or label == "total" else f"{100 * value / totals[drag]:4.0f}%"
+            cells.append(f"{value:9.3f} {share:>5}")
+        print(f"  {label:<66}" + "".join(f"{cell:>16}" for cell in cells))
+    print(f"  {'total ÷ bare physics':<66}" + "".join(f"{totals[d] / physics:>16.2f}" for d in columns))
+
+
+def _profile_rows(simulator: FlightSimulator, genomes: np.ndarray, physics: float, chunked: float):
+    flight = simulator.flight
+    air, timers = simulator.air, _Timers()
+    air.batch.step = timers.wrap("step", air.batch.step)
+    air.drag.wrenches = timers.wrap("wrenches", air.drag.wrenches)
+    air.apply_drag = timers.wrap("apply_drag", air.apply_drag)
+    air.warnings = timers.wrap("warnings", air.warnings)
+    simulator._inputs = timers.wrap("inputs", simulator._inputs)
+    outputs = controller.Network.outputs
+    controller.Network.outputs = timers.wrap("network", outputs)
+    try:
+        total = _timed(functools.partial(simulator.evaluate, genomes, early_stop=False))
+    finally:
+        controller.Network.outputs = outputs
+        del air.batch.step, air.drag.wrenches, air.apply_drag, air.warnings, simulator._inputs
+    seconds = timers.seconds
+    calls = flight.control_steps * (flight.substeps if flight.drag == "substep" else 1)
+    parts = {name: value * calls for name, value in _drag_lines(air, np.arange(len(genomes)), 200).items()}
+    timed = ("step", "apply_drag", "network", "inputs", "warnings")
+    return [("bare physics (one step() call)", physics),
+            ("step() call overhead (bare in the same calls, minus the above)", chunked - physics),
+            ("step() beyond bare in those calls (flapping states, ids)", seconds["step"] - chunked),
+            ("drag wrenches (NumpyDrag)", seconds["wrenches"]),
+            ("  block-diagonal matmuls, twists -> speeds -> wrenches", parts["matmuls"]),
+            ("  elementwise -½ρCdA·t|t|", parts["elementwise"]),
+            ("drag gathers, rotation, scatter (rest of apply_drag)", seconds["apply_drag"] - seconds["wrenches"]),
+            ("  sensordata[rows]", parts["sensors"]),
+            ("  xmat[rows][:, bodies]", parts["xmat"]),
+            ("  rotation to world (broadcast multiply + sum, concatenate)", parts["rotation"]),
+            ("  xfrc_applied[rows[:, None], bodies] = ...", parts["xfrc"]),
+            ("network (Network.outputs)", seconds["network"]),
+            ("network inputs (FlightSimulator._inputs)", seconds["inputs"]),
+            ("warning counters", seconds["warnings"]),
+            ("fitness, targets, ctrl writes, loop (rest of evaluate)", total - sum(seconds[n] for n in timed)),
+            ("total", total)]
+
+
+def _drag_lines(air: AeroBatch, rows: np.ndarray, repeats: int) -> dict[str, float]:
+    """Seconds per call of each line of today's drag step, alone, on arrays of its shapes
+    (rebuilt from the public drag surfaces, so that drag.py can change freely)."""
+    surfaces, count = air.surfaces, len(air.bodies)
+    block = np.zeros((6 * count, surfaces.count))
+    columns = np.arange(surfaces.count)
+    for k in range(6):
+        block[6 * surfaces.body_index + k, columns] = surfaces.jacobian[:, k]
+    blocked = -(-len(rows) // 8)
+    twists = np.zeros((blocked, 8, 6 * count))
+    twists.reshape(-1, 6 * count)[:len(rows)] = air.sensors[rows]
+    speed = np.matmul(twists, block)
+    force = np.empty_like(speed)
+    wrench = np.matmul(force, block.T.copy())
+    local = wrench.reshape(-1, count, 6)[:len(rows)]
+    axes = air.xmat[rows][:, air.bodies].reshape(-1, count, 3, 3)
+    world = np.zeros((len(rows), count, 6))
+    transposed = block.T.copy()
+
+    def matmuls():
+        np.matmul(twists, block, out=speed)
+        np.matmul(force, transposed, out=wrench)
+
+    def elementwise():
+        np.abs(speed, out=force)
+        np.multiply(force, speed, out=force)
+        np.multiply(force, -surfaces.coefficient, out=force)
+
+    def rotation():
+        np.concatenate([(axes * local[:, :, None, :3]).sum(axis=3), (axes * local[:, :, None, 3:]).sum(axis=3)],
+                       axis=2)
+
+    def scatter():
+        air.xfrc[rows[:, None], air.bodies] = world
+
+    lines = {"sensors": lambda: air.sensors[rows], "xmat": lambda: air.xmat[rows][:, air.bodies],
+             "matmuls": matmuls, "elementwise": elementwise, "rotation": rotation, "xfrc": scatter}
+    return {name: _timed(lambda: [line() for _ in range(repeats)]) / repeats for name, line in lines.items()}
+
+
+def _triangle_scaling(spec, settings, model, twists, quick: bool) -> None:
+    """Per-substep cost as triangles and population grow, exact and with merged panels."""
+    flight = settings.replace("flight", drag="substep").flight
+    segment_counts, populations, rounds = ((1, 2), (POPULATION,), 1) if quick else ((1, 2, 5, 10),
+                                                                                     (POPULATION, 10 * POPULATION), 3)
+    print(f"\nScaling, per-substep drag, µs per creature-substep (medians of {rounds}; bare: physics alone). "
+          f"Merged: drag_merge_angle {MERGE_ANGLE:g}°;\nerror: worst body's RMS force / torque error vs exact "
+          f"per-triangle drag, over {len(twists)} body twists met in the flights above:")
+    print(f"  {'triangles':>9} {'population':>10} {'steps':>5} {'bare':>6} {'exact':>8} {'merged':>7} "
+          f"{'panels':>6} {'force err':>9} {'torque err':>10}")
+    bare = {}
+    for population in populations:
+        fly = _bare_case(model, 960, 960, population=population)
+        bare[population] = statistics.median(_timed(fly) for _ in range(rounds)) / (population * 960) * 1e6
+    for segments in segment_counts:
+        dense = subdivide(spec, segments)
+        panels = merged_surfaces(dense.bodies, MERGE_ANGLE)
+        force_error, torque_error = wrench_errors(dense.bodies, panels, twists)
+        for population in populations:
+            # About a second a run: the estimate is µs per creature-substep, exact drag.
+            estimate = 15 + 0.017 * dense.triangle_count
+            steps = 2 if quick else int(np.clip(1e6 / (estimate * population * flight.substeps), 4, 240))
+            short = dataclasses.replace(flight, duration=steps * flight.control_step)
+            genomes = _genomes(settings, population)
+            cases = [functools.partial(FlightSimulator(dense, dataclasses.replace(short, drag_merge_angle=angle),
+                                                       population).evaluate, genomes, early_stop=False)
+                     for angle in (0.0, MERGE_ANGLE)]
+            per_substep = [statistics.median(_timed(case) for _ in range(rounds))
+                           / (population * steps * flight.substeps) * 1e6 for case in cases]
+            print(f"  {dense.triangle_count:>9} {population:>10} {steps:>5} {bare[population]:>6.2f} "
+                  f"{per_substep[0]:>8.2f} {per_substep[1]:>7.2f} {sum(p.count for p in panels):>6} "
+                  f"{100 * force_error:>8.2f}% {100 * torque_error:>9.2f}%")
+
+
+def _timed(function) -> float:
+    start = time.perf_counter()
+    function()
+    return time.perf_counter() - start
+
+
+def _per_substep(seconds: float, population: int, substeps: int) -> str:
+    return f"{seconds / (population * substeps) * 1e6:6.2f} µs/creature-substep"
