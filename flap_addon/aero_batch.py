@@ -34,7 +34,7 @@ class AeroBatch:
         mujoco.set_mju_user_warning(RECENT_MUJOCO_WARNINGS.append)
         self.spec, self.flight, self.capacity = spec, flight, capacity
         self.model = build_mjspec(spec, position=position, timestep=flight.timestep,
-                                  gravity=flight.gravity).compile()
+                                  gravity=flight.gravity, integrator=flight.integrator).compile()
         self.batch = mujoco.batch.Batch(self.model, capacity, threads, persistent=True)
         if drag_surfaces is None:  # triangles merged into panels when drag_merge_angle > 0
             drag_surfaces = DragSurfaces.from_bodies(spec.bodies, flight.air_density, flight.drag_coefficient,

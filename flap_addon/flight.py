@@ -10,12 +10,16 @@ from dataclasses import dataclass
 from .errors import SettingError
 
 DRAG_RULES = ("substep", "held")
+INTEGRATORS = ("rk4", "implicitfast", "implicit", "euler")
 
 
 @dataclass(frozen=True)
 class FlightSettings:
     control_step: float = 1 / 60  # s, one network evaluation and one fitness term
     substeps: int = 4  # physics steps per control step (1/240 s)
+    # MuJoCo's integrator. "rk4": flapping in vacuum leaves the centre of mass falling
+    # at g to 0.4%; the cheaper "implicitfast" let wingbeats alone push it (model.py).
+    integrator: str = "rk4"
     gravity: float = 9.8  # m/s²
     air_density: float = 1.28  # kg/m³
     drag_coefficient: float = 1.1  # Cd of every triangle
@@ -46,6 +50,9 @@ class FlightSettings:
             value = getattr(self, name)
             if not (isinstance(value, int) and value >= 1):
                 raise SettingError(f"Setting '{name}' must be a whole number of at least 1, not {value}")
+        if self.integrator not in INTEGRATORS:
+            raise SettingError(f"Setting 'integrator' must be one of {', '.join(INTEGRATORS)}, "
+                               f"not '{self.integrator}'")
         if self.drag not in DRAG_RULES:
             raise SettingError(f"Setting 'drag' must be one of {', '.join(DRAG_RULES)}, not '{self.drag}'")
         for name in ("start", "target"):

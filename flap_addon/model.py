@@ -17,16 +17,23 @@ from .spec import CreatureSpec
 ROOT_JOINT = "root"
 GRAVITY = 9.8
 TIMESTEP = 1 / 240
+# "rk4" by default: with implicitfast at 1/240 s, 9 Hz flapping in vacuum pushed the
+# creature's centre of mass to 7.1 m/s in 1 s (time-step error: the creature "flew"
+# without air); RK4 gave 0.038 m/s, at 2-3x the cost per step. See FlightSettings.integrator.
+INTEGRATORS = {"rk4": mujoco.mjtIntegrator.mjINT_RK4,
+               "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+               "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+               "euler": mujoco.mjtIntegrator.mjINT_EULER}
 
 
 def build_mjspec(spec: CreatureSpec, position=(0.0, 0.0, 0.0), timestep: float = TIMESTEP,
-                 gravity: float = GRAVITY) -> mujoco.MjSpec:
+                 gravity: float = GRAVITY, integrator: str = "rk4") -> mujoco.MjSpec:
     model = mujoco.MjSpec()
     model.modelname = spec.name
     model.compiler.degree = False
     model.option.timestep = timestep
     model.option.gravity = [0.0, 0.0, -gravity]
-    model.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    model.option.integrator = INTEGRATORS[integrator]
     parents = {None: model.worldbody}
     for body in spec.bodies:  # the torso comes first; the others hang on it
         pos = np.asarray(position, float) + body.pos if body.parent is None else body.pos

@@ -258,10 +258,12 @@ def test_nan_controls_and_unstable_simulations_score_worst(spec):
 
 
 def test_failures_are_counted_and_the_run_goes_on(tmp_path):
-    # Without rotor inertia on the wing joints the explicit step cannot take a wild
-    # controller (build.py): a genome of range 10 blows this creature up within a few
-    # steps, and MuJoCo resets it. Genes of range 1 fly it without failing.
-    settings = SMALL.replace("creature", servo_armature=0.0).replace("evolution", initial_range=1.0)
+    # Without rotor inertia on the wing joints, and with the cheaper implicitfast step,
+    # the simulation cannot take a wild controller (build.py): a genome of range 10
+    # blows this creature up within a few steps, and MuJoCo resets it. Genes of range 1
+    # fly it without failing.
+    settings = (SMALL.replace("creature", servo_armature=0.0).replace("flight", integrator="implicitfast")
+                .replace("evolution", initial_range=1.0))
     spec = builtin_creature(settings)
     probe = FlightSimulator(spec, settings.flight, 40, threads=2)
     candidates = np.random.default_rng(4).uniform(-10, 10, (40, 418))
