@@ -33,8 +33,6 @@ POPULATION = 40
 TARGETS = {"held": 2.0, "substep": 3.0}  # generation ÷ bare physics
 MERGE_ANGLE = 5.0  # degrees, the merged variant of the triangle scaling
 SEED = 0
-# What AeroBatch binds: every call copies these out of each simulation.
-AERO_OUTPUTS = ("sensordata", "xipos", "xmat", "subtree_com", "xquat")
 
 
 def subdivide(spec: CreatureSpec, segments: int) -> CreatureSpec:
@@ -120,37 +118,40 @@ def run_bench(quick: bool = False) -> None:
           f"load average {os.getloadavg()[0]:.1f} at the start\n")
     cases = {"one step() call": _bare_case(model, substeps, substeps),
              "per control step": _bare_case(model, substeps, flight.substeps),
-             "per substep": _bare_case(model, substeps, 1),
-             "per substep, AeroBatch's outputs bound": _bare_case(model, substeps, 1, AERO_OUTPUTS)}
-    failures = {}
+             "per substep": _bare_case(model, substeps, 1)}
+    failures, identical, twists = {}, {}, {}
     for drag, simulator in simulators.items():
-        failures[drag] = int(simulator.evaluate(genomes, early_stop=False).failed.sum())  # also a warm-up
+        calls, twists[drag], failures[drag] = _record(simulator, genomes)  # also a warm-up
         cases[drag] = functools.partial(simulator.evaluate, genomes, early_stop=False)
+        cases[f"{drag} replayed"], identical[drag] = _replay_case(simulator, calls)
     times = {name: [] for name in cases}
     for _ in range(repeats):
         for name, case in cases.items():
             times[name].append(_timed(case))
     median = {name: statistics.median(values) for name, values in times.items()}
-    physics = median["one step() call"]
+    ratio = {name: statistics.median(a / b for a, b in zip(values, times["one step() call"]))
+             for name, values in times.items()}
 
     print("Bare mujoco.batch.Batch stepping, constant ctrl, nothing bound but ctrl:")
-    for name, chunk in (("one step() call", substeps), ("per control step", flight.substeps),
-                        ("per substep", 1), ("per substep, AeroBatch's outputs bound", 1)):
-        print(f"  {name:<40} nstep={chunk:<5} {median[name]:7.3f} s  {_per_substep(median[name], POPULATION, substeps)}")
+    for name, chunk in (("one step() call", substeps), ("per control step", flight.substeps), ("per substep", 1)):
+        print(f"  {name:<18} nstep={chunk:<5} {median[name]:7.3f} s  "
+              f"{_per_substep(median[name], POPULATION, substeps)}  ÷ one call {ratio[name]:4.2f}")
     print("\nFull generation (FlightSimulator.evaluate, early_stop=False), paper preset, genomes "
-          f"U(±{settings.evolution.initial_range:g}), seed {SEED}:")
-    chunked = {"held": "per control step", "substep": "per substep"}
+          f"U(±{settings.evolution.initial_range:g}), seed {SEED}; 'replayed': the same flights' ctrl and "
+          "xfrc_applied fed to a bare batch in the same step() calls (bit-identical physics, no Python):")
     for drag in TARGETS:
-        ratio = statistics.median(a / b for a, b in zip(times[drag], times["one step() call"]))
-        in_calls = statistics.median(a / b for a, b in zip(times[drag], times[chunked[drag]]))
-        verdict = "ok" if ratio <= TARGETS[drag] else "over"
+        verdict = "ok" if ratio[drag] <= TARGETS[drag] else "over"
+        replayed = f"{drag} replayed"
         print(f"  drag {drag:<8} {median[drag]:7.3f} s  {_per_substep(median[drag], POPULATION, substeps)}  "
-              f"÷ bare {ratio:4.2f} (target ≤ {TARGETS[drag]:.1f}: {verdict}; ÷ bare in the same calls "
-              f"{in_calls:4.2f})  failed creatures {failures[drag]}")
+              f"÷ bare {ratio[drag]:4.2f} (target ≤ {TARGETS[drag]:.1f}: {verdict})  failed creatures "
+              f"{failures[drag]}")
+        print(f"    replayed {median[replayed]:7.3f} s  {_per_substep(median[replayed], POPULATION, substeps)}  "
+              f"÷ bare {ratio[replayed]:4.2f}  (bit-identical: {'yes' if identical[drag] else 'NO'})")
 
-    twists = _flight_twists(simulators["substep"], genomes)
-    _profile(simulators, genomes, physics, {drag: median[name] for drag, name in chunked.items()})
-    _triangle_scaling(spec, settings, model, twists, quick)
+    bare_calls = {"held": median["per control step"], "substep": median["per substep"]}
+    replays = {drag: median[f"{drag} replayed"] for drag in TARGETS}
+    _profile(simulators, genomes, median["one step() call"], bare_calls, replays)
+    _triangle_scaling(spec, settings, model, twists["substep"], quick)
     print(f"\nload average {os.getloadavg()[0]:.1f} at the end")
 
 
@@ -160,11 +161,9 @@ def _genomes(settings, count: int) -> np.ndarray:
     return np.random.default_rng(SEED).uniform(-spread, spread, (count, genes))
 
 
-def _bare_case(model, substeps: int, chunk: int, bound=(), population: int = POPULATION):
+def _bare_case(model, substeps: int, chunk: int, population: int = POPULATION):
     """Bare stepping of `population` simulations from the start, `chunk` substeps a call."""
     batch = mujoco.batch.Batch(model, population, 0, persistent=True)
-    for name in bound:
-        batch.bind(name)
     ctrl = batch.bind("ctrl")
 
     def fly():
@@ -175,24 +174,43 @@ def _bare_case(model, substeps: int, chunk: int, bound=(), population: int = POP
     return fly
 
 
-def _flight_twists(simulator: FlightSimulator, genomes: np.ndarray, every: int = 100) -> np.ndarray:
-    """Body twists met in flight (every `every`-th drag evaluation), for the panel errors."""
-    air, samples, calls = simulator.air, [], [0]
-    apply_drag = air.apply_drag
+def _record(simulator: FlightSimulator, genomes: np.ndarray, every: int = 100):
+    """One generation's step() calls with the ctrl and xfrc_applied each started from, body
+    twists met in flight by creatures that did not fail (every `every`-th call, for the panel
+    errors: a state blowing up would swamp them) and how many failed."""
+    air, calls, samples = simulator.air, [], []
+    step = air.batch.step
 
-    def recording(rows):
-        calls[0] += 1
-        if calls[0] % every == 0:
-            samples.append(air.sensors[rows].reshape(len(rows), len(air.bodies), 6).copy())
-        apply_drag(rows)
+    def recording(ids, nstep, stage):
+        if len(calls) % every == every - 1:
+            samples.append((ids.copy(), air.sensors[ids].reshape(len(ids), len(air.bodies), 6).copy()))
+        calls.append((ids.copy(), air.ctrl[ids].copy(), air.xfrc[ids].copy(), nstep))
+        step(ids, nstep=nstep, stage=stage)
 
-    air.apply_drag = recording
+    air.batch.step = recording
     try:
-        simulator.evaluate(genomes, early_stop=False)
+        failed = simulator.evaluate(genomes, early_stop=False).failed
     finally:
-        del air.apply_drag
-    twists = np.concatenate(samples)
-    return twists[np.isfinite(twists).all(axis=(1, 2))]
+        del air.batch.step
+    twists = np.concatenate([twist[~failed[ids]] for ids, twist in samples])
+    return calls, twists, int(failed.sum())
+
+
+def _replay_case(simulator: FlightSimulator, calls):
+    """The recorded flights on a bare batch of the same model, and whether they end where
+    the simulator's did (they should, bit for bit: same model, same inputs)."""
+    batch = mujoco.batch.Batch(simulator.air.model, simulator.capacity, 0, persistent=True)
+    ctrl, xfrc, qpos = batch.bind("ctrl"), batch.bind("xfrc_applied"), batch.bind("qpos")
+
+    def fly():
+        batch.reset(stage=VELOCITY_STAGE)
+        xfrc[:] = 0.0
+        for ids, controls, forces, nstep in calls:
+            ctrl[ids], xfrc[ids] = controls, forces
+            batch.step(ids, nstep=nstep, stage=VELOCITY_STAGE)
+
+    fly()
+    return fly, bool(np.array_equal(qpos, simulator.air.qpos, equal_nan=True))
 
 
 class _Timers:
@@ -211,28 +229,30 @@ class _Timers:
         return timed
 
 
-def _profile(simulators: dict, genomes: np.ndarray, physics: float, chunked: dict[str, float]) -> None:
+def _profile(simulators: dict, genomes: np.ndarray, physics: float, bare_calls: dict, replays: dict) -> None:
     """Where a generation's time goes beyond bare physics, held and per-substep drag side by side.
 
-    `chunked`: bare stepping in the calls each drag rule makes (nstep=4 or 1).
+    bare_calls: bare stepping in the calls each drag rule makes (nstep=4 or 1); replays: its
+    flights replayed in those calls.
     """
-    columns = {drag: _profile_rows(simulator, genomes, physics, chunked[drag])
+    columns = {drag: _profile_rows(simulator, genomes, physics, bare_calls[drag], replays[drag])
                for drag, simulator in simulators.items()}
     totals = {drag: rows[-1][1] for drag, rows in columns.items()}
     print(f"\nProfile of one generation ({len(genomes)} creatures, seconds and share; timers around calls, "
           "indented rows: that line alone, repeated on the live arrays):")
-    print(f"  {'':<66}" + "".join(f"{drag:>16}" for drag in columns))
+    print(f"  {'':<72}" + "".join(f"{drag:>16}" for drag in columns))
     for index, (label, _) in enumerate(columns["substep"]):
         cells = []
         for drag, rows in columns.items():
             value = rows[index][1]
             share = "" if label.startswith("  ") or label == "total" else f"{100 * value / totals[drag]:4.0f}%"
             cells.append(f"{value:9.3f} {share:>5}")
-        print(f"  {label:<66}" + "".join(f"{cell:>16}" for cell in cells))
-    print(f"  {'total ÷ bare physics':<66}" + "".join(f"{totals[d] / physics:>16.2f}" for d in columns))
+        print(f"  {label:<72}" + "".join(f"{cell:>16}" for cell in cells))
+    print(f"  {'total ÷ bare physics':<72}" + "".join(f"{totals[d] / physics:>16.2f}" for d in columns))
 
 
-def _profile_rows(simulator: FlightSimulator, genomes: np.ndarray, physics: float, chunked: float):
+def _profile_rows(simulator: FlightSimulator, genomes: np.ndarray, physics: float, bare_calls: float,
+                  replay: float):
     flight = simulator.flight
     air, timers = simulator.air, _Timers()
     air.batch.step = timers.wrap("step", air.batch.step)
@@ -251,9 +271,10 @@ def _profile_rows(simulator: FlightSimulator, genomes: np.ndarray, physics: floa
     calls = flight.control_steps * (flight.substeps if flight.drag == "substep" else 1)
     parts = {name: value * calls for name, value in _drag_lines(air, np.arange(len(genomes)), 200).items()}
     timed = ("step", "apply_drag", "network", "inputs", "warnings")
-    return [("bare physics (one step() call)", physics),
-            ("step() call overhead (bare in the same calls, minus the above)", chunked - physics),
-            ("step() beyond bare in those calls (flapping states, ids)", seconds["step"] - chunked),
+    return [("bare physics (constant ctrl, one step() call)", physics),
+            ("step() call overhead (bare in the generation's calls, minus the above)", bare_calls - physics),
+            ("flapping flights' dearer physics (replayed, minus the above)", replay - bare_calls),
+            ("step() beyond its replay (caches, bound outputs, one run's noise)", seconds["step"] - replay),
             ("drag wrenches (NumpyDrag)", seconds["wrenches"]),
             ("  block-diagonal matmuls, twists -> speeds -> wrenches", parts["matmuls"]),
             ("  elementwise -½ρCdA·t|t|", parts["elementwise"]),
