@@ -33,14 +33,13 @@ class Evaluation:
     failed: np.ndarray  # (n,) bool
     steps: np.ndarray  # (n,) control steps flown (above the floor)
     closest: np.ndarray  # (n,) smallest head-to-target distance, m
+    duration_steps: int  # control steps of a whole flight
     trace: dict | None = None  # per control step, (steps, n, ...), when asked for
 
     @property
     def airborne(self) -> np.ndarray:
         """Whether each creature flew the whole duration."""
-        return self.steps == self._duration_steps
-
-    _duration_steps: int = 0
+        return self.steps == self.duration_steps
 
 
 def head_body(spec: CreatureSpec) -> str:
@@ -134,7 +133,7 @@ class FlightSimulator:
             if not len(alive):
                 break
         fitness[failed] = FAILED
-        result = Evaluation(fitness, failed, steps, closest, _duration_steps=total_steps)
+        result = Evaluation(fitness, failed, steps, closest, total_steps)
         if trace:
             result.trace = {name: np.array(values) for name, values in records.items()}
         return result
