@@ -50,6 +50,8 @@ class FlightSettings:
             value = getattr(self, name)
             if not (isinstance(value, int) and value >= 1):
                 raise SettingError(f"Setting '{name}' must be a whole number of at least 1, not {value}")
+        if self.drag_merge_angle >= 90:
+            raise SettingError(f"Setting 'drag_merge_angle' must be below 90 degrees, not {self.drag_merge_angle}")
         if self.integrator not in INTEGRATORS:
             raise SettingError(f"Setting 'integrator' must be one of {', '.join(INTEGRATORS)}, "
                                f"not '{self.integrator}'")
