@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from . import mass as mass_properties
-from .errors import MeshError, RigError, SettingError
+from .errors import MeshError, RigError, require_non_negative, require_positive
 from .rig import Rig
 from .roles import ROLE_LABELS, ROLES, RoleAssignment, detect_roles
 from .spec import BodySpec, CreatureSpec, DragSurface, JointSpec, ServoSpec
@@ -44,16 +44,10 @@ class BuildSettings:
     dense_mesh_triangles: int = 50_000  # above this, warn that drag gets slow
 
     def validate(self) -> None:
-        positive = ("density", "shell_thickness", "servo_frequency", "elastic_frequency",
-                    "flap_range", "feather_range", "elastic_range")
-        for name in positive:
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise SettingError(f"Setting '{name}' must be a positive number, not {value}")
-        for name in ("motor_force_limit", "servo_damping_ratio", "servo_armature", "elastic_damping_ratio"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise SettingError(f"Setting '{name}' must be zero or positive, not {value}")
+        require_positive(self, "density", "shell_thickness", "servo_frequency", "elastic_frequency",
+                         "flap_range", "feather_range", "elastic_range")
+        require_non_negative(self, "motor_force_limit", "servo_damping_ratio", "servo_armature",
+                             "elastic_damping_ratio")
 
 
 @dataclass

@@ -1,5 +1,7 @@
 """Typed errors for input the user can fix; the message names what is at fault."""
 
+import math
+
 
 class FlapError(Exception):
     """A problem with the user's creature or settings, explained for the user."""
@@ -19,3 +21,27 @@ class SettingError(FlapError):
 
 class SpecError(FlapError):
     """A creature-spec file cannot be read."""
+
+
+def require_positive(settings, *names: str) -> None:
+    """Each named setting a finite number above zero, or a SettingError naming it."""
+    _require(settings, names, lambda value: value > 0, "a positive number")
+
+
+def require_non_negative(settings, *names: str) -> None:
+    _require(settings, names, lambda value: value >= 0, "zero or positive")
+
+
+def require_whole(settings, *names: str, minimum: int = 1) -> None:
+    for name in names:
+        value = getattr(settings, name)
+        if not (isinstance(value, int) and not isinstance(value, bool) and value >= minimum):
+            raise SettingError(f"Setting '{name}' must be a whole number of at least {minimum}, not {value}")
+
+
+def _require(settings, names, holds, wanted: str) -> None:
+    for name in names:
+        value = getattr(settings, name)
+        number = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if not (number and math.isfinite(value) and holds(value)):
+            raise SettingError(f"Setting '{name}' must be {wanted}, not {value}")

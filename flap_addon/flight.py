@@ -7,7 +7,7 @@ preset file can change it.
 import math
 from dataclasses import dataclass
 
-from .errors import SettingError
+from .errors import SettingError, require_non_negative, require_positive, require_whole
 
 DRAG_RULES = ("substep", "held")
 INTEGRATORS = ("rk4", "implicitfast", "implicit", "euler")
@@ -37,19 +37,9 @@ class FlightSettings:
     drag_merge_angle: float = 0.0
 
     def validate(self) -> None:
-        positive = ("control_step", "duration", "flap_amplitude", "feather_amplitude")
-        for name in positive:
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise SettingError(f"Setting '{name}' must be a positive number, not {value}")
-        for name in ("gravity", "air_density", "drag_coefficient", "drag_merge_angle"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise SettingError(f"Setting '{name}' must be zero or positive, not {value}")
-        for name in ("substeps", "hidden_units"):
-            value = getattr(self, name)
-            if not (isinstance(value, int) and value >= 1):
-                raise SettingError(f"Setting '{name}' must be a whole number of at least 1, not {value}")
+        require_positive(self, "control_step", "duration", "flap_amplitude", "feather_amplitude")
+        require_non_negative(self, "gravity", "air_density", "drag_coefficient", "drag_merge_angle")
+        require_whole(self, "substeps", "hidden_units")
         if self.drag_merge_angle >= 90:
             raise SettingError(f"Setting 'drag_merge_angle' must be below 90 degrees, not {self.drag_merge_angle}")
         if self.integrator not in INTEGRATORS:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import SettingError
+from .errors import SettingError, require_non_negative, require_positive, require_whole
 
 FAILED = -math.inf
 
@@ -29,20 +29,16 @@ class EvolutionSettings:
     reevaluate_elites: bool = False  # evaluation is deterministic, so by default they keep their score
 
     def validate(self) -> None:
-        if not (isinstance(self.population, int) and self.population >= 2):
-            raise SettingError(f"Setting 'population' must be a whole number of at least 2, not {self.population}")
+        require_whole(self, "population", minimum=2)
         if not (isinstance(self.elites, int) and 0 <= self.elites < self.population):
             raise SettingError(f"Setting 'elites' must be a whole number from 0 to population - 1, not {self.elites}")
         if not (isinstance(self.tournament_size, int) and 1 <= self.tournament_size <= self.population):
             raise SettingError(f"Setting 'tournament_size' must be from 1 to the population, "
                                f"not {self.tournament_size}")
-        for name in ("blx_alpha", "mutation_scale"):
-            if not (math.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
-                raise SettingError(f"Setting '{name}' must be zero or positive, not {getattr(self, name)}")
+        require_non_negative(self, "blx_alpha", "mutation_scale")
         if not 0 <= self.mutation_probability <= 1:
             raise SettingError(f"Setting 'mutation_probability' must be from 0 to 1, not {self.mutation_probability}")
-        if not (math.isfinite(self.initial_range) and self.initial_range > 0):
-            raise SettingError(f"Setting 'initial_range' must be a positive number, not {self.initial_range}")
+        require_positive(self, "initial_range")
 
 
 class RealCodedGA:
