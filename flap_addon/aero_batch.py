@@ -26,21 +26,25 @@ RECENT_MUJOCO_WARNINGS: deque[str] = deque(maxlen=20)
 
 
 class AeroBatch:
-    """`capacity` simulations of `spec`, its torso origin placed at `position`."""
+    """`capacity` simulations of `spec`, its torso origin placed at `position`.
+
+    `drag_model` is the drag implementation: any class built as
+    `drag_model(surfaces, capacity)` with `wrenches(twists)` as `NumpyDrag` has, so a
+    compiled one can be slotted in and checked against the numpy reference.
+    """
 
     def __init__(self, spec: CreatureSpec, flight: FlightSettings, capacity: int, position=(0.0, 0.0, 0.0),
-                 threads: int = 0, drag_surfaces: DragSurfaces | None = None):
+                 threads: int = 0, drag_model=NumpyDrag):
         flight.validate()
         mujoco.set_mju_user_warning(RECENT_MUJOCO_WARNINGS.append)
         self.spec, self.flight, self.capacity = spec, flight, capacity
         self.model = build_mjspec(spec, position=position, timestep=flight.timestep,
                                   gravity=flight.gravity, integrator=flight.integrator).compile()
         self.batch = mujoco.batch.Batch(self.model, capacity, threads, persistent=True)
-        if drag_surfaces is None:  # triangles merged into panels when drag_merge_angle > 0
-            drag_surfaces = DragSurfaces.from_bodies(spec.bodies, flight.air_density, flight.drag_coefficient,
-                                                     surfaces=merged_surfaces(spec.bodies, flight.drag_merge_angle))
-        self.surfaces = drag_surfaces
-        self.drag = NumpyDrag(self.surfaces, capacity)
+        # triangles merged into panels when drag_merge_angle > 0
+        self.surfaces = DragSurfaces.from_bodies(spec.bodies, flight.air_density, flight.drag_coefficient,
+                                                 surfaces=merged_surfaces(spec.bodies, flight.drag_merge_angle))
+        self.drag = drag_model(self.surfaces, capacity)
         self.bodies = np.array([self.model.body(b.name).id for b in spec.bodies])
         bind = self.batch.bind
         self.qpos, self.qvel, self.ctrl, self.xfrc = bind("qpos"), bind("qvel"), bind("ctrl"), bind("xfrc_applied")

@@ -15,7 +15,7 @@ import numpy as np
 
 from . import controller
 from .aero_batch import AeroBatch
-from .drag import DragSurfaces
+from .drag import NumpyDrag
 from .flight import FlightSettings
 from .ga import FAILED
 from .spec import CreatureSpec
@@ -61,14 +61,14 @@ class FlightSimulator:
     """Evaluates genomes on a creature, up to `capacity` at once."""
 
     def __init__(self, spec: CreatureSpec, flight: FlightSettings, capacity: int, threads: int = 0,
-                 drag_surfaces: DragSurfaces | None = None):
+                 drag_model=NumpyDrag):
         missing = [joint for joint in WINGS.values() if joint not in {s.joint for s in spec.servos}]
         if missing:
             raise ValueError(f"Creature '{spec.name}' has no servo on {', '.join(missing)}")
         self.spec, self.flight, self.capacity = spec, flight, capacity
         head = spec.body(head_body(spec))
         start_offset = np.asarray(flight.start, float) - spec.in_creature_frame(head, head.com)
-        self.air = AeroBatch(spec, flight, capacity, start_offset, threads, drag_surfaces)
+        self.air = AeroBatch(spec, flight, capacity, start_offset, threads, drag_model)
         model = self.air.model
         self._head = model.body(head.name).id
         self._torso = model.body("body").id

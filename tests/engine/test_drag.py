@@ -292,3 +292,21 @@ def test_drag_is_bit_for_bit_independent_of_the_batch(paper):
             part = forty.wrenches(twists[offset:offset + size])
             assert np.array_equal(part, whole[offset:offset + size]), (size, offset)
     assert forty.capacity % BLOCK_ROWS == 0
+
+
+def test_a_drag_implementation_slots_into_the_batch():
+    """AeroBatch takes the drag implementation as a parameter: one that records its calls
+    and defers to the reference is used for every substep's wrenches."""
+    calls = []
+
+    class Recording(NumpyDrag):
+        def wrenches(self, twists):
+            calls.append(len(twists))
+            return super().wrenches(twists)
+
+    spec = build_creature(paper_rig())
+    air = AeroBatch(spec, FlightSettings(drag="substep"), 3, drag_model=Recording)
+    rows = np.arange(3)
+    air.reset(rows)
+    air.advance(rows)
+    assert isinstance(air.drag, Recording) and calls == [3, 3, 3, 3]
