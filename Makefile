@@ -5,7 +5,7 @@ PYTHON ?= python3.11
 VENV := .venv
 STAMP := $(VENV)/.stamp
 
-.PHONY: test demo venv bench
+.PHONY: test demo venv bench extension
 
 test: $(STAMP)
 	$(VENV)/bin/python -m pytest
@@ -15,6 +15,11 @@ demo: $(STAMP)
 
 bench: $(STAMP)
 	$(VENV)/bin/python -m flap_addon bench
+
+# The extension zips, one per platform, with mujoco-core bundled (downloaded by pip into
+# build/wheels on first use): build/extension/flap-<version>-<platform>.zip.
+extension: $(STAMP)
+	$(VENV)/bin/python tools/build_extension.py
 
 venv: $(STAMP)
 
