@@ -52,7 +52,8 @@ def _check_scale(armature):
         raise RigError(f"Armature '{armature.name}' is mirrored (a negative scale on it or a parent): "
                        "apply the scale first (Object ▸ Apply ▸ Scale)")
     if scale.max() > scale.min() * (1 + 1e-4):
-        raise RigError(f"Armature '{armature.name}' has a non-uniform scale {tuple(np.round(scale, 3))}: "
+        shown = tuple(np.round(scale, 3).tolist())  # plain floats: numpy 2 prints np.float64(…)
+        raise RigError(f"Armature '{armature.name}' has a non-uniform scale {shown}: "
                        "rotating its bones would shear the mesh; apply the scale first "
                        "(Object ▸ Apply ▸ Scale)")
 
