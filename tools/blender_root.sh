@@ -5,14 +5,16 @@
 #   tools/blender_root.sh prepare         create the root unless its stamp is there
 #   tools/blender_root.sh run CMD [ARG…]  run CMD inside the root (the root prepared first)
 #   tools/blender_root.sh path            print the root's directory
+#   tools/blender_root.sh ready           exit 0 if the root is prepared, 1 if not
 #
 # FLAP_BLENDER_ROOT  the root's directory (default /var/tmp/flap-blender-root)
 # FLAP_DEBIAN_MIRROR the Debian mirror (default http://deb.debian.org/debian)
 #
-# `run` mounts /proc, /sys, /dev, /dev/pts, /dev/shm and a fresh /tmp in a private mount
-# namespace (unshare), and binds the checkout at its own path inside the root, so paths
-# given to CMD are the same inside and out. The mounts go when CMD ends, however it ends
-# (even when killed): they belong to the namespace, never to the host's mount table.
+# `run` mounts /proc, /sys, /dev (with /dev/pts and /dev/shm) and a fresh /tmp in a private
+# mount namespace (unshare), and binds the checkout at its own path inside the root, so paths
+# given to CMD are the same inside and out. CMD gets a clean environment with
+# FLAP_IN_BLENDER_ROOT=1 (pass more with `run env NAME=VALUE… CMD`). The mounts go when CMD
+# ends, however it ends (even killed): they belong to the namespace, not to the host.
 # Needs root (debootstrap, chroot, mount).
 set -euo pipefail
 
@@ -44,7 +46,7 @@ in_root() {
         mount -t tmpfs -o mode=1777 tmpfs "$root/tmp"
         mkdir -p "$root$repo"
         mount --bind "$repo" "$root$repo"
-        exec chroot "$root" /usr/bin/env -i HOME=/root LANG=C.UTF-8 TERM="${TERM:-dumb}" \
+        exec chroot "$root" /usr/bin/env -i HOME=/root LANG=C.UTF-8 TERM="${TERM:-dumb}" FLAP_IN_BLENDER_ROOT=1 \
             PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin \
             /bin/sh -c "cd \"\$0\" && exec \"\$@\"" "$repo" "$@"
     ' in_root "$ROOT_DIR" "$REPO" "$@"
@@ -100,8 +102,9 @@ case "${1:-}" in
         in_root "$@"
         ;;
     path) printf '%s\n' "$ROOT_DIR" ;;
+    ready) [ -f "$STAMP" ] && [ "$(cat "$STAMP")" = "$STAMP_TEXT" ] ;;
     *)
-        sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//' >&2
+        sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//' >&2
         exit 2
         ;;
 esac

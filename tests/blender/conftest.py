@@ -1,9 +1,52 @@
-"""Blender tests: Flap enabled once as a real extension, every test on an empty file."""
+"""Blender tests: Flap enabled once as a real extension, every test on an empty file.
+
+Which Flap: in the real Blender program with Flap installed in the user repository
+(`make test-blender` installs the built zip there), the installed copy,
+`bl_ext.user_default.flap`, with the MuJoCo of its bundled wheel; otherwise (the PyPI
+`bpy` module) the development copy, `bl_ext.flap_dev.flap` (tools/blender_session.py).
+"""
+
+import os
 
 import bpy
+import addon_utils  # after bpy: importing bpy puts Blender's modules on sys.path
 import pytest
 
-from tools.blender_session import enable_extension
+from tools import blender_session
+
+INSTALLED_MODULE = "bl_ext.user_default.flap"
+
+
+def _installed():
+    """Flap is installed in the real Blender's user repository (never used with `bpy`)."""
+    if getattr(bpy.app, "module", False):
+        return False
+    for repo in bpy.context.preferences.extensions.repos:
+        if repo.module == "user_default" and repo.enabled:
+            return os.path.isfile(os.path.join(repo.directory, "flap", "blender_manifest.toml"))
+    return False
+
+
+if _installed():
+    MODULE = INSTALLED_MODULE
+
+    def enable_extension():
+        """Enable the installed Flap (wheels first, as Blender does) and return its module."""
+        if not addon_utils.check(MODULE)[1]:
+            if blender_session._reporting(addon_utils.enable, MODULE, default_set=True) is None:
+                raise RuntimeError(f"addon_utils.enable({MODULE!r}) failed without an exception")
+        return MODULE
+
+    def disable_extension():
+        blender_session._reporting(addon_utils.disable, MODULE, default_set=True)
+else:
+    MODULE = blender_session.MODULE
+    enable_extension = blender_session.enable_extension
+    disable_extension = blender_session.disable_extension
+
+
+def pytest_report_header(config):
+    return f"Flap under test: {MODULE} (Blender {bpy.app.version_string})"
 
 
 def _subclasses(cls):
@@ -60,9 +103,15 @@ _STATE_BEFORE_ENABLE = {}
 
 @pytest.fixture(scope="session", autouse=True)
 def extension_module():
-    """Enable Flap once for the session; the module name, `bl_ext.flap_dev.flap`."""
+    """Enable Flap once for the session; the module name (`MODULE`)."""
     _STATE_BEFORE_ENABLE.update(blender_state())
     return enable_extension()
+
+
+@pytest.fixture(scope="session")
+def flap_session():
+    """The (enable, disable) functions for the Flap under test; enable returns `MODULE`."""
+    return enable_extension, disable_extension
 
 
 @pytest.fixture(scope="session")

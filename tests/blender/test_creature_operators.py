@@ -11,8 +11,10 @@ from flap_addon.build import build_creature
 from flap_addon.paper_creature import paper_rig
 
 
-def scene_rig():
-    return importlib.import_module("bl_ext.flap_dev.flap.operators.scene_rig")
+@pytest.fixture
+def scene_rig(extension_module):
+    """The extension's scene reader, `<extension module>.operators.scene_rig`."""
+    return importlib.import_module(f"{extension_module}.operators.scene_rig")
 
 
 def test_add_creature_builds_a_skinned_rig_at_the_cursor():
@@ -31,10 +33,10 @@ def test_add_creature_builds_a_skinned_rig_at_the_cursor():
     assert max(xs) - min(xs) == pytest.approx(2.4, abs=1e-6)
 
 
-def test_the_scene_creature_is_the_engines_built_in_one():
+def test_the_scene_creature_is_the_engines_built_in_one(scene_rig):
     """add_creature and the command line's built-in creature are the same geometry."""
     bpy.ops.flap.add_creature()
-    _armature, from_blender = scene_rig().creature_from_scene(bpy.context)
+    _armature, from_blender = scene_rig.creature_from_scene(bpy.context)
     built_in = build_creature(paper_rig())
     for a, b in zip(from_blender.bodies, built_in.bodies, strict=True):
         assert (a.name, a.bones, a.surface.count) == (b.name, b.bones, b.surface.count)
@@ -46,12 +48,12 @@ def test_the_scene_creature_is_the_engines_built_in_one():
     np.testing.assert_allclose(from_blender.creature_to_world, built_in.creature_to_world, atol=1e-6)
 
 
-def test_the_rig_is_read_in_rest_pose_and_the_pose_is_left_alone():
+def test_the_rig_is_read_in_rest_pose_and_the_pose_is_left_alone(scene_rig):
     bpy.ops.flap.add_creature()
     armature = bpy.context.active_object
     armature.pose.bones["wing.L"].rotation_quaternion = (0.7071068, 0.0, 0.7071068, 0.0)
     bpy.context.view_layer.update()
-    _armature, spec = scene_rig().creature_from_scene(bpy.context)
+    _armature, spec = scene_rig.creature_from_scene(bpy.context)
     assert spec.span == pytest.approx(2.4, abs=1e-6)
     assert armature.data.pose_position == "POSE"
     assert tuple(armature.pose.bones["wing.L"].rotation_quaternion) == pytest.approx((0.7071068, 0, 0.7071068, 0))

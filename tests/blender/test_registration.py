@@ -4,8 +4,6 @@ from contextlib import contextmanager
 
 import bpy
 
-from tools.blender_session import disable_extension, enable_extension
-
 
 def test_settings_live_at_scene_flap():
     settings_type = bpy.types.Scene.bl_rna.properties["flap"].fixed_type
@@ -13,12 +11,14 @@ def test_settings_live_at_scene_flap():
     assert bpy.context.scene.flap.armature is None
 
 
-def test_enable_is_idempotent(extension_module):
+def test_enable_is_idempotent(extension_module, flap_session):
+    enable_extension, _disable = flap_session
     repos = bpy.context.preferences.extensions.repos
     count = len(repos)
     assert enable_extension() == extension_module
     assert len(repos) == count
-    assert [repo.module for repo in repos].count("flap_dev") == 1
+    repo_module = extension_module.split(".")[1]  # bl_ext.<repo>.flap
+    assert [repo.module for repo in repos].count(repo_module) == 1
 
 
 @contextmanager
@@ -46,7 +46,8 @@ def _assert_nothing_left(state_before_enable, state):
         assert state[key] == state_before_enable[key], f"{key} differ"
 
 
-def test_disable_leaves_nothing_behind(blender_state, state_before_enable):
+def test_disable_leaves_nothing_behind(blender_state, state_before_enable, flap_session):
+    enable_extension, disable_extension = flap_session
     try:
         disable_extension()
         _assert_nothing_left(state_before_enable, blender_state())

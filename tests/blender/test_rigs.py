@@ -32,8 +32,11 @@ def moved_bird(extra_mesh=False):
 
 
 def flap_module(name):
-    """A module of the enabled extension (imported lazily: the conftest enables it first)."""
-    return importlib.import_module(f"bl_ext.flap_dev.flap.{name}")
+    """A module of the enabled extension, `bl_ext.<repo>.flap` (imported lazily: the conftest
+    enables it first, the installed or the development copy)."""
+    (package,) = [addon.module for addon in bpy.context.preferences.addons
+                  if addon.module.startswith("bl_ext.") and addon.module.endswith(".flap")]
+    return importlib.import_module(f"{package}.{name}")
 
 
 # --- helpers ------------------------------------------------------------------------
