@@ -21,6 +21,35 @@ bench: $(STAMP)
 extension: $(STAMP)
 	$(VENV)/bin/python tools/build_extension.py
 
+# The real Blender: Debian's Blender 4.3 (Python 3.13) in a Debian root outside the
+# checkout, made on first use by tools/blender_root.sh (needs root; FLAP_BLENDER_ROOT).
+# The Linux zip is installed with Blender's own command line into build/blender-user, then
+# the Blender, engine and UI tests run in that Blender's Python (tests/run.py); test-ui runs
+# the UI test alone, from this venv.
+.PHONY: test-blender test-ui blender-install
+BLENDER_USER := $(CURDIR)/build/blender-user
+IN_BLENDER := tools/blender_root.sh run env BLENDER_USER_RESOURCES=$(BLENDER_USER) blender
+BLENDER_PYTEST := build/blender-pytest/.stamp
+
+test-blender: blender-install
+	$(IN_BLENDER) -b --factory-startup --python tests/run.py -- tests/blender tests/engine tests/ui -p no:cacheprovider
+
+test-ui: blender-install
+	$(VENV)/bin/python -m pytest tests/ui -p no:cacheprovider
+
+blender-install: extension $(BLENDER_PYTEST)
+	tools/blender_root.sh prepare
+	rm -rf $(BLENDER_USER)
+	zip=$$(ls build/extension/*linux*x64*.zip) && \
+	$(IN_BLENDER) -b --factory-startup --command extension install-file --repo user_default --enable "$$zip"
+
+# pytest for the real Blender's Python (the pin of requirements.txt).
+$(BLENDER_PYTEST): requirements.txt $(STAMP)
+	rm -rf $(@D)
+	$(VENV)/bin/pip install --quiet --target $(@D) --python-version 3.13 --implementation cp \
+		--only-binary=:all: "$$(grep '^pytest==' requirements.txt)"
+	touch $@
+
 venv: $(STAMP)
 
 $(STAMP): requirements.txt

@@ -1,0 +1,265 @@
+"""A scripted session in Blender's real UI: Flap's sidebar tab, observed and photographed.
+
+    xvfb-run blender --python tests/ui/sidebar_scenario.py -- OUT_DIR
+
+Started by tests/ui/test_sidebar.py in the real Blender (under Xvfb), with the user's
+preferences, in which the installed Flap is enabled: nothing here enables it. Driven by
+bpy.app.timers, as the UI runs its event loop:
+
+1. add the paper creature (`flap.add_creature`) and inspect it (`flap.inspect`), as the
+   buttons would, in the 3D viewport's context;
+2. open the viewport's sidebar (N panel) on the Flap tab and let Blender redraw it, while a
+   hook on each Flap panel's draw counts the draws and records the buttons it makes;
+3. photograph the screen (`xwd -root`, as `bpy.ops.screen.screenshot` gives black under
+   Xvfb) to OUT_DIR/sidebar.png and .ppm (the test reads the pixels from the .ppm), then
+   again on the sidebar's View tab (sidebar_view_tab.ppm);
+4. write what was seen to OUT_DIR/observations.json and quit.
+
+Any error is recorded in the observations (never only printed), and Blender still quits.
+"""
+
+import json
+import re
+import subprocess
+import sys
+import time
+import traceback
+from pathlib import Path
+
+import addon_utils
+import bpy
+
+OUT = Path(sys.argv[sys.argv.index("--") + 1])
+MODULE = "bl_ext.user_default.flap"
+CATEGORY = "Flap"
+STEP = 0.5  # s between steps: Blender redraws in between
+DRAWS_WANTED = 2  # draws of the main panel seen before the photograph (the last one complete)
+DEADLINE = 60.0  # s from the first step; the test's own timeout is longer
+
+observations = {"errors": [], "draws": {}, "buttons": {}, "props": {}, "steps": []}
+started = time.monotonic()
+
+
+def note(step):
+    observations["steps"].append(f"{time.monotonic() - started:.1f} s: {step}")
+
+
+class RecordingLayout:
+    """Stands for a panel's UILayout: every call goes to the real layout (so Blender draws
+    exactly what the panel's own draw makes) and operator buttons and properties are
+    recorded; sub-layouts (row, column, box, split…) are wrapped in turn."""
+
+    def __init__(self, layout, panel):
+        self._layout, self._panel = layout, panel
+
+    def __getattr__(self, name):
+        attr = getattr(self._layout, name)
+        if not callable(attr):
+            return attr
+
+        def call(*args, **kwargs):
+            result = attr(*args, **kwargs)
+            if name == "operator":
+                operator = args[0] if args else kwargs["operator"]
+                text = kwargs.get("text")
+                label = text if text is not None else _operator_label(operator)
+                observations["buttons"][self._panel].append([operator, label])
+            elif name in ("prop", "prop_search"):
+                observations["props"][self._panel].append(args[1] if len(args) > 1 else kwargs["property"])
+            if isinstance(result, bpy.types.UILayout):
+                return RecordingLayout(result, self._panel)
+            return result
+
+        return call
+
+    def __setattr__(self, name, value):
+        if name.startswith("_"):
+            object.__setattr__(self, name, value)
+        else:
+            setattr(self._layout, name, value)
+
+
+class RecordingPanel:
+    """`self` for a panel's draw: its attributes, but the recording layout."""
+
+    def __init__(self, panel, name):
+        self._panel, self.layout = panel, RecordingLayout(panel.layout, name)
+
+    def __getattr__(self, name):
+        return getattr(self._panel, name)
+
+
+def _operator_label(idname):
+    category, name = idname.split(".")
+    return getattr(getattr(bpy.ops, category), name).get_rna_type().name
+
+
+def flap_panels():
+    """The panel classes of category Flap that Blender has (registered by the extension)."""
+    return sorted((cls for cls in bpy.types.Panel.__subclasses__()
+                   if getattr(cls, "bl_category", None) == CATEGORY), key=lambda cls: cls.__name__)
+
+
+def hook_draws():
+    for cls in flap_panels():
+        cls.draw = counted_draw(cls.__name__, cls.draw)
+
+
+def counted_draw(name, draw):
+    """`draw` that counts its calls and, up to the DRAWS_WANTED-th, records the buttons and
+    properties it makes (those of the last such draw are kept).
+
+    Takes exactly (self, context): Blender passes as many arguments as the function
+    declares (default arguments included, left unset: a crash)."""
+
+    def counted(self, context):
+        info = observations["draws"].setdefault(name, {"count": 0})
+        info["count"] += 1
+        info.update(area=context.area.type, region=context.region.type)
+        if info["count"] <= DRAWS_WANTED:
+            observations["buttons"][name], observations["props"][name] = [], []
+            return draw(RecordingPanel(self, name), context)
+        return draw(self, context)
+
+    return counted
+
+
+def view3d():
+    window = bpy.context.window_manager.windows[0]
+    area = next(area for area in window.screen.areas if area.type == "VIEW_3D")
+    regions = {region.type: region for region in area.regions}
+    return window, area, regions["WINDOW"], regions["UI"]
+
+
+def rect(region):
+    return {"x": region.x, "y": region.y, "width": region.width, "height": region.height}
+
+
+def step_setup():
+    note("setup")
+    observations["blender"] = bpy.app.version_string
+    observations["extension_enabled"] = addon_utils.check(MODULE)[1]
+    observations["flap_panels"] = {cls.__name__: {"registered": cls.is_registered,
+                                                  "parent": getattr(cls, "bl_parent_id", ""),
+                                                  "space": cls.bl_space_type, "region": cls.bl_region_type}
+                                   for cls in flap_panels()}
+    hook_draws()
+    window, area, main, _sidebar = view3d()
+    bpy.data.objects.remove(bpy.data.objects["Cube"])  # the start file's cube would hide the creature
+    with bpy.context.temp_override(window=window, area=area, region=main):
+        observations["add_creature"] = sorted(bpy.ops.flap.add_creature())
+        observations["inspect"] = sorted(bpy.ops.flap.inspect())
+        for obj in bpy.context.scene.objects:
+            obj.select_set(obj.parent == bpy.context.active_object or obj == bpy.context.active_object)
+        bpy.ops.view3d.view_selected()
+    observations["inspection"] = [line.text for line in bpy.context.scene.flap.inspection]
+    area.spaces.active.show_region_ui = True
+    area.tag_redraw()
+
+
+def step_open_tab():
+    _window, area, _main, sidebar = view3d()
+    # Until the opened sidebar has drawn once it has no tabs: its category reads
+    # "UNSUPPORTED", and Blender 4.3 crashes when one is assigned then.
+    if sidebar.active_panel_category == "UNSUPPORTED" and time.monotonic() - started < DEADLINE:
+        area.tag_redraw()
+        return STEP
+    note("open the Flap tab")
+    observations["sidebar_tabs_before"] = {"active": sidebar.active_panel_category, "tabs": tabs(sidebar)}
+    sidebar.active_panel_category = CATEGORY
+    sidebar.tag_redraw()
+
+
+def tabs(region):
+    """The region's tabs (panel categories) as Blender lists them: the enum's items are made
+    at run time from the categories drawn, and an unknown name is refused with the list."""
+    try:
+        region.active_panel_category = "no such tab"
+    except TypeError as error:
+        found = re.search(r"not found in \((.*)\)", str(error))
+        return re.findall(r"'([^']*)'", found.group(1)) if found else [str(error)]
+    raise AssertionError("an unknown tab was accepted")
+
+
+def step_wait_for_draws():
+    window, area, _main, sidebar = view3d()
+    count = observations["draws"].get("FLAP_PT_creature", {}).get("count", 0)
+    if count < DRAWS_WANTED and time.monotonic() - started < DEADLINE:
+        area.tag_redraw()
+        return STEP
+    note(f"main panel drawn {count} times")
+    observations["sidebar"] = {"shown": area.spaces.active.show_region_ui, "tabs": tabs(sidebar),
+                               "active_category": sidebar.active_panel_category, **rect(sidebar)}
+    observations["viewport"] = rect(area)
+    observations["window"] = {"x": window.x, "y": window.y, "width": window.width, "height": window.height}
+    with bpy.context.temp_override(window=window):
+        bpy.ops.wm.redraw_timer(type="DRAW_WIN_SWAP", iterations=1)
+
+
+def photograph(*names):
+    xwd = subprocess.run(["xwd", "-root", "-silent"], capture_output=True, check=True).stdout
+    for name in names:
+        subprocess.run(["convert", "xwd:-", str(OUT / name)], input=xwd, check=True)
+
+
+def step_photograph():
+    note("photograph")
+    photograph("sidebar.png", "sidebar.ppm")
+    observations["screenshot"] = "sidebar.png"
+
+
+def step_other_tab():
+    """The View tab, photographed too: the test compares, so the sidebar's pixels are seen
+    to change with its tab (the Flap tab's are its own)."""
+    note("open the View tab")
+    window, area, _main, sidebar = view3d()
+    sidebar.active_panel_category = "View"
+    area.tag_redraw()
+    with bpy.context.temp_override(window=window):
+        bpy.ops.wm.redraw_timer(type="DRAW_WIN_SWAP", iterations=1)
+
+
+def step_photograph_other():
+    note("photograph the View tab")
+    _window, _area, _main, sidebar = view3d()
+    observations["other_tab"] = sidebar.active_panel_category
+    photograph("sidebar_view_tab.ppm")
+
+
+STEPS = [step_setup, step_open_tab, step_wait_for_draws, step_photograph, step_other_tab,
+         step_photograph_other]
+
+
+def run_steps():
+    """One timer that runs the steps in turn, STEP apart; a step that waits for something
+    returns the delay before it is called again, and None when it is done."""
+    try:
+        again = STEPS[0]()
+        if again is not None:
+            return again
+        STEPS.pop(0)
+        if STEPS:
+            return STEP
+    except Exception:
+        observations["errors"].append(traceback.format_exc())
+    finish()
+    return None
+
+
+def finish():
+    note("quit")
+    (OUT / "observations.json").write_text(json.dumps(observations, indent=2), encoding="utf-8")
+    bpy.ops.wm.quit_blender()
+
+
+def start():
+    OUT.mkdir(parents=True, exist_ok=True)
+    for stale in ("observations.json", "sidebar.png", "sidebar.ppm", "sidebar_view_tab.ppm"):
+        (OUT / stale).unlink(missing_ok=True)
+    preferences = bpy.context.preferences
+    preferences.view.show_splash = False  # it would cover the viewport
+    preferences.use_preferences_save = False  # the session changes nothing of the user's
+    bpy.app.timers.register(run_steps, first_interval=1.0)
+
+
+start()
