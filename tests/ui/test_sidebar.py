@@ -32,13 +32,12 @@ BUTTONS = [["flap.add_creature", "Add Flap Creature"], ["flap.inspect", "Inspect
 
 
 def _stale_files():
-    """Files of the installed Flap that differ from this checkout's (the build adds the
-    wheels to the manifest and the wheels themselves)."""
+    """Code and presets of the installed Flap that differ from this checkout's (a README
+    edited since the install changes nothing on screen)."""
     stale = []
     for path in INSTALLED.rglob("*"):
         rel = path.relative_to(INSTALLED)
-        if not path.is_file() or "__pycache__" in rel.parts or rel.parts[0] == "wheels" \
-                or rel.name == "blender_manifest.toml":
+        if not path.is_file() or "__pycache__" in rel.parts or path.suffix not in (".py", ".json"):
             continue
         if not (ROOT / rel).is_file() or (ROOT / rel).read_bytes() != path.read_bytes():
             stale.append(str(rel))
