@@ -46,6 +46,9 @@ class AeroBatch:
                                                  surfaces=merged_surfaces(spec.bodies, flight.drag_merge_angle))
         self.drag = drag_model(self.surfaces, capacity)
         self.bodies = np.array([self.model.body(b.name).id for b in spec.bodies])
+        if not np.array_equal(self.bodies, np.arange(1, self.model.nbody)):
+            raise ValueError("the creature's bodies must be the model's bodies after the world, in order")
+        self._body_slice = slice(1, self.model.nbody)  # a slice: views, not copies
         bind = self.batch.bind
         self.qpos, self.qvel, self.ctrl, self.xfrc = bind("qpos"), bind("qvel"), bind("ctrl"), bind("xfrc_applied")
         self.sensors, self.xipos, self.xmat = bind("sensordata"), bind("xipos"), bind("xmat")
@@ -69,11 +72,9 @@ class AeroBatch:
         """Drag wrenches from the current state into xfrc_applied."""
         count = len(self.bodies)
         twists = self.sensors[rows].reshape(-1, count, 6)
-        local = self.drag.wrenches(twists)
-        axes = self.xmat[rows][:, self.bodies].reshape(-1, count, 3, 3)
-        force = (axes * local[:, :, None, :3]).sum(axis=3)
-        torque = (axes * local[:, :, None, 3:]).sum(axis=3)
-        self.xfrc[rows[:, None], self.bodies] = np.concatenate([force, torque], axis=2)
+        local = self.drag.wrenches(twists).reshape(-1, count, 2, 1, 3)  # [force, torque] rows
+        axes = self.xmat[rows, self._body_slice].reshape(-1, count, 1, 3, 3)
+        self.xfrc[rows, self._body_slice] = (axes * local).sum(axis=4).reshape(-1, count, 6)
 
     def warnings(self, rows: np.ndarray) -> np.ndarray:
         """How many times MuJoCo found each simulation's state bad (and reset it)."""

@@ -140,11 +140,11 @@ def run_bench(quick: bool = False) -> None:
           f"U(±{settings.evolution.initial_range:g}), seed {SEED}; 'replayed': the same flights' ctrl and "
           "xfrc_applied fed to a bare batch in the same step() calls (bit-identical physics, no Python):")
     for drag in TARGETS:
-        verdict = "ok" if ratio[drag] <= TARGETS[drag] else "over"
         replayed = f"{drag} replayed"
+        same = statistics.median(a / b for a, b in zip(times[drag], times[replayed]))
         print(f"  drag {drag:<8} {median[drag]:7.3f} s  {_per_substep(median[drag], POPULATION, substeps)}  "
-              f"÷ bare {ratio[drag]:4.2f} (target ≤ {TARGETS[drag]:.1f}: {verdict})  failed creatures "
-              f"{failures[drag]}")
+              f"÷ bare {ratio[drag]:4.2f} ({_verdict(ratio[drag], drag)})  "
+              f"÷ its flights stepped bare {same:4.2f} ({_verdict(same, drag)})  failed creatures {failures[drag]}")
         print(f"    replayed {median[replayed]:7.3f} s  {_per_substep(median[replayed], POPULATION, substeps)}  "
               f"÷ bare {ratio[replayed]:4.2f}  (bit-identical: {'yes' if identical[drag] else 'NO'})")
 
@@ -153,6 +153,10 @@ def run_bench(quick: bool = False) -> None:
     _profile(simulators, genomes, median["one step() call"], bare_calls, replays)
     _triangle_scaling(spec, settings, model, twists["substep"], quick)
     print(f"\nload average {os.getloadavg()[0]:.1f} at the end")
+
+
+def _verdict(ratio: float, drag: str) -> str:
+    return f"target ≤ {TARGETS[drag]:.1f}: {'ok' if ratio <= TARGETS[drag] else 'over'}"
 
 
 def _genomes(settings, count: int) -> np.ndarray:
