@@ -20,7 +20,7 @@ import mujoco.batch
 import numpy as np
 
 from . import controller, presets
-from .aero_batch import VELOCITY_STAGE, AeroBatch
+from .aero_batch import VELOCITY_STAGE
 from .build import build_creature
 from .drag import DragSurfaces, NumpyDrag
 from .drag_panels import merged_surfaces
@@ -242,14 +242,13 @@ def _profile(simulators: dict, genomes: np.ndarray, physics: float, bare_calls: 
     columns = {drag: _profile_rows(simulator, genomes, physics, bare_calls[drag], replays[drag])
                for drag, simulator in simulators.items()}
     totals = {drag: rows[-1][1] for drag, rows in columns.items()}
-    print(f"\nProfile of one generation ({len(genomes)} creatures, seconds and share; timers around calls, "
-          "indented rows: that line alone, repeated on the live arrays):")
+    print(f"\nProfile of one generation ({len(genomes)} creatures, seconds and share; timers around calls):")
     print(f"  {'':<72}" + "".join(f"{drag:>16}" for drag in columns))
     for index, (label, _) in enumerate(columns["substep"]):
         cells = []
         for drag, rows in columns.items():
             value = rows[index][1]
-            share = "" if label.startswith("  ") or label == "total" else f"{100 * value / totals[drag]:4.0f}%"
+            share = "" if label == "total" else f"{100 * value / totals[drag]:4.0f}%"
             cells.append(f"{value:9.3f} {share:>5}")
         print(f"  {label:<72}" + "".join(f"{cell:>16}" for cell in cells))
     print(f"  {'total ÷ bare physics':<72}" + "".join(f"{totals[d] / physics:>16.2f}" for d in columns))
@@ -257,7 +256,6 @@ def _profile(simulators: dict, genomes: np.ndarray, physics: float, bare_calls: 
 
 def _profile_rows(simulator: FlightSimulator, genomes: np.ndarray, physics: float, bare_calls: float,
                   replay: float):
-    flight = simulator.flight
     air, timers = simulator.air, _Timers()
     air.batch.step = timers.wrap("step", air.batch.step)
     air.drag.wrenches = timers.wrap("wrenches", air.drag.wrenches)
@@ -272,66 +270,19 @@ def _profile_rows(simulator: FlightSimulator, genomes: np.ndarray, physics: floa
         controller.Network.outputs = outputs
         del air.batch.step, air.drag.wrenches, air.apply_drag, air.warnings, simulator._inputs
     seconds = timers.seconds
-    calls = flight.control_steps * (flight.substeps if flight.drag == "substep" else 1)
-    parts = {name: value * calls for name, value in _drag_lines(air, np.arange(len(genomes)), 200).items()}
     timed = ("step", "apply_drag", "network", "inputs", "warnings")
     return [("bare physics (constant ctrl, one step() call)", physics),
             ("step() call overhead (bare in the generation's calls, minus the above)", bare_calls - physics),
             ("flapping flights' dearer physics (replayed, minus the above)", replay - bare_calls),
             ("step() beyond its replay (caches, bound outputs, one run's noise)", seconds["step"] - replay),
             ("drag wrenches (NumpyDrag)", seconds["wrenches"]),
-            ("  block-diagonal matmuls, twists -> speeds -> wrenches", parts["matmuls"]),
-            ("  elementwise -½ρCdA·t|t|", parts["elementwise"]),
-            ("drag gathers, rotation, scatter (rest of apply_drag)", seconds["apply_drag"] - seconds["wrenches"]),
-            ("  sensordata[rows]", parts["sensors"]),
-            ("  xmat[rows][:, bodies]", parts["xmat"]),
-            ("  rotation to world (broadcast multiply + sum, concatenate)", parts["rotation"]),
-            ("  xfrc_applied[rows[:, None], bodies] = ...", parts["xfrc"]),
+            ("drag gathers, rotation to world, scatter (rest of apply_drag)",
+             seconds["apply_drag"] - seconds["wrenches"]),
             ("network (Network.outputs)", seconds["network"]),
             ("network inputs (FlightSimulator._inputs)", seconds["inputs"]),
             ("warning counters", seconds["warnings"]),
             ("fitness, targets, ctrl writes, loop (rest of evaluate)", total - sum(seconds[n] for n in timed)),
             ("total", total)]
-
-
-def _drag_lines(air: AeroBatch, rows: np.ndarray, repeats: int) -> dict[str, float]:
-    """Seconds per call of each line of today's drag step, alone, on arrays of its shapes
-    (rebuilt from the public drag surfaces, so that drag.py can change freely)."""
-    surfaces, count = air.surfaces, len(air.bodies)
-    block = np.zeros((6 * count, surfaces.count))
-    columns = np.arange(surfaces.count)
-    for k in range(6):
-        block[6 * surfaces.body_index + k, columns] = surfaces.jacobian[:, k]
-    blocked = -(-len(rows) // 8)
-    twists = np.zeros((blocked, 8, 6 * count))
-    twists.reshape(-1, 6 * count)[:len(rows)] = air.sensors[rows]
-    speed = np.matmul(twists, block)
-    force = np.empty_like(speed)
-    wrench = np.matmul(force, block.T.copy())
-    local = wrench.reshape(-1, count, 6)[:len(rows)]
-    axes = air.xmat[rows][:, air.bodies].reshape(-1, count, 3, 3)
-    world = np.zeros((len(rows), count, 6))
-    transposed = block.T.copy()
-
-    def matmuls():
-        np.matmul(twists, block, out=speed)
-        np.matmul(force, transposed, out=wrench)
-
-    def elementwise():
-        np.abs(speed, out=force)
-        np.multiply(force, speed, out=force)
-        np.multiply(force, -surfaces.coefficient, out=force)
-
-    def rotation():
-        np.concatenate([(axes * local[:, :, None, :3]).sum(axis=3), (axes * local[:, :, None, 3:]).sum(axis=3)],
-                       axis=2)
-
-    def scatter():
-        air.xfrc[rows[:, None], air.bodies] = world
-
-    lines = {"sensors": lambda: air.sensors[rows], "xmat": lambda: air.xmat[rows][:, air.bodies],
-             "matmuls": matmuls, "elementwise": elementwise, "rotation": rotation, "xfrc": scatter}
-    return {name: _timed(lambda: [line() for _ in range(repeats)]) / repeats for name, line in lines.items()}
 
 
 def _triangle_scaling(spec, settings, model, twists, quick: bool) -> None:
