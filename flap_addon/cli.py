@@ -55,9 +55,9 @@ def main(argv=None) -> int:
 
 def _evolve(args) -> int:
     if args.resume:
-        if args.target or args.creature:
-            raise SettingError("--resume continues a run with its own creature and settings: "
-                            "drop --target/--creature")
+        if args.target or args.creature or args.preset or args.seed is not None:
+            raise SettingError("--resume continues a run with its own creature, settings and seed: "
+                               "drop --preset/--seed/--target/--creature")
         run = EvolutionRun.resume(args.out, threads=args.threads)
         print(f"Resuming {args.out} at generation {run.generation} (seed {run.seed})", flush=True)
     else:

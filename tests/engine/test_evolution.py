@@ -379,10 +379,14 @@ def test_command_line_evolve_and_replay(tmp_path, capsys):
     assert "already holds a run: pass --resume" in again.stderr and not again.stdout.count("generation ")
     assert history_rows(out) == history  # untouched
     assert cli.main(["evolve", "--resume", "--generations", "3", "--out", str(out), "--target", "1", "2", "3"]) == 2
+    assert cli.main(["evolve", "--resume", "--generations", "3", "--out", str(out), "--seed", "4"]) == 2
+    assert cli.main(["evolve", "--resume", "--generations", "3", "--out", str(out), "--preset", "paper"]) == 2
     assert cli.main(["evolve", "--resume", "--generations", "3", "--out", str(tmp_path / "none")]) == 2
     refused = capsys.readouterr().err.splitlines()
-    assert refused[0].startswith("flap: --resume continues a run with its own creature and settings")
-    assert refused[1].startswith("flap: No run to resume in")
+    assert all(line.startswith("flap: --resume continues a run with its own creature, settings and seed")
+               for line in refused[:3])
+    assert refused[3].startswith("flap: No run to resume in")
+    assert history_rows(out) == history  # refused resumes change nothing
     assert history_rows(out) == history
 
     trace = tmp_path / "trace.csv"
