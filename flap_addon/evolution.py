@@ -11,7 +11,6 @@ would have produced (the `seconds` column aside, which is wall time).
 import csv
 import io
 import json
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +19,7 @@ import mujoco
 import numpy as np
 
 from . import controller
+from .atomic import write_atomically
 from .build import build_creature
 from .errors import SettingError
 from .ga import RealCodedGA
@@ -153,10 +153,10 @@ class EvolutionRun:
                   "fitness": state["fitness"]}
         if self.champion is not None:
             arrays["champion_genome"] = self.champion["genome"]
-        _write_atomically(self.directory / "checkpoint.npz", lambda stream: np.savez(stream, **arrays))
-        _write_atomically(self.directory / "history.csv", lambda stream: stream.write(self.history_csv().encode()))
+        write_atomically(self.directory / "checkpoint.npz", lambda stream: np.savez(stream, **arrays))
+        write_atomically(self.directory / "history.csv", lambda stream: stream.write(self.history_csv().encode()))
         if self.champion is not None:
-            _write_atomically(self.directory / "champion.json",
+            write_atomically(self.directory / "champion.json",
                               lambda stream: stream.write(json.dumps(self.champion_record(), indent=1).encode()))
 
     def history_csv(self) -> str:
@@ -177,12 +177,3 @@ class EvolutionRun:
                 "genome": [float(x) for x in self.champion["genome"]], "settings": self.settings.to_dict(),
                 "versions": versions()}
 
-
-def _write_atomically(path: Path, write) -> None:
-    """Write beside the file, flush to disk, then rename over it: never half a file."""
-    temporary = path.with_name(path.name + ".partial")
-    with open(temporary, "wb") as stream:
-        write(stream)
-        stream.flush()
-        os.fsync(stream.fileno())
-    temporary.replace(path)

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .atomic import write_atomically
 from .errors import SpecError
 
 SPEC_VERSION = 1
@@ -139,11 +140,7 @@ class CreatureSpec:
                   "joints": joints, "servos": [s.__dict__ for s in self.servos], "settings": self.settings,
                   "source": self.source, "dropped": self.dropped, "warnings": list(self.warnings)}
         arrays["header"] = np.array(json.dumps(header))
-        temporary = path.with_name(path.name + ".partial")
-        with open(temporary, "wb") as stream:
-            np.savez(stream, **arrays)
-        temporary.replace(path)
-        return path
+        return write_atomically(path, lambda stream: np.savez(stream, **arrays))
 
     @classmethod
     def load(cls, path) -> "CreatureSpec":
