@@ -9,9 +9,11 @@ would have produced (the `seconds` column aside, which is wall time).
 """
 
 import csv
+import functools
 import io
 import json
 import time
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -37,11 +39,16 @@ _MANIFEST = Path(__file__).resolve().parent.parent / "blender_manifest.toml"
 
 def versions() -> dict:
     """The versions a result depends on, recorded with it."""
+    return dict(_versions())
+
+
+@functools.cache
+def _versions() -> tuple:
+    """Read once a process: every generation's save records them twice."""
     flap = "unknown"
     if _MANIFEST.is_file():
-        import tomllib
         flap = tomllib.loads(_MANIFEST.read_text(encoding="utf-8")).get("version", flap)
-    return {"flap": flap, "mujoco": mujoco.__version__, "numpy": np.__version__}
+    return (("flap", flap), ("mujoco", mujoco.__version__), ("numpy", np.__version__))
 
 
 def builtin_creature(settings: Settings) -> CreatureSpec:
@@ -164,9 +171,7 @@ class EvolutionRun:
         writer = csv.writer(text, lineterminator="\n")
         writer.writerow(HISTORY_COLUMNS)
         for stats in self.history:
-            writer.writerow([getattr(stats, column) if column in ("generation", "failures", "airborne",
-                                                                   "champion_airborne")
-                             else repr(getattr(stats, column)) for column in HISTORY_COLUMNS])
+            writer.writerow([getattr(stats, column) for column in HISTORY_COLUMNS])  # floats as repr
         return text.getvalue()
 
     def champion_record(self) -> dict:
