@@ -127,7 +127,7 @@ class EvolutionRun:
     def step(self) -> GenerationStats:
         """Evaluate one generation, breed the next, and save everything."""
         began = time.perf_counter()
-        evaluated = np.flatnonzero(np.isnan(self.ga.fitness))
+        evaluated = np.flatnonzero(self.ga.pending())
         evaluation = self.simulator.evaluate(self.ga.ask())
         generation = self.ga.generation
         genomes, fitness = self.ga.tell(evaluation.fitness)

@@ -55,14 +55,14 @@ class RealCodedGA:
 
     def ask(self) -> np.ndarray:
         """The members of the current population that need an evaluation."""
-        return self.population[self._pending()]
+        return self.population[self.pending()]
 
     def tell(self, fitness) -> tuple[np.ndarray, np.ndarray]:
         """Score the asked genomes and breed the next population.
 
         Returns the generation just scored: its genomes and their fitness.
         """
-        pending = self._pending()
+        pending = self.pending()
         fitness = np.asarray(fitness, dtype=float)
         if fitness.shape != (pending.sum(),):
             raise ValueError(f"tell() needs {pending.sum()} fitness values, got {fitness.shape}")
@@ -71,7 +71,8 @@ class RealCodedGA:
         self._breed()
         return scored
 
-    def _pending(self) -> np.ndarray:
+    def pending(self) -> np.ndarray:
+        """Which members of the current population still need an evaluation (a mask)."""
         return np.isnan(self.fitness)
 
     def _breed(self) -> None:
