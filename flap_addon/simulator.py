@@ -133,10 +133,8 @@ class FlightSimulator:
             if not len(alive):
                 break
         fitness[failed] = FAILED
-        result = Evaluation(fitness, failed, steps, closest, total_steps)
-        if trace:
-            result.trace = {name: np.array(values) for name, values in records.items()}
-        return result
+        traced = {name: np.array(values) for name, values in records.items()} if trace else None
+        return Evaluation(fitness, failed, steps, closest, total_steps, traced)
 
     def _inputs(self, rows: np.ndarray, previous_flaps: np.ndarray):
         """The network's nine inputs (PAPER.md), angles in radians, distance in start distances."""
@@ -146,7 +144,7 @@ class FlightSimulator:
         distance = np.sqrt((local * local).sum(axis=1))
         elevation = _atan2(local[:, 2], np.sqrt(local[:, 0] * local[:, 0] + local[:, 1] * local[:, 1]))
         azimuth = _atan2(local[:, 1], local[:, 0])
-        flaps = self._qpos[rows][:, self._angle_columns[:2]]
+        flaps = self._qpos[rows[:, None], self._angle_columns[:2]]
         torso_forward = self._xmat[rows, self._torso][:, 0::3]
         pitch = _atan2(torso_forward[:, 2], np.sqrt(torso_forward[:, 0] ** 2 + torso_forward[:, 1] ** 2))
         heading = _atan2(torso_forward[:, 1], torso_forward[:, 0])
