@@ -51,23 +51,28 @@ def _ensure_repo():
     )
 
 
+def enable_module(module: str) -> str:
+    """Enable an add-on or extension module unless it is on; errors raised, never swallowed."""
+    if not addon_utils.check(module)[1]:
+        if _reporting(addon_utils.enable, module, default_set=True) is None:
+            raise RuntimeError(f"addon_utils.enable({module!r}) failed without an exception")
+    return module
+
+
+def disable_module(module: str) -> None:
+    """Disable it (its `unregister()` runs); errors in it are raised, not printed."""
+    _reporting(addon_utils.disable, module, default_set=True)
+
+
 def enable_extension() -> str:
     """Enable Flap as `bl_ext.flap_dev.flap` and return that module name.
 
     Idempotent: a second call finds the repository and the enabled add-on and does nothing.
-    Registration errors are raised, never printed and swallowed.
     """
     _ensure_repo()
-    if addon_utils.check(MODULE)[1]:
-        return MODULE
-    if _reporting(addon_utils.enable, MODULE, default_set=True) is None:
-        raise RuntimeError(f"addon_utils.enable({MODULE!r}) failed without an exception")
-    return MODULE
+    return enable_module(MODULE)
 
 
 def disable_extension():
-    """Disable Flap (its `unregister()` runs); errors in it are raised, not printed.
-
-    The repository stays, so `enable_extension()` can enable Flap again.
-    """
-    _reporting(addon_utils.disable, MODULE, default_set=True)
+    """Disable Flap; the repository stays, so `enable_extension()` can enable it again."""
+    disable_module(MODULE)

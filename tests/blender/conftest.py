@@ -9,7 +9,6 @@ Which Flap: in the real Blender program with Flap installed in the user reposito
 import os
 
 import bpy
-import addon_utils  # after bpy: importing bpy puts Blender's modules on sys.path
 import pytest
 
 from tools import blender_session
@@ -32,13 +31,10 @@ if _installed():
 
     def enable_extension():
         """Enable the installed Flap (wheels first, as Blender does) and return its module."""
-        if not addon_utils.check(MODULE)[1]:
-            if blender_session._reporting(addon_utils.enable, MODULE, default_set=True) is None:
-                raise RuntimeError(f"addon_utils.enable({MODULE!r}) failed without an exception")
-        return MODULE
+        return blender_session.enable_module(MODULE)
 
     def disable_extension():
-        blender_session._reporting(addon_utils.disable, MODULE, default_set=True)
+        blender_session.disable_module(MODULE)
 else:
     MODULE = blender_session.MODULE
     enable_extension = blender_session.enable_extension
