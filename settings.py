@@ -68,9 +68,14 @@ def register():
     for cls in CLASSES:
         bpy.utils.register_class(cls)
     bpy.types.Scene.flap = bpy.props.PointerProperty(type=FlapSettings)
+    bpy.types.Object.flap_run = bpy.props.PointerProperty(
+        type=bpy.types.Text, name="Flap Run",
+        description="The text holding this creature's evolution run (champion, history, checkpoint), "
+        "saved with the .blend: bake or resume from it later, on any machine")
 
 
 def unregister():
+    del bpy.types.Object.flap_run
     del bpy.types.Scene.flap
     for cls in reversed(CLASSES):
         bpy.utils.unregister_class(cls)

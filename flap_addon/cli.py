@@ -1,7 +1,9 @@
 """`python -m flap_addon evolve|replay|bench`: the engine without Blender."""
 
 import argparse
+import os
 import sys
+import threading
 from pathlib import Path
 
 from . import presets
@@ -16,8 +18,8 @@ def main(argv=None) -> int:
     commands = parser.add_subparsers(dest="command", required=True)
 
     evolve = commands.add_parser("evolve", help="evolve a wing controller, one line per generation")
-    evolve.add_argument("--preset", help=f"settings file in presets/ ({', '.join(presets.available())}); "
-                        "default: paper")
+    evolve.add_argument("--preset", help=f"settings: a name in presets/ ({', '.join(presets.available())}) "
+                        "or a path to a .json file of the same form; default: paper")
     evolve.add_argument("--generations", type=int, required=True, help="generations in all (with --resume: "
                         "the total to reach)")
     evolve.add_argument("--seed", type=int, help="fixes the run (default 0)")
@@ -29,6 +31,8 @@ def main(argv=None) -> int:
     evolve.add_argument("--resume", action="store_true", help="continue the run in --out exactly")
     evolve.add_argument("--threads", type=int, default=0, help="simulation threads (0: all CPUs); "
                         "results do not depend on it")
+    evolve.add_argument("--watch-stdin", action="store_true", help="stop when standard input closes "
+                        "(the program that started this one has gone)")
 
     replay = commands.add_parser("replay", help="re-fly a run's champion and write a trace")
     replay.add_argument("run", type=Path, help="run directory written by evolve")
@@ -54,6 +58,8 @@ def main(argv=None) -> int:
 
 
 def _evolve(args) -> int:
+    if args.watch_stdin:
+        threading.Thread(target=_exit_at_end_of_input, daemon=True).start()
     if args.resume:
         if args.target or args.creature or args.preset or args.seed is not None:
             raise SettingError("--resume continues a run with its own creature, settings and seed: "
@@ -76,6 +82,14 @@ def _evolve(args) -> int:
         print(f"Champion: fitness {champion['fitness']:.1f} from generation {champion['generation']}; "
               f"{args.out / 'champion.json'}", flush=True)
     return 0
+
+
+def _exit_at_end_of_input() -> None:
+    """Blender started this run and holds the other end of stdin: when Blender is gone
+    (quit or crashed), stop. The run's files are whole after every generation."""
+    while os.read(sys.stdin.fileno(), 4096):  # unbuffered: no lock held at interpreter exit
+        pass
+    os._exit(3)
 
 
 def _replay(args) -> int:

@@ -60,9 +60,11 @@ def available() -> list[str]:
 
 
 def load(name: str) -> dict:
-    path = PRESETS_DIR / f"{name}.json"
+    """A preset by name (one of presets/), or a settings file by its path (ending in .json)."""
+    path = Path(name) if name.endswith(".json") else PRESETS_DIR / f"{name}.json"
     if not path.is_file():
-        raise SettingError(f"No preset '{name}'; presets are: {', '.join(available())}")
+        raise SettingError(f"No preset '{name}'; presets are: {', '.join(available())}, or a path to a "
+                           ".json settings file")
     try:
         return json.loads(path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as error:
