@@ -2,18 +2,22 @@
 
 import bpy
 
+from . import evolve_session
 from .add_creature import FLAP_OT_add_creature
+from .evolve import FLAP_OT_cancel, FLAP_OT_evolve
 from .export_mjcf import FLAP_OT_export_mjcf
 from .inspect import FLAP_OT_inspect
 
-CLASSES = (FLAP_OT_add_creature, FLAP_OT_inspect, FLAP_OT_export_mjcf)
+CLASSES = (FLAP_OT_add_creature, FLAP_OT_inspect, FLAP_OT_export_mjcf, FLAP_OT_evolve, FLAP_OT_cancel)
 
 
 def register():
     for cls in CLASSES:
         bpy.utils.register_class(cls)
+    evolve_session.register()  # after flap.cancel: its Esc key needs the operator
 
 
 def unregister():
+    evolve_session.unregister()
     for cls in reversed(CLASSES):
         bpy.utils.unregister_class(cls)

@@ -1,39 +1,257 @@
 """The evolution going on in this Blender (at most one), and what the panel shows of it.
 
-STUB: the interface the panels use; the run itself is being written.
+Interactive runs are a child process (`flap_addon.child_run`): its interpreter
+never competes with Blender's UI for the GIL, and a crash in it is reported here,
+not suffered. A `bpy.app.timers` callback (`tick`) reads the run directory the child
+writes, and after every generation copies the whole run into the armature's Text
+(`run_storage`), so the .blend holds it even if Blender dies next.
+
+Nothing here holds a Blender ID between ticks (undo and file loads replace them):
+the Text and the armature are looked up by name each time. Opening another file
+stops the run, so nothing is ever written into the wrong file. No modal operator
+runs meanwhile, so autosave and saving go on as usual.
 """
 
-from .run_storage import stored_record
+import shutil
+import time
+
+import bpy
+
+from ..flap_addon.errors import FlapError
+from .run_storage import store_record
+
+POLL_INTERVAL = 0.2  # s between looks at the run directory
 
 
-def current():
+class LiveRun:
+    """An evolution in a child process, seen from Blender."""
+
+    def __init__(self, child, armature_name: str, text_name: str, generations: int, done: int):
+        self.child, self.armature_name, self.text_name = child, armature_name, text_name
+        self.generations, self.resumed_at = generations, done
+        self.history = []  # every generation of the run, those before a resume included
+        self.started = time.monotonic()
+
+    @property
+    def generation(self) -> int:
+        return len(self.history)
+
+    @property
+    def elapsed(self) -> float:
+        return time.monotonic() - self.started
+
+    @property
+    def eta(self) -> float | None:
+        flown = self.generation - self.resumed_at
+        if flown <= 0:
+            return None
+        per_generation = self.elapsed / flown
+        return per_generation * max(self.generations - self.generation, 0)
+
+
+_live: LiveRun | None = None
+_outcome: dict = {}  # armature name -> the last run's end, in words (the panel shows it)
+
+
+def current() -> LiveRun | None:
     """The live run, or None."""
+    return _live
+
+
+def begin(child, armature, text_name: str | None, generations: int, done: int) -> LiveRun:
+    """Follow `child`, storing into the Text `text_name` (None: a new Text at the first generation)."""
+    global _live
+    _live = LiveRun(child, armature.name, text_name, generations, done)
+    _outcome.pop(armature.name, None)
+    if not bpy.app.timers.is_registered(tick):
+        bpy.app.timers.register(tick, first_interval=POLL_INTERVAL)
+    _redraw()
+    return _live
+
+
+def tick() -> float | None:
+    """One look at the child: store new generations, notice its end. The timer's body,
+    also called directly by tests (timers never fire in background mode)."""
+    live = _live
+    if live is None:
+        return None
+    fresh = live.child.new_generations()
+    if not live.child.running:
+        fresh += live.child.new_generations()  # the last generation, written just before it ended
+    if fresh:
+        live.history.extend(fresh)
+        _store(live)
+        print(f"Flap: {live.armature_name}: generation {live.generation}/{live.generations}, "
+              f"best {fresh[-1]['best']:.1f}", flush=True)
+    if live.child.running:
+        _redraw()
+        return POLL_INTERVAL
+    ended = "finished" if live.child.returncode == 0 else live.child.describe_end()
+    _end(live, ended)
     return None
+
+
+def cancel() -> LiveRun | None:
+    """Stop the live run now; what finished is stored and kept."""
+    live = _live
+    if live is None:
+        return None
+    live.child.cancel()
+    live.history.extend(live.child.new_generations())
+    _store(live)
+    _end(live, "cancelled")
+    return live
+
+
+def abandon(reason: str) -> None:
+    """Stop the live run without touching Blender data (the file it belongs to is closing)."""
+    global _live
+    live = _live
+    if live is None:
+        return
+    live.child.cancel()
+    print(f"Flap: the evolution of '{live.armature_name}' stopped: {reason}; its stored generations "
+          "stay in the file it was started in, if that was saved", flush=True)
+    _live = None
+    shutil.rmtree(live.child.directory, ignore_errors=True)
+
+
+def _end(live: LiveRun, how: str) -> None:
+    global _live
+    live.child.close()
+    _live = None
+    if (live.text_name and bpy.data.texts.get(live.text_name) is not None) or not live.history:
+        shutil.rmtree(live.child.directory, ignore_errors=True)  # all of it is in the Text now
+    else:
+        how += f"; its files are in {live.child.directory}"
+    _outcome[live.armature_name] = {"state": how, "elapsed": live.elapsed}
+    print(f"Flap: the evolution of '{live.armature_name}' {how} at generation {live.generation}", flush=True)
+    _redraw()
+
+
+def _store(live: LiveRun) -> None:
+    """The run directory, whole, into the Text (made anew if an undo removed it)."""
+    from ..flap_addon import run_record
+    try:
+        record = run_record.pack(live.child.directory, live.generations)
+    except FileNotFoundError:  # the child has not written its first generation yet
+        return
+    text = bpy.data.texts.get(live.text_name) if live.text_name else None
+    armature = bpy.data.objects.get(live.armature_name)
+    if text is not None:
+        text.from_string(run_record.dumps(record))
+        if armature is not None and armature.flap_run is None:
+            armature.flap_run = text
+    elif armature is not None:
+        live.text_name = store_record(armature, record, fresh=True).name
+
+
+def restore_after_undo() -> None:
+    """An undo put back an older Text: write the live run's newest state again."""
+    if _live is not None and _live.history:
+        _store(_live)
+
+
+def _redraw() -> None:
+    window_manager = bpy.context.window_manager
+    for window in getattr(window_manager, "windows", ()):
+        for area in window.screen.areas:
+            if area.type in {"VIEW_3D", "STATUSBAR"}:
+                area.tag_redraw()
+
+
+_cache: dict = {}
+
+
+def _cached_record(armature) -> dict | None:
+    """The stored record, parsed again only when its text changed (panels redraw often)."""
+    from ..flap_addon import run_record
+    text = armature.flap_run
+    if text is None:
+        return None
+    body = text.as_string()
+    key = (text.name, hash(body))
+    if _cache.get("key") != key:
+        _cache.update(key=key, record=run_record.loads(body, where=f"Text '{text.name}'"))
+    return _cache["record"]
 
 
 def summary(context) -> dict | None:
     """What the Results panel, the plot and the status bar show for the scene's creature.
 
     Keys: armature (name), running (bool), state (str: "running", "finished", "cancelled",
-    or a failure's explanation), generation (finished generations), generations (the goal),
-    best, mean, worst (of the newest generation; best is the best so far), failures (all
-    generations), elapsed (s), eta (s or None), history (list of history rows: dicts with
-    generation, best, mean, worst, seconds, failures, airborne, closest, champion_airborne).
-    None when the creature has no run.
+    "stored", or a failure's explanation), generation (finished generations), generations
+    (the goal), best, mean, worst (of the newest generation; best is the best so far),
+    failures (all generations), elapsed (s), eta (s or None), history (list of history
+    rows: dicts with generation, best, mean, worst, seconds, failures, airborne, closest,
+    champion_airborne). None when the creature has no run.
     """
     from .scene_rig import find_armature
-    from ..flap_addon.errors import FlapError
     try:
         armature = find_armature(context)
-        record = stored_record(armature)
     except FlapError:
+        armature = None
+    live = _live
+    if live is not None and (armature is None or armature.name == live.armature_name):
+        return _summary(live.armature_name, live.history, live.generations, running=True, state="running",
+                        elapsed=live.elapsed, eta=live.eta)
+    if armature is None:
         return None
-    if record is None or not record["history"]:
+    try:
+        record = _cached_record(armature)
+    except FlapError as error:
+        return {"armature": armature.name, "running": False, "state": str(error), "generation": 0,
+                "generations": 0, "best": float("nan"), "mean": float("nan"), "worst": float("nan"),
+                "failures": 0, "elapsed": 0.0, "eta": None, "history": []}
+    if record is None:
         return None
     history = record["history"]
-    last = history[-1]
-    return {"armature": armature.name, "running": False, "state": "finished",
-            "generation": len(history), "generations": record.get("generations") or len(history),
-            "best": last["best"], "mean": last["mean"], "worst": last["worst"],
-            "failures": sum(row["failures"] for row in history),
-            "elapsed": sum(row["seconds"] for row in history), "eta": None, "history": history}
+    outcome = _outcome.get(armature.name, {})
+    return _summary(armature.name, history, record.get("generations") or len(history), running=False,
+                    state=outcome.get("state", "stored"),
+                    elapsed=outcome.get("elapsed", sum(row["seconds"] for row in history)), eta=None)
+
+
+def _summary(name, history, generations, *, running, state, elapsed, eta) -> dict:
+    last = history[-1] if history else {}
+    nan = float("nan")
+    return {"armature": name, "running": running, "state": state, "generation": len(history),
+            "generations": generations, "best": last.get("best", nan), "mean": last.get("mean", nan),
+            "worst": last.get("worst", nan), "failures": sum(row["failures"] for row in history),
+            "elapsed": elapsed, "eta": eta, "history": history}
+
+
+@bpy.app.handlers.persistent
+def _on_load_pre(*_args) -> None:
+    abandon("another file was opened")
+
+
+@bpy.app.handlers.persistent
+def _on_undo(*_args) -> None:
+    restore_after_undo()
+
+
+_HANDLERS = ((bpy.app.handlers.load_pre, _on_load_pre), (bpy.app.handlers.undo_post, _on_undo),
+             (bpy.app.handlers.redo_post, _on_undo))
+_keymaps = []
+
+
+def register() -> None:
+    for handlers, handler in _HANDLERS:
+        handlers.append(handler)
+    keyconfig = bpy.context.window_manager.keyconfigs.addon
+    if keyconfig is not None:  # Esc cancels the run anywhere; flap.cancel's poll lets it pass otherwise
+        keymap = keyconfig.keymaps.new(name="Window", space_type="EMPTY")
+        _keymaps.append((keymap, keymap.keymap_items.new("flap.cancel", "ESC", "PRESS")))
+
+
+def unregister() -> None:
+    abandon("Flap was disabled")
+    if bpy.app.timers.is_registered(tick):
+        bpy.app.timers.unregister(tick)
+    for keymap, item in _keymaps:
+        keymap.keymap_items.remove(item)
+    _keymaps.clear()
+    for handlers, handler in _HANDLERS:
+        if handler in handlers:
+            handlers.remove(handler)

@@ -7,8 +7,6 @@ armature points at it (`Object.flap_run`), so a rename of either keeps the link.
 
 import bpy
 
-from ..flap_addon import run_record
-
 
 def text_name(armature_name: str) -> str:
     return f"Flap Run: {armature_name}"
@@ -16,6 +14,7 @@ def text_name(armature_name: str) -> str:
 
 def stored_record(armature) -> dict | None:
     """The armature's run record, None if it has none; a SettingError if the text is damaged."""
+    from ..flap_addon import run_record
     text = armature.flap_run
     if text is None:
         return None
@@ -24,6 +23,7 @@ def stored_record(armature) -> dict | None:
 
 def store_record(armature, record: dict, fresh: bool = False):
     """Write the record into the armature's Text (a new one when `fresh`, keeping the old run's)."""
+    from ..flap_addon import run_record
     text = None if fresh else armature.flap_run
     if text is None:
         text = bpy.data.texts.new(text_name(armature.name))

@@ -1,0 +1,173 @@
+"""flap.evolve and flap.cancel: in this process and in a child, stored in the .blend, resumed.
+
+The interactive path is the child process plus the timer's body (`evolve_session.tick`),
+called here directly: timers never fire in background mode.
+"""
+
+import importlib
+import os
+import signal
+import time
+
+import bpy
+import pytest
+
+SMALL = {"preset": "quick", "population": 6, "duration": 0.5, "seed": 3}
+
+
+@pytest.fixture(autouse=True)
+def modules(extension_module):
+    global session, run_record
+    session = importlib.import_module(f"{extension_module}.operators.evolve_session")
+    run_record = importlib.import_module(f"{extension_module}.flap_addon.run_record")
+
+
+@pytest.fixture
+def creature():
+    bpy.ops.flap.add_creature()
+    for name, value in SMALL.items():
+        setattr(bpy.context.scene.flap, name, value)
+    return bpy.context.scene.flap.armature
+
+
+def _stored(armature):
+    text = armature.flap_run
+    assert text is not None, "no run stored on the armature"
+    return run_record.loads(text.as_string())
+
+
+def _without_seconds(history):
+    return [{key: value for key, value in row.items() if key != "seconds"} for row in history]
+
+
+def _follow(timeout=120.0):
+    """What the timer would do, tick after tick, until the run ends."""
+    began = time.monotonic()
+    while session.current() is not None:
+        assert time.monotonic() - began < timeout, "the run did not end"
+        session.tick()
+        time.sleep(0.02)
+
+
+def _wait_for_generations(count, timeout=60.0):
+    began = time.monotonic()
+    while session.current().generation < count:
+        assert time.monotonic() - began < timeout, "no generation came"
+        session.tick()
+        time.sleep(0.02)
+
+
+@pytest.fixture
+def no_live_run():
+    yield
+    if session.current() is not None:  # a failed test must not leave a child running
+        session.cancel()
+
+
+def test_background_evolve_runs_to_the_end_and_prints_a_line_per_generation(creature, capfd):
+    bpy.context.scene.flap.generations = 3
+    assert bpy.ops.flap.evolve() == {"FINISHED"}
+    out = capfd.readouterr().out
+    assert [line.split()[1] for line in out.splitlines() if line.startswith("generation")] == ["0", "1", "2"]
+    record = _stored(creature)
+    assert record["generation"] == 3 and [row["generation"] for row in record["history"]] == [0, 1, 2]
+    assert record["champion"]["fitness"] == max(row["best"] for row in record["history"])
+    assert len(record["champion"]["genome"]) == 418
+    assert record["champion"]["settings"]["evolution"]["population"] == 6
+    assert creature.flap_run.name == "Flap Run: FlapCreatureRig"
+
+
+def test_the_child_process_run_followed_tick_by_tick_equals_the_run_in_this_process(creature, no_live_run):
+    bpy.context.scene.flap.generations = 3
+    bpy.ops.flap.evolve(mode="WAIT")
+    here = _stored(creature)
+    bpy.ops.flap.evolve(mode="CHILD_PROCESS")
+    live = session.current()
+    assert live is not None and live.child.running
+    _follow()
+    there = _stored(creature)
+    assert _without_seconds(there["history"]) == _without_seconds(here["history"])
+    assert there["champion"]["genome"] == here["champion"]["genome"]
+    assert creature.flap_run.name != "Flap Run: FlapCreatureRig"  # a new run: the first one's Text stays
+    assert run_record.loads(bpy.data.texts["Flap Run: FlapCreatureRig"].as_string())["generation"] == 3
+    assert not live.child.directory.exists()  # everything is in the .blend now
+    summary = session.summary(bpy.context)
+    assert (summary["state"], summary["generation"], summary["running"]) == ("finished", 3, False)
+
+
+def test_cancel_stops_within_a_second_and_keeps_the_champion(creature, no_live_run):
+    bpy.context.scene.flap.generations = 1000
+    bpy.ops.flap.evolve(mode="CHILD_PROCESS")
+    with pytest.raises(RuntimeError, match="already evolving"):
+        bpy.ops.flap.evolve(mode="CHILD_PROCESS")
+    _wait_for_generations(2)
+    child = session.current().child
+    began = time.monotonic()
+    assert bpy.ops.flap.cancel() == {"FINISHED"}
+    assert time.monotonic() - began < 1.0
+    assert session.current() is None and child.returncode is not None
+    record = _stored(creature)
+    assert record["generation"] >= 2 and record["champion"] is not None
+    assert session.summary(bpy.context)["state"] == "cancelled"
+    with pytest.raises(RuntimeError, match="not evolving"):
+        bpy.ops.flap.cancel()
+
+
+def test_a_killed_worker_is_reported_and_blender_keeps_what_it_had(creature, no_live_run):
+    bpy.context.scene.flap.generations = 1000
+    bpy.ops.flap.evolve(mode="CHILD_PROCESS")
+    _wait_for_generations(1)
+    os.kill(session.current().child.process.pid, signal.SIGKILL)
+    _follow()
+    summary = session.summary(bpy.context)
+    assert "killed (signal 9)" in summary["state"]
+    assert _stored(creature)["champion"] is not None
+
+
+def test_opening_another_file_during_a_run_stops_it_and_writes_nothing_there(creature, no_live_run):
+    bpy.context.scene.flap.generations = 1000
+    bpy.ops.flap.evolve(mode="CHILD_PROCESS")
+    child = session.current().child
+    bpy.ops.wm.read_homefile(use_empty=True)
+    assert session.current() is None and child.returncode is not None
+    assert session.tick() is None
+    assert list(bpy.data.texts) == [] and not child.directory.exists()
+
+
+def test_the_run_survives_save_and_reload(creature, tmp_path):
+    bpy.context.scene.flap.generations = 2
+    bpy.ops.flap.evolve()
+    before = _stored(creature)
+    path = tmp_path / "flight.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    armature = bpy.data.objects["FlapCreatureRig"]
+    assert _stored(armature) == before
+
+
+def test_resume_continues_exactly_where_the_run_stopped(creature):
+    flap = bpy.context.scene.flap
+    flap.generations = 4
+    bpy.ops.flap.evolve()
+    unbroken = _stored(creature)
+    bpy.data.texts.remove(creature.flap_run)
+    flap.generations = 2
+    bpy.ops.flap.evolve()
+    flap.generations = 4
+    flap.population = 30  # ignored: a resumed run keeps its own settings
+    bpy.ops.flap.evolve(resume=True)
+    resumed = _stored(creature)
+    assert _without_seconds(resumed["history"]) == _without_seconds(unbroken["history"])
+    assert resumed["champion"]["genome"] == unbroken["champion"]["genome"]
+    with pytest.raises(RuntimeError, match="has 4 generations already"):
+        bpy.ops.flap.evolve(resume=True)
+
+
+def test_bad_input_is_refused_and_changes_nothing(creature):
+    with pytest.raises(RuntimeError, match="no stored run to resume"):
+        bpy.ops.flap.evolve(resume=True)
+    bpy.ops.wm.read_homefile(use_empty=True)
+    with pytest.raises(RuntimeError, match="No armature"):
+        bpy.ops.flap.evolve()
+    assert list(bpy.data.texts) == [] and list(bpy.data.objects) == []
