@@ -31,7 +31,7 @@ class FLAP_OT_evolve(ReadsCreature, bpy.types.Operator):
 
     bl_idname = "flap.evolve"
     bl_label = "Evolve Flight"
-    bl_options = {"REGISTER"}  # the run stores its results itself, generation by generation
+    bl_options = {"REGISTER", "UNDO"}
 
     resume: bpy.props.BoolProperty(
         name="Resume", description="Continue the creature's stored run (its own settings and seed) up to "

@@ -125,7 +125,11 @@ def _end(live: LiveRun, how: str) -> None:
     else:
         how += f"; its files are in {live.child.directory}"
     _outcome[live.armature_name] = {"state": how, "elapsed": live.elapsed}
-    print(f"Flap: the evolution of '{live.armature_name}' {how} at generation {live.generation}", flush=True)
+    message = f"Flap: the evolution of '{live.armature_name}' {how} at generation {live.generation}"
+    print(message, flush=True)
+    # An undo step holding the stored run: undoing a later edit comes back here, not to
+    # the file as it was before the run.
+    bpy.ops.ed.undo_push(message=message[:60])
     _redraw()
 
 

@@ -171,3 +171,15 @@ def test_bad_input_is_refused_and_changes_nothing(creature):
     with pytest.raises(RuntimeError, match="No armature"):
         bpy.ops.flap.evolve()
     assert list(bpy.data.texts) == [] and list(bpy.data.objects) == []
+
+
+def test_undoing_an_edit_after_the_run_keeps_the_stored_run(creature, no_live_run):
+    bpy.context.scene.flap.generations = 2
+    bpy.ops.flap.evolve(mode="CHILD_PROCESS")
+    _follow()
+    stored = _stored(creature)
+    bpy.context.scene.frame_current = 7
+    bpy.ops.ed.undo_push(message="an edit after the run")
+    bpy.ops.ed.undo()
+    armature = bpy.data.objects["FlapCreatureRig"]
+    assert _stored(armature) == stored

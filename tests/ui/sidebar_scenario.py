@@ -13,7 +13,12 @@ bpy.app.timers, as the UI runs its event loop:
 3. photograph the screen (`xwd -root`, as `bpy.ops.screen.screenshot` gives black under
    Xvfb) to OUT_DIR/sidebar.png and .ppm (the test reads the pixels from the .ppm), then
    again on the sidebar's View tab (sidebar_view_tab.ppm);
-4. write what was seen to OUT_DIR/observations.json and quit.
+4. back on the Flap tab, Evolve Flight as its button calls it (invoked in the sidebar), with a
+   heartbeat timer of the scenario's own and a redraw counter on the viewport; orbit the
+   viewport meanwhile; photograph the run (evolving.png); press Esc (simulated key events:
+   Blender runs with --enable-event-simulate) and time how soon the run stops;
+5. bake the champion, play the animation, photograph the flight (baked.png);
+6. write what was seen to OUT_DIR/observations.json and quit.
 
 Any error is recorded in the observations (never only printed), and Blender still quits.
 """
@@ -34,7 +39,7 @@ MODULE = "bl_ext.user_default.flap"
 CATEGORY = "Flap"
 STEP = 0.5  # s between steps: Blender redraws in between
 DRAWS_WANTED = 2  # draws of the main panel seen before the photograph (the last one complete)
-DEADLINE = 60.0  # s from the first step; the test's own timeout is longer
+DEADLINE = 150.0  # s from the first step; the test's own timeout is longer
 
 observations = {"errors": [], "draws": {}, "buttons": {}, "props": {}, "steps": []}
 started = time.monotonic()
@@ -196,10 +201,15 @@ def step_wait_for_draws():
         bpy.ops.wm.redraw_timer(type="DRAW_WIN_SWAP", iterations=1)
 
 
+photo_times = []  # (start, end) of each photograph: the scenario's own pause, not Flap's
+
+
 def photograph(*names):
+    began = time.monotonic()
     xwd = subprocess.run(["xwd", "-root", "-silent"], capture_output=True, check=True).stdout
     for name in names:
         subprocess.run(["convert", "xwd:-", str(OUT / name)], input=xwd, check=True)
+    photo_times.append((began, time.monotonic()))
 
 
 def step_photograph():
@@ -226,8 +236,124 @@ def step_photograph_other():
     photograph("sidebar_view_tab.ppm")
 
 
+RUN_SETTINGS = {"preset": "quick", "population": 16, "duration": 5.0, "generations": 1000, "seed": 2}
+HEARTBEAT = 0.05  # s: the scenario's own timer, which must keep firing during the run
+GENERATIONS_SEEN = 4  # before the photograph and Esc
+heartbeat = {"beats": [], "on": False}
+redraws = {"count": 0}
+
+
+def session():
+    import importlib
+    return importlib.import_module(f"{MODULE}.operators.evolve_session")
+
+
+def beat():
+    if not heartbeat["on"]:
+        return None
+    heartbeat["beats"].append(time.monotonic())
+    return HEARTBEAT
+
+
+def count_redraw():
+    redraws["count"] += 1
+
+
+def step_start_evolve():
+    """Back on the Flap tab, Evolve Flight as its button calls it: invoked in the sidebar."""
+    note("evolve flight")
+    window, area, _main, sidebar = view3d()
+    sidebar.active_panel_category = CATEGORY
+    for name, value in RUN_SETTINGS.items():
+        setattr(bpy.context.scene.flap, name, value)
+    redraws["handle"] = bpy.types.SpaceView3D.draw_handler_add(count_redraw, (), "WINDOW", "POST_PIXEL")
+    heartbeat["on"] = True
+    bpy.app.timers.register(beat, first_interval=HEARTBEAT)
+    with bpy.context.temp_override(window=window, area=area, region=sidebar):
+        observations["evolve"] = sorted(bpy.ops.flap.evolve("INVOKE_DEFAULT"))
+    observations["run"] = {"started": time.monotonic(), "redraws_before": redraws["count"]}
+
+
+def step_orbit_while_running():
+    """Orbit the viewport (as a user would meanwhile) until a few generations are in."""
+    window, area, main, _sidebar = view3d()
+    with bpy.context.temp_override(window=window, area=area, region=main):
+        bpy.ops.view3d.view_orbit(angle=0.15, type="ORBITLEFT")
+    live = session().current()
+    if live is not None and live.generation < GENERATIONS_SEEN and time.monotonic() - started < DEADLINE:
+        return 0.2
+    note(f"generation {live.generation if live else None} while orbiting")
+    observations["run"]["generation_seen"] = live.generation if live else None
+
+
+def step_photograph_running():
+    note("photograph the run")
+    photograph("evolving.png")
+
+
+def step_escape():
+    """Esc, as the keyboard sends it (Blender runs with --enable-event-simulate)."""
+    note("press Esc")
+    window, _area, _main, _sidebar = view3d()
+    observations["run"]["escape"] = time.monotonic()
+    window.event_simulate(type="ESC", value="PRESS")
+    window.event_simulate(type="ESC", value="RELEASE")
+
+
+def step_wait_cancelled():
+    live = session().current()
+    waited = time.monotonic() - observations["run"]["escape"]
+    if live is not None and waited < 5.0:
+        return 0.01
+    heartbeat["on"] = False
+    bpy.types.SpaceView3D.draw_handler_remove(redraws["handle"], "WINDOW")
+    run = observations["run"]
+    beats = heartbeat["beats"]
+    run.update(stopped_after_escape=waited if live is None else None,
+               heartbeat_largest_gap=max(b - a for a, b in zip(beats, beats[1:])
+                                         if not any(a < end and b > begin for begin, end in photo_times)),
+               heartbeats=len(beats),
+               redraws_during_run=redraws["count"] - run["redraws_before"],
+               summary={k: v for k, v in (session().summary(bpy.context) or {}).items() if k != "history"})
+    armature = bpy.context.scene.flap.armature
+    run["stored_text"] = armature.flap_run.name if armature.flap_run else None
+    note(f"stopped {waited:.2f} s after Esc")
+
+
+def step_bake_and_play():
+    note("bake and play")
+    window, area, main, _sidebar = view3d()
+    with bpy.context.temp_override(window=window, area=area, region=main):
+        observations["bake"] = sorted(bpy.ops.flap.bake())
+        armature = bpy.context.scene.flap.armature
+        observations["baked_action"] = armature.animation_data.action.name
+        bpy.context.scene.frame_set(bpy.context.scene.frame_start)
+        observations["play_start"] = list(armature.matrix_world.translation)
+        bpy.ops.screen.animation_play()
+    observations["play_started"] = time.monotonic()
+
+
+def step_photograph_playing():
+    if time.monotonic() - observations["play_started"] < 1.5:
+        return 0.1
+    window, area, main, _sidebar = view3d()
+    scene = bpy.context.scene
+    observations["play_frame"] = scene.frame_current
+    observations["play_now"] = list(scene.flap.armature.matrix_world.translation)
+    with bpy.context.temp_override(window=window, area=area, region=main):
+        bpy.ops.screen.animation_cancel(restore_frame=False)
+        bpy.ops.view3d.view_selected()
+    note(f"played to frame {scene.frame_current}")
+
+
+def step_photograph_baked():
+    photograph("baked.png")
+
+
 STEPS = [step_setup, step_open_tab, step_wait_for_draws, step_photograph, step_other_tab,
-         step_photograph_other]
+         step_photograph_other, step_start_evolve, step_orbit_while_running, step_photograph_running,
+         step_escape, step_wait_cancelled, step_bake_and_play, step_photograph_playing,
+         step_photograph_baked]
 
 
 def run_steps():
@@ -254,7 +380,8 @@ def finish():
 
 def start():
     OUT.mkdir(parents=True, exist_ok=True)
-    for stale in ("observations.json", "sidebar.png", "sidebar.ppm", "sidebar_view_tab.ppm"):
+    for stale in ("observations.json", "sidebar.png", "sidebar.ppm", "sidebar_view_tab.ppm", "evolving.png",
+                  "baked.png"):
         (OUT / stale).unlink(missing_ok=True)
     preferences = bpy.context.preferences
     preferences.view.show_splash = False  # it would cover the viewport

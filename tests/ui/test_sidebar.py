@@ -46,7 +46,8 @@ def _stale_files():
 
 def _session_command():
     blender = ["xvfb-run", "-a", "-s", f"-screen 0 {WIDTH}x{HEIGHT}x24",
-               "blender", "-p", "0", "0", str(WIDTH), str(HEIGHT), "--python", str(SCENARIO), "--", str(OUT)]
+               "blender", "--enable-event-simulate", "-p", "0", "0", str(WIDTH), str(HEIGHT),
+               "--python", str(SCENARIO), "--", str(OUT)]
     env = [f"BLENDER_USER_RESOURCES={USER_DIR}", f"TMPDIR={OUT}"]  # TMPDIR: a crash report stays
     if IN_ROOT:
         return ["env", "-u", "PYTHONPATH", *env, *blender]
@@ -150,3 +151,24 @@ def test_the_screenshot_shows_the_window_and_a_sidebar_with_content(session):
     assert observations["other_tab"] == "View"
     changed = np.abs(sidebar - crop(other, window, observations["sidebar"])).max(axis=2) > 30
     assert changed.mean() > 0.01
+
+
+def test_evolve_flight_keeps_blender_responsive_and_esc_cancels_within_a_second(session):
+    observations, _shot, _other = session
+    assert observations["evolve"] == ["FINISHED"]
+    run = observations["run"]
+    assert run["generation_seen"] >= 4
+    assert run["heartbeat_largest_gap"] <= 0.1, run  # the scenario's own timer kept firing
+    assert run["redraws_during_run"] >= 10  # the viewport redrew while it orbited
+    assert run["stopped_after_escape"] is not None and run["stopped_after_escape"] < 1.0
+    assert run["summary"]["state"] == "cancelled" and run["summary"]["generation"] >= 4
+    assert run["stored_text"] == "Flap Run: FlapCreatureRig"
+
+
+def test_the_baked_champion_plays_back_as_flight(session):
+    observations, _shot, _other = session
+    assert observations["bake"] == ["FINISHED"]
+    assert observations["baked_action"].startswith("Flap Flight")
+    assert observations["play_frame"] > 1
+    moved = np.linalg.norm(np.subtract(observations["play_now"], observations["play_start"]))
+    assert moved > 0.05  # the rig left its start as the animation played
