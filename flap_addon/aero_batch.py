@@ -52,7 +52,7 @@ class AeroBatch:
         bind = self.batch.bind
         self.qpos, self.qvel, self.ctrl, self.xfrc = bind("qpos"), bind("qvel"), bind("ctrl"), bind("xfrc_applied")
         self.sensors, self.xipos, self.xmat = bind("sensordata"), bind("xipos"), bind("xmat")
-        self.subtree_com, self.xquat = bind("subtree_com"), bind("xquat")
+        self.subtree_com, self.xquat, self.xpos = bind("subtree_com"), bind("xquat"), bind("xpos")
         # (physics steps per call, calls) for one control step
         self._schedule = (1, flight.substeps) if flight.drag == "substep" else (flight.substeps, 1)
 
@@ -61,12 +61,22 @@ class AeroBatch:
         self.batch.reset(rows, stage=VELOCITY_STAGE)
         self.xfrc[rows] = 0.0
 
-    def advance(self, rows: np.ndarray) -> None:
-        """One control step of physics for these simulations, drag as the settings say."""
+    def advance(self, rows: np.ndarray, after_substep=None) -> None:
+        """One control step of physics for these simulations, drag as the settings say.
+
+        `after_substep()`, if given, is called after every physics substep (to read the
+        state, never to change it). Held drag then steps one substep a call instead of
+        all at once: the same arithmetic (the batch continues from the stages it
+        computed), checked bit for bit by tests/engine/test_bake_motion.py.
+        """
         steps_per_call, calls = self._schedule
+        chunks = (steps_per_call,) if after_substep is None else (1,) * steps_per_call
         for _ in range(calls):
             self.apply_drag(rows)
-            self.batch.step(rows, nstep=steps_per_call, stage=VELOCITY_STAGE)
+            for nstep in chunks:
+                self.batch.step(rows, nstep=nstep, stage=VELOCITY_STAGE)
+                if after_substep is not None:
+                    after_substep()
 
     def apply_drag(self, rows: np.ndarray) -> None:
         """Drag wrenches from the current state into xfrc_applied."""

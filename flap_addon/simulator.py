@@ -35,11 +35,31 @@ class Evaluation:
     closest: np.ndarray  # (n,) smallest head-to-target distance, m
     duration_steps: int  # control steps of a whole flight
     trace: dict | None = None  # per control step, (steps, n, ...), when asked for
+    poses: "Poses | None" = None  # per physics substep, when asked for
 
     @property
     def airborne(self) -> np.ndarray:
         """Whether each creature flew the whole duration."""
         return self.steps == self.duration_steps
+
+
+@dataclass
+class Poses:
+    """Every body's world pose at the start and after every physics substep.
+
+    Sample k is at time k·timestep. A creature that stopped (fell or failed) after
+    `samples[i]` samples keeps its last pose in the rest.
+    """
+
+    timestep: float  # s between samples
+    bodies: tuple[str, ...]  # the spec's bodies, in order
+    position: np.ndarray  # (samples, n, bodies, 3): each body frame's origin (MuJoCo xpos)
+    orientation: np.ndarray  # (samples, n, bodies, 4): its rotation, w x y z (xquat)
+    samples: np.ndarray  # (n,) samples each creature flew, the start included
+
+    @property
+    def time(self) -> np.ndarray:
+        return np.arange(len(self.position)) * self.timestep
 
 
 def head_body(spec: CreatureSpec) -> str:
@@ -81,8 +101,13 @@ class FlightSimulator:
         self._qpos, self._ctrl, self._xipos, self._xmat = air.qpos, air.ctrl, air.xipos, air.xmat
         self._subtree_com, self._xquat = air.subtree_com, air.xquat
 
-    def evaluate(self, genomes: np.ndarray, early_stop: bool = True, trace: bool = False) -> Evaluation:
-        """Fly each genome once from the start, for at most the duration."""
+    def evaluate(self, genomes: np.ndarray, early_stop: bool = True, trace: bool = False,
+                 poses: bool = False) -> Evaluation:
+        """Fly each genome once from the start, for at most the duration.
+
+        `trace` records every control step, `poses` every body's pose after every physics
+        substep; neither changes the flight by a bit.
+        """
         flight = self.flight
         genomes = np.atleast_2d(genomes)
         count = len(genomes)
@@ -99,6 +124,7 @@ class FlightSimulator:
         alive = ids
         total_steps = flight.control_steps
         records = {name: [] for name in TRACE_FIELDS} if trace else None
+        recorder = _PoseRecorder(self.air, count, total_steps * flight.substeps + 1) if poses else None
         for step in range(total_steps):
             rows = alive
             net = network.take(rows) if len(rows) < count else network
@@ -110,7 +136,7 @@ class FlightSimulator:
             previous_flaps[rows] = flaps
             bad = ~np.isfinite(targets).all(axis=1)
             self._ctrl[rows[:, None], self._servo_columns] = np.where(bad[:, None], 0.0, targets)
-            self.air.advance(rows)
+            self.air.advance(rows, None if recorder is None else recorder.after_substep(rows))
             now = self.air.warnings(rows)
             bad |= now != warnings[rows]
             warnings[rows] = now
@@ -134,7 +160,8 @@ class FlightSimulator:
                 break
         fitness[failed] = FAILED
         traced = {name: np.array(values) for name, values in records.items()} if trace else None
-        return Evaluation(fitness, failed, steps, closest, total_steps, traced)
+        return Evaluation(fitness, failed, steps, closest, total_steps, traced,
+                          None if recorder is None else recorder.poses(self.spec, flight.timestep))
 
     def _inputs(self, rows: np.ndarray, previous_flaps: np.ndarray):
         """The network's nine inputs (PAPER.md), angles in radians, distance in start distances."""
@@ -163,3 +190,34 @@ class FlightSimulator:
         records["target_angles"].append(full_targets)
         records["angles"].append(self._qpos[:count][:, self._angle_columns].copy())
         records["fitness"].append(fitness.copy())
+
+
+class _PoseRecorder:
+    """Copies every body's xpos and xquat after each substep into preallocated arrays."""
+
+    def __init__(self, air: AeroBatch, count: int, capacity: int):
+        self._air, self._count = air, count
+        bodies = slice(1, air.model.nbody)
+        self._position, self._orientation = air.xpos[:, bodies], air.xquat[:, bodies]
+        nbody = air.model.nbody - 1
+        self.position = np.empty((capacity, count, nbody, 3))
+        self.orientation = np.empty((capacity, count, nbody, 4))
+        self.samples = np.ones(count, int)
+        self.filled = 0
+        self._take()  # the start (the reset computed the positions)
+
+    def _take(self) -> None:
+        self.position[self.filled] = self._position[:self._count]
+        self.orientation[self.filled] = self._orientation[:self._count]
+        self.filled += 1
+
+    def after_substep(self, rows: np.ndarray):
+        def record() -> None:
+            self._take()
+            self.samples[rows] += 1
+        return record
+
+    def poses(self, spec: CreatureSpec, timestep: float) -> Poses:
+        used = slice(0, self.filled)
+        return Poses(timestep, tuple(body.name for body in spec.bodies), self.position[used],
+                     self.orientation[used], self.samples)
