@@ -1,0 +1,224 @@
+"""A champion's flight as a rig's motion, frame by frame: what `flap.bake` keys.
+
+The flight is flown again with every body's pose recorded after every physics
+substep (`FlightSimulator.evaluate(..., poses=True)`), then sampled at the scene's
+frame rate: frame k is at k/fps s. A frame on the substep grid (24, 30, 48, 60, 120
+fps at 240 Hz) takes the recorded pose as it is; one between two substeps lerps
+their positions and slerps their rotations.
+
+The rig moves as the bodies do:
+- the armature object rigidly with the torso: M(t) = T_torso(t) · A, where
+  A = creature_to_world⁻¹ · M_rest maps armature space to the creature frame (M_rest,
+  the armature's world matrix when the creature was read, may carry a uniform scale);
+- the root bone of every other body (its joint is that bone's head) by the body's
+  rotation relative to the torso, written in armature space and then in the bone's own
+  rest frame: a pose-bone rotation, the bone's location staying zero. The other bones
+  of each body stay at rest and follow their root.
+
+Nothing here imports bpy; anything not finite is refused (`BakeError`), so a NaN never
+reaches Blender.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import FlapError
+from .presets import Settings
+from .simulator import Evaluation, FlightSimulator, Poses
+from .spec import CreatureSpec
+
+TORSO = "body"
+_ON_GRID = 1e-6  # substeps: a frame time this close to a substep is that substep
+
+
+class BakeError(FlapError):
+    """The flight cannot become keys (a failed simulation, a value that is not finite)."""
+
+
+@dataclass(frozen=True)
+class BakedMotion:
+    """Per scene frame: the armature object's world matrix and the root bones' rotations."""
+
+    fps: float
+    times: np.ndarray  # (frames,) s, k/fps
+    armature: np.ndarray  # (frames, 4, 4) the armature object's world matrix
+    bones: dict[str, np.ndarray]  # root bone -> (frames, 4) pose rotation w x y z, sign-continuous
+    rest_bones: tuple[str, ...]  # the creature's other bones: keyed at rest
+    evaluation: Evaluation  # the flight flown again (fitness, airborne, steps)
+
+    @property
+    def frames(self) -> int:
+        return len(self.times)
+
+
+def bake_motion(spec: CreatureSpec, settings: Settings, genome, fps: float, armature_world,
+                bone_rest: dict, threads: int = 1) -> BakedMotion:
+    """Fly `genome` once under `settings` and sample the rig's motion at `fps`.
+
+    `armature_world` is the armature's world matrix at rest (as when the creature was
+    read), `bone_rest` each root bone's rest `matrix_local` (armature space), 4x4 each.
+    """
+    if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
+        raise BakeError(f"The frame rate must be a positive number, not {fps}")
+    genome = np.asarray(genome, float)
+    if not np.isfinite(genome).all():
+        raise BakeError("The champion's genome is not finite")
+    simulator = FlightSimulator(spec, settings.flight, capacity=1, threads=threads)
+    evaluation = simulator.evaluate(genome, poses=True)
+    if evaluation.failed[0]:
+        raise BakeError(f"The champion's flight failed in the simulation (its state or controls stopped "
+                        f"being finite after {int(evaluation.steps[0])} control steps): nothing to bake")
+    positions, orientations = sample_poses(evaluation.poses, 0, fps)
+    armature, bones = rig_motion(spec, positions, orientations, armature_world, bone_rest)
+    rest = tuple(bone for body in spec.bodies for bone in body.bones if bone not in bones)
+    return BakedMotion(float(fps), np.arange(len(positions)) / fps, armature, bones, rest, evaluation)
+
+
+def root_bones(spec: CreatureSpec) -> dict[str, str]:
+    """Body -> the root bone of its chain (its joint is that bone's head), the torso aside."""
+    roots = spec.source.get("roots", {})
+    return {body.name: roots.get(body.name, body.bones[0]) for body in spec.bodies if body.name != TORSO}
+
+
+def frame_count(duration: float, fps: float) -> int:
+    """Frames at k/fps that fit in [0, duration]."""
+    return int(math.floor(duration * fps + _ON_GRID)) + 1
+
+
+def sample_poses(poses: Poses, creature: int, fps: float) -> tuple[np.ndarray, np.ndarray]:
+    """One creature's body poses at k/fps over the samples it flew: (frames, bodies, 3), (…, 4)."""
+    flown = int(poses.samples[creature])
+    position = poses.position[:flown, creature]
+    orientation = poses.orientation[:flown, creature]
+    _require_finite("The simulated body poses", position, orientation)
+    frames = frame_count((flown - 1) * poses.timestep, fps)
+    at = np.arange(frames) * (1.0 / poses.timestep) / fps  # in substeps
+    nearest = np.rint(at)
+    at = np.where(np.abs(at - nearest) < _ON_GRID, nearest, at)
+    lower = np.minimum(np.floor(at).astype(int), flown - 1)
+    fraction = at - lower
+    upper = np.minimum(lower + 1, flown - 1)
+    between = fraction > 0
+    sampled_position = position[lower].copy()
+    sampled_orientation = orientation[lower].copy()
+    if between.any():
+        f = fraction[between][:, None, None]
+        a, b = lower[between], upper[between]
+        sampled_position[between] = position[a] + f * (position[b] - position[a])
+        sampled_orientation[between] = slerp(orientation[a], orientation[b], f)
+    return sampled_position, sampled_orientation
+
+
+def rig_motion(spec: CreatureSpec, positions: np.ndarray, orientations: np.ndarray, armature_world,
+               bone_rest: dict) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """(armature world matrices (frames, 4, 4), root bone -> pose rotations (frames, 4)).
+
+    `positions`, `orientations`: world poses of the spec's bodies, (frames, bodies, 3|4).
+    """
+    armature_world = np.asarray(armature_world, float)
+    _require_finite("The armature's world matrix", armature_world)
+    to_creature = np.linalg.inv(np.asarray(spec.creature_to_world, float)) @ armature_world  # A
+    scale = np.cbrt(np.linalg.det(to_creature[:3, :3]))
+    if not scale > 1e-12:
+        raise BakeError("The armature's world matrix is singular or mirrored: apply its scale first")
+    names = [body.name for body in spec.bodies]
+    torso = names.index(TORSO)
+    torso_rotation = quaternion_matrix(orientations[:, torso])
+    armature = np.zeros((len(positions), 4, 4))
+    armature[:, :3, :3] = torso_rotation @ to_creature[:3, :3]
+    armature[:, :3, 3] = positions[:, torso] + (torso_rotation @ to_creature[:3, 3])
+    armature[:, 3, 3] = 1.0
+    creature_in_armature = matrix_quaternion(to_creature[:3, :3].T / scale)  # creature axes -> armature
+    relative_torso = conjugate(orientations[:, torso])
+    bones = {}
+    for body, bone in root_bones(spec).items():
+        if bone not in bone_rest:
+            raise BakeError(f"No rest matrix for bone '{bone}' (the root of the {body} body)")
+        rest = np.asarray(bone_rest[bone], float)
+        _require_finite(f"Bone '{bone}''s rest matrix", rest)
+        rest_rotation = rest[:3, :3] / np.linalg.norm(rest[:3, :3], axis=0)
+        # armature -> bone rest frame, after creature -> armature
+        to_bone = multiply(conjugate(matrix_quaternion(rest_rotation)), creature_in_armature)
+        relative = multiply(relative_torso, orientations[:, names.index(body)])  # in the torso's frame
+        bones[bone] = continuous(normalized(multiply(multiply(to_bone, relative), conjugate(to_bone))))
+    _require_finite("The baked motion", armature, *bones.values())
+    return armature, bones
+
+
+def _require_finite(what: str, *arrays) -> None:
+    for array in arrays:
+        if not np.isfinite(array).all():
+            raise BakeError(f"{what} is not finite: nothing was keyed")
+
+
+# --- quaternions, w x y z, along the last axis ---------------------------------------
+
+
+def multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    aw, ax, ay, az = np.moveaxis(np.asarray(a, float), -1, 0)
+    bw, bx, by, bz = np.moveaxis(np.asarray(b, float), -1, 0)
+    return np.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw], axis=-1)
+
+
+def conjugate(q: np.ndarray) -> np.ndarray:
+    return np.asarray(q, float) * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def normalized(q: np.ndarray) -> np.ndarray:
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def continuous(q: np.ndarray) -> np.ndarray:
+    """A sequence of quaternions (…, 4) with each sign chosen nearest the one before."""
+    q = np.array(q, float)
+    for i in range(1, len(q)):
+        if np.dot(q[i], q[i - 1]) < 0:
+            q[i] = -q[i]
+    return q
+
+
+def slerp(a: np.ndarray, b: np.ndarray, fraction: np.ndarray) -> np.ndarray:
+    """Spherical interpolation from a to b (…, 4) by fraction (broadcast, …, 1), the short way."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    dot = (a * b).sum(axis=-1, keepdims=True)
+    b = np.where(dot < 0, -b, b)
+    dot = np.abs(dot)
+    angle = np.arccos(np.clip(dot, -1.0, 1.0))
+    sine = np.sin(angle)
+    close = sine < 1e-9
+    safe = np.where(close, 1.0, sine)
+    wa = np.where(close, 1.0 - fraction, np.sin((1.0 - fraction) * angle) / safe)
+    wb = np.where(close, fraction, np.sin(fraction * angle) / safe)
+    return normalized(wa * a + wb * b)
+
+
+def quaternion_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (…, 3, 3) of unit quaternions (…, 4)."""
+    w, x, y, z = np.moveaxis(normalized(np.asarray(q, float)), -1, 0)
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=-1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1)], axis=-2)
+
+
+def matrix_quaternion(m: np.ndarray) -> np.ndarray:
+    """The unit quaternion (w ≥ 0) of one rotation matrix (3, 3)."""
+    m = np.asarray(m, float)
+    trace = np.trace(m)
+    if trace > 0:
+        s = 2.0 * math.sqrt(1.0 + trace)
+        q = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
+    else:
+        i = int(np.argmax(np.diag(m)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * math.sqrt(max(1.0 + m[i, i] - m[j, j] - m[k, k], 0.0))
+        q = [0.0] * 4
+        q[0] = (m[k, j] - m[j, k]) / s
+        q[1 + i] = 0.25 * s
+        q[1 + j] = (m[j, i] + m[i, j]) / s
+        q[1 + k] = (m[k, i] + m[i, k]) / s
+    q = np.array(q)
+    return normalized(q if q[0] >= 0 else -q)
