@@ -9,7 +9,8 @@ their positions and slerps their rotations.
 The rig moves as the bodies do:
 - the armature object rigidly with the torso: M(t) = T_torso(t) · A, where
   A = creature_to_world⁻¹ · M_rest maps armature space to the creature frame (M_rest,
-  the armature's world matrix when the creature was read, may carry a uniform scale);
+  the armature's world matrix when the creature was read, may carry a uniform scale;
+  if the armature has moved since, A is fitted to the root bones' heads instead);
 - the root bone of every other body (its joint is that bone's head) by the body's
   rotation relative to the torso, written in armature space and then in the bone's own
   rest frame: a pose-bone rotation, the bone's location staying zero. The other bones
@@ -117,12 +118,8 @@ def rig_motion(spec: CreatureSpec, positions: np.ndarray, orientations: np.ndarr
 
     `positions`, `orientations`: world poses of the spec's bodies, (frames, bodies, 3|4).
     """
-    armature_world = np.asarray(armature_world, float)
-    _require_finite("The armature's world matrix", armature_world)
-    to_creature = np.linalg.inv(np.asarray(spec.creature_to_world, float)) @ armature_world  # A
+    to_creature = armature_to_creature(spec, armature_world, bone_rest)  # A
     scale = np.cbrt(np.linalg.det(to_creature[:3, :3]))
-    if not scale > 1e-12:
-        raise BakeError("The armature's world matrix is singular or mirrored: apply its scale first")
     names = [body.name for body in spec.bodies]
     torso = names.index(TORSO)
     torso_rotation = quaternion_matrix(orientations[:, torso])
@@ -134,10 +131,7 @@ def rig_motion(spec: CreatureSpec, positions: np.ndarray, orientations: np.ndarr
     relative_torso = conjugate(orientations[:, torso])
     bones = {}
     for body, bone in root_bones(spec).items():
-        if bone not in bone_rest:
-            raise BakeError(f"No rest matrix for bone '{bone}' (the root of the {body} body)")
         rest = np.asarray(bone_rest[bone], float)
-        _require_finite(f"Bone '{bone}''s rest matrix", rest)
         rest_rotation = rest[:3, :3] / np.linalg.norm(rest[:3, :3], axis=0)
         # armature -> bone rest frame, after creature -> armature
         to_bone = multiply(conjugate(matrix_quaternion(rest_rotation)), creature_in_armature)
@@ -145,6 +139,60 @@ def rig_motion(spec: CreatureSpec, positions: np.ndarray, orientations: np.ndarr
         bones[bone] = continuous(normalized(multiply(multiply(to_bone, relative), conjugate(to_bone))))
     _require_finite("The baked motion", armature, *bones.values())
     return armature, bones
+
+
+def armature_to_creature(spec: CreatureSpec, armature_world, bone_rest: dict) -> np.ndarray:
+    """A, the map from armature space to the creature frame (4x4, may scale uniformly).
+
+    creature_to_world⁻¹ · armature_world while the armature stands where it stood when
+    the creature was read. If it has moved since (an earlier bake or preview animates it,
+    or it was placed elsewhere), A is fitted instead to the root bones' heads, which the
+    spec holds in the creature frame (each body's joint): the same A, whatever the
+    armature's placement now. Bones moved relative to each other since are refused.
+    """
+    armature_world = np.asarray(armature_world, float)
+    _require_finite("The armature's world matrix", armature_world)
+    if not np.linalg.det(armature_world[:3, :3]) > 1e-18:
+        raise BakeError("The armature's world matrix is singular or mirrored: apply its scale first")
+    roots = root_bones(spec)
+    for body, bone in roots.items():
+        if bone not in bone_rest:
+            raise BakeError(f"No rest matrix for bone '{bone}' (the root of the {body} body)")
+        _require_finite(f"Bone '{bone}''s rest matrix", np.asarray(bone_rest[bone], float))
+    heads = np.array([np.asarray(bone_rest[bone], float)[:3, 3] for bone in roots.values()])
+    joints = np.array([spec.body_origin(spec.body(body)) for body in roots])
+    size = max(float(np.ptp(joints, axis=0).max()), 1e-9)
+
+    def misfit(a: np.ndarray) -> float:
+        return float(np.abs(heads @ a[:3, :3].T + a[:3, 3] - joints).max())
+
+    candidate = np.linalg.inv(np.asarray(spec.creature_to_world, float)) @ armature_world
+    if misfit(candidate) <= 1e-6 * size:
+        return candidate
+    fitted = _similarity(heads, joints)
+    if fitted is None:
+        return candidate  # the joints lie on a line: nothing better to go by
+    if misfit(fitted) > 1e-4 * size:
+        raise BakeError(f"The bones' heads moved relative to each other since the run was evolved "
+                        f"(by up to {misfit(fitted):.3g} m): evolve the creature again")
+    return fitted
+
+
+def _similarity(source: np.ndarray, target: np.ndarray) -> np.ndarray | None:
+    """The rotation, uniform scale and translation taking source points nearest to target
+    points (Umeyama), as 4x4; None if the source points lie on a line."""
+    source_mean, target_mean = source.mean(axis=0), target.mean(axis=0)
+    a, b = source - source_mean, target - target_mean
+    u, spread, vt = np.linalg.svd(b.T @ a / len(a))
+    if len(a) < 3 or spread[1] <= 1e-9 * max(spread[0], 1e-300):
+        return None
+    sign = np.diag([1.0, 1.0, np.sign(np.linalg.det(u) * np.linalg.det(vt)) or 1.0])
+    rotation = u @ sign @ vt
+    scale = float(np.trace(np.diag(spread) @ sign) / (a * a).sum(axis=1).mean())
+    result = np.eye(4)
+    result[:3, :3] = scale * rotation
+    result[:3, 3] = target_mean - scale * rotation @ source_mean
+    return result
 
 
 def _require_finite(what: str, *arrays) -> None:

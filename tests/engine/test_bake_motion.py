@@ -152,6 +152,24 @@ def test_the_rig_motion_puts_every_body_where_the_simulation_had_it(spec, flown,
     assert np.ptp(armature[:, 2, 3]) > 0.1 * np.cbrt(np.linalg.det(armature_world[:3, :3]))
 
 
+def test_a_moved_armature_is_baked_from_where_the_run_found_it(spec, flown):
+    """An earlier bake animates the armature: its world matrix now is no guide, its bones are."""
+    found = transform(rotation((0.2, 1, -0.4), 0.9), (1.0, 2.0, -3.0), scale=1.5)
+    rest = rig_for(spec, found)
+    positions, orientations = bm.sample_poses(flown.poses, 0, 30)
+    exact = bm.rig_motion(spec, positions, orientations, found, rest)
+    moved = transform(rotation((1, 0, 0), 0.7), (30.0, -4.0, 22.0), scale=1.5)
+    fitted = bm.rig_motion(spec, positions, orientations, moved, rest)
+    np.testing.assert_allclose(fitted[0], exact[0], rtol=0, atol=1e-9)
+    for bone, q in exact[1].items():
+        np.testing.assert_allclose(fitted[1][bone], q, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(bm.armature_to_creature(spec, moved, rest),
+                               np.linalg.inv(spec.creature_to_world) @ found, atol=1e-12)
+    bent = {**rest, "wing.L": rest["wing.L"] @ transform(translation=(0.0, 0.05, 0.0))}
+    with pytest.raises(bm.BakeError, match="moved relative to each other since the run"):
+        bm.rig_motion(spec, positions, orientations, found, bent)
+
+
 def test_identity_rig_motion_is_the_simulated_poses(spec, flown):
     """Armature at the creature frame and bones along its axes: the keys are the poses themselves."""
     rest = {bone: transform(translation=spec.body_origin(spec.body(body)))
@@ -192,6 +210,8 @@ def test_anything_not_finite_is_refused(spec, flown):
     broken[0, 3] = np.nan
     with pytest.raises(bm.BakeError, match="armature's world matrix is not finite"):
         bm.rig_motion(spec, positions, orientations, broken, rest)
+    with pytest.raises(bm.BakeError, match="singular or mirrored"):
+        bm.rig_motion(spec, positions, orientations, armature_world @ np.diag([-1.0, 1, 1, 1]), rest)
     bad_rest = {**rest, "wing.L": np.full((4, 4), np.inf)}
     with pytest.raises(bm.BakeError, match="Bone 'wing.L''s rest matrix is not finite"):
         bm.rig_motion(spec, positions, orientations, armature_world, bad_rest)
