@@ -4,11 +4,13 @@ import bpy
 
 from . import evolve_session
 from .add_creature import FLAP_OT_add_creature
+from .bake import FLAP_OT_bake
 from .evolve import FLAP_OT_cancel, FLAP_OT_evolve
 from .export_mjcf import FLAP_OT_export_mjcf
 from .inspect import FLAP_OT_inspect
 
 CLASSES = (FLAP_OT_add_creature, FLAP_OT_inspect, FLAP_OT_export_mjcf, FLAP_OT_evolve, FLAP_OT_cancel)
+CLASSES += (FLAP_OT_bake,)
 
 
 def register():

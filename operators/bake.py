@@ -1,0 +1,245 @@
+"""flap.bake: the armature's stored champion flown again and keyed into a new Action.
+
+The flight is simulated again under the champion's own settings on the creature as it
+was evolved (both from the run stored in the .blend), sampled at the scene's frame rate
+from its start frame (flap_addon.bake_motion), and keyed: the armature object (location
+and rotation every frame, scale once), the root bones of wings, head and tail (rotation
+every frame, location and scale once) and the creature's other bones at rest (once).
+The armature's previous action is kept unchanged and reachable: a fake user and a muted
+NLA track named after it. `preview=True` keys a temporary "Flap Preview (…)" action
+instead, replaced by the next preview (or bake), with no fake user.
+
+Everything is checked and computed before the scene is touched: a refusal changes nothing.
+"""
+
+from dataclasses import dataclass, field
+
+import bpy
+import numpy as np
+
+from ..flap_addon.errors import FlapError, RigError, SettingError
+from .scene_rig import ReadsCreature, find_armature, skinned_meshes
+
+REST_ROTATION = np.array([[1.0, 0.0, 0.0, 0.0]])
+KIND = "flap_bake"  # custom property on the actions written here: "flight" or "preview"
+
+
+def flight_name(armature) -> str:
+    return f"Flap Flight ({armature.name})"
+
+
+def preview_name(armature) -> str:
+    return f"Flap Preview ({armature.name})"
+
+
+class FLAP_OT_bake(ReadsCreature, bpy.types.Operator):
+    """Fly the stored champion again and bake its flight into a new Action on the armature
+    (the previous action is kept, muted, in the NLA)"""
+
+    bl_idname = "flap.bake"
+    bl_label = "Bake Flight"
+    bl_options = {"REGISTER", "UNDO"}
+
+    preview: bpy.props.BoolProperty(
+        name="Preview", default=False, options={"HIDDEN", "SKIP_SAVE"},
+        description="Key a temporary preview action instead (replaced by the next preview)")
+
+    def execute(self, context):
+        try:
+            baked = bake(context, self.preview)
+        except FlapError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        for warning in baked.warnings:
+            self.report({"WARNING"}, warning)
+        self.report({"INFO"}, baked.summary)
+        return {"FINISHED"}
+
+
+@dataclass
+class Baked:
+    action: object
+    summary: str
+    warnings: list[str] = field(default_factory=list)
+
+
+def bake(context, preview: bool = False) -> Baked:
+    """Key the champion's flight on the scene's creature (see the module's docstring)."""
+    armature = find_armature(context)
+    settings, genome, champion, spec = stored_champion(armature)
+    motion, channels = _fly(context, armature, settings, genome, spec)
+    # Nothing has changed so far; from here on the scene is written.
+    scene = context.scene
+    frames = scene.frame_start + np.arange(motion.frames, dtype=float)
+    action = _key(armature, channels, frames, preview)
+    last = int(frames[-1])
+    ends = ""
+    if scene.frame_end < last:
+        ends = f"; the scene's end frame moved from {scene.frame_end} to {last} to show it all"
+        scene.frame_end = last
+    evaluation = motion.evaluation
+    fitness = float(evaluation.fitness[0])
+    recorded = champion.get("fitness")
+    same = "as recorded" if fitness == recorded else f"recorded {recorded!r}"
+    if evaluation.airborne[0]:
+        state = f"airborne the whole {settings.flight.duration:g} s"
+    else:
+        flown = (int(evaluation.poses.samples[0]) - 1) * settings.flight.timestep
+        state = f"fell to the floor ({settings.flight.floor:g} m) after {flown:.2f} s"
+    summary = (f"{'Previewed' if preview else 'Baked'} the champion of generation "
+               f"{champion.get('generation', '?')} into '{action.name}': {motion.frames} frames "
+               f"({int(frames[0])}–{last}) at {motion.fps:g} fps; fitness {fitness:.1f} ({same}); {state}{ends}")
+    return Baked(action, summary, _unparented_meshes(context, armature))
+
+
+def _fly(context, armature, settings, genome, spec):
+    """The flight flown again and sampled at the scene's frame rate, and the channels to key:
+    [(data path, group, values (frames, n) or one key (n,))]."""
+    from ..flap_addon.bake_motion import bake_motion, root_bones
+
+    missing = [bone for body in spec.bodies for bone in body.bones if bone not in armature.pose.bones]
+    if missing:
+        raise RigError(f"Armature '{armature.name}' has no bone {', '.join(repr(b) for b in missing)} of the "
+                       "evolved creature: the rig changed since its run (rename the bones back or evolve again)")
+    context.view_layer.update()  # matrix_world as the object's properties now say
+    render = context.scene.render
+    rest = {bone: np.array(armature.data.bones[bone].matrix_local) for bone in root_bones(spec).values()}
+    motion = bake_motion(spec, settings, genome, render.fps / render.fps_base, np.array(armature.matrix_world),
+                         rest)
+    channels = [(path, "Object Transforms", values) for path, values in _object_channels(armature, motion.armature)]
+    for bone in (*motion.bones, *motion.rest_bones):
+        mode = armature.pose.bones[bone].rotation_mode
+        prefix = f'pose.bones["{bpy.utils.escape_identifier(bone)}"].'
+        if bone in motion.bones:
+            path, values = _rotation_channels(mode, motion.bones[bone])
+        else:  # at rest: one key
+            path, values = _rotation_channels(mode, REST_ROTATION)
+            values = values[0]
+        channels += [(prefix + path, bone, values), (prefix + "location", bone, np.zeros(3)),
+                     (prefix + "scale", bone, np.ones(3))]
+    return motion, channels
+
+
+def _key(armature, channels, frames, preview: bool):
+    """The new action, keyed and made the armature's, the previous one kept aside."""
+    from .action_keys import ActionKeys
+
+    name = preview_name(armature) if preview else flight_name(armature)
+    _set_aside_previous(armature, name if preview else None)
+    keys = ActionKeys(name, armature)
+    for data_path, group, values in channels:
+        keys.curves(data_path, frames, values, group)
+    action = keys.action
+    action[KIND] = "preview" if preview else "flight"
+    action.use_fake_user = not preview
+    keys.assign(armature)
+    return action
+
+
+def stored_champion(armature):
+    """(settings, genome, champion record, creature spec) from the armature's stored run."""
+    from ..flap_addon import run_record
+    from .run_storage import stored_record
+
+    record = stored_record(armature)
+    if record is None:
+        raise SettingError(f"Armature '{armature.name}' has no stored evolution run: evolve it first "
+                           "(Flap ▸ Evolve Flight)")
+    settings, genome, champion = run_record.champion(record)
+    try:
+        spec = run_record.creature(record)
+    except (ValueError, TypeError, KeyError) as error:  # bad base64 (binascii.Error), missing arrays
+        raise SettingError(f"The stored run's creature cannot be read ({error}): was the text edited?") from error
+    genome = np.asarray(genome, float)
+    from ..flap_addon import controller
+
+    wanted = controller.genome_length(settings.flight.hidden_units)
+    if genome.shape != (wanted,):
+        raise SettingError(f"The stored champion's genome has {genome.size} genes, not the {wanted} its "
+                           "settings need: was the text edited?")
+    return settings, genome, champion, spec
+
+
+def _set_aside_previous(armature, preview: str | None) -> None:
+    """Keep the armature's current action reachable; drop Flap's own previews."""
+    animation = armature.animation_data
+    current = animation.action if animation is not None else None
+    if current is not None and current.get(KIND) == "preview":
+        animation.action = None
+        bpy.data.actions.remove(current)
+    elif current is not None:
+        from .action_keys import keep_in_muted_track
+
+        keep_in_muted_track(armature, current)
+    stale = bpy.data.actions.get(preview) if preview else None
+    if stale is not None and stale.get(KIND) == "preview":
+        bpy.data.actions.remove(stale)  # the last preview, no longer active: replaced
+
+
+def _object_channels(armature, world: np.ndarray):
+    """(data path, (frames, channels)) for the armature object, in its rotation mode.
+
+    The world matrices are taken back through the object's parent and parent inverse
+    (whatever stands between its basis and the world now) and its delta transforms.
+    """
+    from mathutils import Matrix
+
+    outside = armature.matrix_world @ armature.matrix_basis.inverted()
+    inverse = np.array(outside.inverted())
+    delta_rotation = _delta_rotation(armature)
+    locations, rotations, scales = [], [], []
+    for matrix in inverse @ world:
+        location, rotation, scale = Matrix(matrix.tolist()).decompose()
+        locations.append(location - armature.delta_location)
+        rotations.append(delta_rotation @ rotation)
+        scales.append([s / d if d else s for s, d in zip(scale, armature.delta_scale)])
+    quaternions = np.array([list(q) for q in rotations])
+    return [("location", np.array(locations)),
+            _rotation_channels(armature.rotation_mode, quaternions),
+            ("scale", np.array(scales[0]))]
+
+
+def _delta_rotation(obj):
+    """The inverse of the object's delta rotation, to take off a basis rotation (delta · own)."""
+    if obj.rotation_mode == "QUATERNION":
+        delta = obj.delta_rotation_quaternion.copy()
+    else:
+        delta = obj.delta_rotation_euler.to_quaternion()
+    return delta.inverted()
+
+
+def _rotation_channels(mode: str, quaternions: np.ndarray):
+    """(data path, values) for rotations given as quaternions (frames, 4), in `mode`,
+    continuous from frame to frame (quaternion signs, Euler turns, axis-angle signs)."""
+    from mathutils import Quaternion
+
+    from ..flap_addon.bake_motion import continuous
+
+    quaternions = continuous(quaternions)
+    if mode == "QUATERNION":
+        return "rotation_quaternion", quaternions
+    if mode == "AXIS_ANGLE":
+        values = []
+        for q in quaternions:
+            axis, angle = Quaternion(q).to_axis_angle()
+            values.append([angle, *axis])
+        return "rotation_axis_angle", np.array(values)
+    values, previous = [], None
+    for q in quaternions:
+        previous = Quaternion(q).to_euler(mode, *([previous] if previous is not None else []))
+        values.append(list(previous))  # the turn nearest the frame before
+    return "rotation_euler", np.array(values)
+
+
+def _unparented_meshes(context, armature) -> list[str]:
+    """Warnings for meshes the armature deforms that would not follow its flight path."""
+    warnings = []
+    for mesh in skinned_meshes(context, armature):
+        parent = mesh.parent
+        while parent is not None and parent != armature:
+            parent = parent.parent
+        if parent is None:
+            warnings.append(f"Mesh '{mesh.name}' is deformed by '{armature.name}' but not parented to it: it "
+                            "will flap in place instead of following the flight (parent it to the armature, "
+                            "Keep Transform)")
+    return warnings
