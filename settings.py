@@ -1,4 +1,13 @@
-"""Flap's settings, all in one PointerProperty at `Scene.flap`."""
+"""Flap's settings, all in one PointerProperty at `Scene.flap`.
+
+The evolution's settings are a preset (a JSON file of `flap_addon.presets`' form:
+Flap's own in presets/, the user's in Blender's user scripts folder, presets/flap)
+with the panel's values on top: `FlapSettings.run_settings` merges them. Setting
+`preset` loads that preset's values into the panel's properties, as choosing it in
+the menu does, so a script sets `preset` first and its own values after.
+"""
+
+from pathlib import Path
 
 import bpy
 
@@ -21,6 +30,103 @@ def _override(label):
         description=f"Bone whose chain (it and its children) makes the {label.lower()}; "
         "empty to detect it from the bone names and the mesh",
     )
+
+
+# The panel's evolution settings: (property, preset section, setting in that section).
+PANEL_SETTINGS = (
+    ("population", "evolution", "population"),
+    ("duration", "flight", "duration"),
+    ("air_density", "flight", "air_density"),
+    ("drag_coefficient", "flight", "drag_coefficient"),
+    ("density", "creature", "density"),
+    ("shell_thickness", "creature", "shell_thickness"),
+    ("motor_force_limit", "creature", "motor_force_limit"),
+)
+DEFAULT_PRESET = "default"
+USER_PRESETS = "presets/flap"  # below Blender's user scripts folder
+
+
+def shipped_presets_dir() -> Path:
+    from .flap_addon.presets import PRESETS_DIR
+    return PRESETS_DIR
+
+
+def user_presets_dir(create: bool = False) -> Path | None:
+    """The folder of the user's own presets (None if Blender has no user scripts folder)."""
+    path = bpy.utils.user_resource("SCRIPTS", path=USER_PRESETS, create=create)
+    return Path(path) if path else None
+
+
+def preset_file(name: str) -> Path:
+    """The file of a preset: Flap's own by name, else the user's by name, else a path to a .json."""
+    from .flap_addon.errors import SettingError
+    if name.endswith(".json"):
+        path = Path(bpy.path.abspath(name))
+        if path.is_file():
+            return path
+        raise SettingError(f"Setting 'preset': no preset file {path}")
+    folders = [shipped_presets_dir(), user_presets_dir()]
+    plain = name and not any(separator in name for separator in "/\\")  # a name, not a path
+    for folder in folders:
+        if plain and folder is not None and (folder / f"{name}.json").is_file():
+            return folder / f"{name}.json"
+    known = sorted({path.stem for folder in folders if folder is not None and folder.is_dir()
+                    for path in folder.glob("*.json")})
+    raise SettingError(f"Setting 'preset': no preset '{name}'; presets are: {', '.join(known)}")
+
+
+_loaded: dict = {}  # path -> ((mtime, size), Settings): panels ask on every redraw
+
+
+def preset_settings(name: str):
+    """The preset's `flap_addon.presets.Settings`, validated; a SettingError naming the file if bad."""
+    from .flap_addon.errors import SettingError
+    from .flap_addon.presets import settings as read_settings
+    path = preset_file(name)
+    stat = path.stat()
+    key = (stat.st_mtime_ns, stat.st_size)
+    if _loaded.get(path, (None,))[0] != key:
+        try:
+            _loaded[path] = (key, read_settings(str(path)))
+        except SettingError as error:
+            raise SettingError(f"Preset '{name}' ({path}): {error}") from error
+    return _loaded[path][1]
+
+
+def apply_preset_values(settings, name: str) -> None:
+    """Set the panel's evolution settings to those of the preset `name`."""
+    chosen = preset_settings(name)
+    for prop, section, key in PANEL_SETTINGS:
+        setattr(settings, prop, getattr(getattr(chosen, section), key))
+
+
+def _exact(value, preset_value):
+    """A panel value as the run uses it. Blender keeps floats in single precision, so 1.28
+    reads back as 1.2799999713897705: a value the preset has (to that precision) is the
+    preset's own, any other the shortest decimal of that single (what was typed). Then a
+    run from the panel equals the command line's run of the same preset."""
+    if not isinstance(value, float):
+        return value
+    import numpy as np
+    single = np.float32(value)
+    if isinstance(preset_value, (int, float)) and np.float32(preset_value) == single:
+        return float(preset_value)
+    return float(str(single)) if np.isfinite(single) else value
+
+
+def _preset_chosen(settings, _context):
+    from .flap_addon.errors import FlapError
+    try:
+        apply_preset_values(settings, settings.preset)
+    except FlapError as error:  # an update cannot raise; run_settings reports it by name
+        print(f"Flap: {error}")
+
+
+def _redraw_viewports(_settings, context):
+    for window in getattr(context.window_manager, "windows", ()):
+        for area in window.screen.areas:
+            if area.type == "VIEW_3D":
+                area.tag_redraw()
 
 
 class FlapInspectionLine(bpy.types.PropertyGroup):
@@ -52,6 +158,48 @@ class FlapSettings(bpy.types.PropertyGroup):
         name="Motor Force Limit", default=0.0, min=0.0, soft_max=5000.0,
         description="Largest torque in N·m a wing servo may use; 0 means unlimited (as in the study)",
     )
+    target: bpy.props.PointerProperty(
+        name="Target", type=bpy.types.Object,
+        description="The object whose world location the creature learns to fly to; empty to use the "
+        "preset's target point",
+    )
+    preset: bpy.props.StringProperty(
+        name="Preset", default=DEFAULT_PRESET, update=_preset_chosen,
+        description="The preset the evolution settings start from: one of Flap's (default, paper, quick), "
+        "one of yours (saved with the preset menu's +), or a path to a .json settings file. Setting it "
+        "loads its values into the settings below",
+    )
+    population: bpy.props.IntProperty(
+        name="Population", default=40, min=2, soft_max=400,
+        description="Creatures flown each generation (the study: 40)",
+    )
+    generations: bpy.props.IntProperty(
+        name="Generations", default=200, min=1, soft_max=2000,
+        description="Generations to reach in all: a resumed run continues up to this many",
+    )
+    seed: bpy.props.IntProperty(
+        name="Seed", default=0, min=0,
+        description="Seed of the evolution's random numbers: the same seed and settings evolve the same "
+        "flight on this machine; another seed tries another way",
+    )
+    duration: bpy.props.FloatProperty(
+        name="Flight Duration", default=20.0, min=0.1, soft_max=120.0, unit="TIME_ABSOLUTE",
+        description="Longest flight of each creature in seconds (it ends sooner if the creature falls "
+        "to the preset's floor)",
+    )
+    air_density: bpy.props.FloatProperty(
+        name="Air Density", default=1.28, min=0.0, soft_max=10.0, precision=3,
+        description="Density of the air in kg/m³ (the study: 1.28; 0 flies in a vacuum)",
+    )
+    drag_coefficient: bpy.props.FloatProperty(
+        name="Drag Coefficient", default=1.1, min=0.0, soft_max=3.0, precision=3,
+        description="Drag coefficient Cd of every triangle of the creature's surface (the study: 1.1)",
+    )
+    show_plot: bpy.props.BoolProperty(
+        name="Show Fitness Plot", default=True, update=_redraw_viewports,
+        description="Draw the best, mean and worst fitness of each generation in a corner of the 3D "
+        "viewport while the creature has an evolution run",
+    )
     inspection: bpy.props.CollectionProperty(type=FlapInspectionLine, description="Last inspection")
     inspected_armature: bpy.props.StringProperty(
         name="Inspected Armature", description="The armature the last inspection is about",
@@ -59,6 +207,21 @@ class FlapSettings(bpy.types.PropertyGroup):
 
     def overrides(self) -> dict:
         return {role: getattr(self, prop) for role, prop, _label in ROLE_OVERRIDES if getattr(self, prop)}
+
+    def run_settings(self, context, *, use_target_object: bool = True):
+        """The `flap_addon.presets.Settings` of a run: the chosen preset with the panel's values
+        applied, flying to the target object's world location if one is set (else the preset's
+        target). Validated: a SettingError names the setting at fault."""
+        chosen = preset_settings(self.preset)
+        sections = {"creature": {}, "flight": {}, "evolution": {}}
+        for prop, section, key in PANEL_SETTINGS:
+            sections[section][key] = _exact(getattr(self, prop), getattr(getattr(chosen, section), key))
+        if use_target_object and self.target is not None:
+            evaluated = self.target.evaluated_get(context.evaluated_depsgraph_get())
+            sections["flight"]["target"] = tuple(evaluated.matrix_world.translation)
+        for section, changes in sections.items():
+            chosen = chosen.replace(section, **changes)
+        return chosen
 
 
 CLASSES = (FlapInspectionLine, FlapSettings)
