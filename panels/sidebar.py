@@ -1,8 +1,122 @@
-"""The "Flap" tab of the 3D viewport's sidebar."""
+"""The "Flap" tab of the 3D viewport's sidebar.
+
+Creature (with Roles, Physical Build, Inspection), Target, Evolution Settings, Evolve
+and Results, top to bottom. The Evolve panel draws the evolution's and the bake's
+buttons (operators/evolve.py, operators/bake.py); Results shows
+`operators.evolve_session.summary`, the same data as the viewport's fitness plot.
+"""
+
+import math
+from pathlib import Path
 
 import bpy
 
-from ..settings import ROLE_OVERRIDES
+from ..flap_addon.errors import FlapError
+from ..settings import ROLE_OVERRIDES, preset_settings
+
+EVOLUTION_SETTINGS = ("population", "generations", "seed", "duration", "air_density", "drag_coefficient",
+                      "motor_force_limit")
+SHORT_LABELS = {"motor_force_limit": "Motor Limit"}  # the full name is cut in a narrow sidebar
+STATES = {"running": "Evolving", "finished": "Finished", "cancelled": "Cancelled", "stored": "Stored run"}
+
+
+def wrap_text(text: str, width: float | None, measure) -> list[str]:
+    """Words of `text` in lines no wider than `width` as `measure(str)` (pixels) sees them;
+    a word wider than that on a line of its own. `width` None: one line."""
+    words = text.split()
+    if width is None or not words:
+        return [text]
+    lines, line = [], words[0]
+    for word in words[1:]:
+        if measure(f"{line} {word}") <= width:
+            line = f"{line} {word}"
+        else:
+            lines.append(line)
+            line = word
+    return [*lines, line]
+
+
+def _text_measure(context):
+    """(width available to a label in this sidebar, a function measuring text), or (None, None)
+    where nothing is drawn (no region: a script or the tests)."""
+    region = context.region
+    if region is None or region.width <= 1:
+        return None, None
+    import blf
+    scale = context.preferences.system.ui_scale
+    points = context.preferences.ui_styles[0].widget.points
+
+    def measure(text):
+        blf.size(0, points * scale)
+        return blf.dimensions(0, text)[0]
+
+    # the panel's margins and the tab bar (about 50 px at scale 1), and a label's icon
+    return region.width - 50 * scale - 20 * scale, measure
+
+
+def wrapped_label(layout, context, text: str, icon: str = "NONE") -> None:
+    """A label broken into lines that fit the sidebar (a label never wraps by itself); the
+    lines after the first are indented by an icon's width, so each text stands apart."""
+    width, measure = _text_measure(context)
+    for index, part in enumerate(wrap_text(text, width, measure)):
+        layout.label(text=part, icon=icon if index == 0 else "BLANK1")
+
+
+def format_seconds(seconds) -> str:
+    """12 s, 3 min 05 s, 1 h 02 min; a dash when unknown."""
+    if seconds is None or not math.isfinite(seconds):
+        return "–"
+    seconds = max(0, round(seconds))
+    if seconds < 60:
+        return f"{seconds} s"
+    if seconds < 3600:
+        return f"{seconds // 60} min {seconds % 60:02d} s"
+    return f"{seconds // 3600} h {seconds % 3600 // 60:02d} min"
+
+
+def format_fitness(value) -> str:
+    return f"{value:,.1f}" if isinstance(value, (int, float)) and math.isfinite(value) else "–"
+
+
+def results_rows(info: dict) -> list[tuple[str, str]]:
+    """The Results panel's (label, value) rows for a run's summary."""
+    history = info["history"]
+    closest = history[-1].get("closest") if history else None
+    rows = [("Best", format_fitness(info["best"])), ("Mean", format_fitness(info["mean"])),
+            ("Closest Approach", f"{closest:.2f} m" if isinstance(closest, float) and math.isfinite(closest)
+             else "–"),
+            ("Elapsed", format_seconds(info["elapsed"]))]
+    if info["running"]:
+        rows.append(("Time Left", format_seconds(info["eta"])))
+    rows.append(("Failures", str(info["failures"])))
+    return rows
+
+
+def progress(info: dict) -> tuple[float, str]:
+    """(fraction done, its text) for the Results panel's bar."""
+    done, goal = info["generation"], info["generations"]
+    factor = min(max(done / goal, 0.0), 1.0) if goal else 0.0
+    return factor, f"Generation {done} / {goal}"
+
+
+def operator_exists(idname: str) -> bool:
+    category, name = idname.split(".")
+    try:
+        getattr(getattr(bpy.ops, category), name).get_rna_type()
+    except KeyError:
+        return False
+    return True
+
+
+def operator_button(layout, idname: str, **kwargs):
+    """layout.operator(), or a greyed-out label while that operator is not registered (the
+    evolution's and the bake's come from other modules); the button's properties or None."""
+    if not operator_exists(idname):
+        row = layout.row()
+        row.enabled = False
+        row.label(text=kwargs.get("text", idname), icon=kwargs.get("icon", "NONE"))
+        return None
+    return layout.operator(idname, **kwargs)
 
 
 class FlapPanel:
@@ -53,7 +167,7 @@ class FLAP_PT_body_settings(FlapCreatureSubPanel, bpy.types.Panel):
         layout = self.layout
         layout.use_property_split = True
         settings = context.scene.flap
-        for prop in ("density", "shell_thickness", "motor_force_limit"):
+        for prop in ("density", "shell_thickness"):  # the motors' limit is with the evolution settings
             layout.prop(settings, prop)
 
 
@@ -69,7 +183,100 @@ class FLAP_PT_inspection(FlapPanel, bpy.types.Panel):
         column = self.layout.column(align=True)
         for line in context.scene.flap.inspection:
             icon = "ERROR" if line.text.startswith("Warning") else "NONE"
-            column.label(text=line.text, icon=icon)
+            wrapped_label(column, context, line.text, icon)
 
 
-CLASSES = (FLAP_PT_creature, FLAP_PT_roles, FLAP_PT_body_settings, FLAP_PT_inspection)
+class FLAP_PT_target(FlapPanel, bpy.types.Panel):
+    bl_label = "Target"
+
+    def draw(self, context):
+        layout = self.layout
+        settings = context.scene.flap
+        row = layout.row(align=True)
+        row.prop(settings, "target", text="")
+        row.operator("flap.add_target", text="Add Target", icon="EMPTY_AXIS")
+        if settings.target is not None:
+            point, source = tuple(settings.target.matrix_world.translation), f"'{settings.target.name}'"
+        else:
+            try:
+                point, source = preset_settings(settings.preset).flight.target, "the preset"
+            except FlapError:
+                return  # Evolution Settings shows what is wrong with the preset
+        wrapped_label(layout, context, f"Flies to ({point[0]:.1f}, {point[1]:.1f}, {point[2]:.1f}) m, "
+                      f"from {source}", "TRACKER")
+
+
+class FLAP_PT_evolution_settings(FlapPanel, bpy.types.Panel):
+    bl_label = "Evolution Settings"
+
+    def draw(self, context):
+        layout = self.layout
+        settings = context.scene.flap
+        row = layout.row(align=True)
+        row.menu("FLAP_MT_presets", text=Path(settings.preset).stem or "Presets", icon="PRESET")
+        row.operator("flap.save_preset", text="", icon="ADD")
+        column = layout.column()
+        column.use_property_split = True
+        column.use_property_decorate = False
+        for prop in EVOLUTION_SETTINGS:
+            if prop in SHORT_LABELS:
+                column.prop(settings, prop, text=SHORT_LABELS[prop])
+            else:
+                column.prop(settings, prop)
+        try:
+            settings.run_settings(context, use_target_object=False)
+        except FlapError as error:
+            wrapped_label(layout.column(align=True), context, str(error), "ERROR")
+
+
+class FLAP_PT_evolve(FlapPanel, bpy.types.Panel):
+    bl_label = "Evolve"
+
+    def draw(self, context):
+        from ..operators import evolve_session
+
+        layout = self.layout
+        column = layout.column()
+        column.scale_y = 1.4
+        if evolve_session.current() is not None:
+            operator_button(column, "flap.cancel", text="Cancel", icon="CANCEL")
+        else:
+            operator_button(column, "flap.evolve", text="Evolve Flight", icon="PLAY")
+        column = layout.column(align=True)
+        preview = operator_button(column, "flap.bake", text="Preview Champion", icon="HIDE_OFF")
+        if preview is not None:
+            preview.preview = True
+        operator_button(column, "flap.bake", text="Bake", icon="ACTION")
+
+
+class FLAP_PT_results(FlapPanel, bpy.types.Panel):
+    bl_label = "Results"
+
+    def draw(self, context):
+        from ..operators import evolve_session
+
+        layout = self.layout
+        settings = context.scene.flap
+        info = evolve_session.summary(context)
+        if info is None:
+            layout.label(text="No evolution for this creature yet", icon="INFO")
+        else:
+            state = info["state"]
+            known = state.split(";")[0] in STATES
+            wrapped_label(layout, context, STATES.get(state, state[:1].upper() + state[1:]),
+                          "SORTTIME" if info["running"] else ("CHECKMARK" if known else "ERROR"))
+            factor, text = progress(info)
+            if hasattr(layout, "progress"):  # Blender 4.0 and newer
+                layout.progress(factor=factor, text=text)
+            else:
+                layout.label(text=f"{text} ({factor:.0%})")
+            column = layout.column(align=True)
+            for label, value in results_rows(info):
+                split = column.split(factor=0.5)
+                split.label(text=label)
+                split.label(text=value)
+        layout.prop(settings, "show_plot", icon="GRAPH")
+
+
+CLASSES = (FLAP_PT_creature, FLAP_PT_roles, FLAP_PT_body_settings, FLAP_PT_inspection, FLAP_PT_target,
+           FLAP_PT_evolution_settings, FLAP_PT_evolve, FLAP_PT_results)
