@@ -50,6 +50,11 @@ def settings():
     return bpy.context.scene.flap
 
 
+def shipped_dir():
+    """The presets folder of the Flap under test (the installed copy's in the real Blender)."""
+    return settings_module.shipped_presets_dir()
+
+
 # Properties
 
 
@@ -149,7 +154,7 @@ def test_a_damaged_preset_file_is_refused_naming_the_file_and_the_setting(user_p
 def test_apply_preset_sets_the_panel_from_the_file_and_is_undoable():
     bpy.ops.ed.undo_push(message="start")
     bpy.ops.ed.undo_push(message="before")
-    path = engine_presets.PRESETS_DIR / "quick.json"
+    path = shipped_dir() / "quick.json"
     assert bpy.ops.flap.apply_preset("EXEC_DEFAULT", True, filepath=str(path)) == {"FINISHED"}
     assert settings().preset == "quick"
     assert (settings().population, settings().duration) == (16, 5.0)
@@ -196,11 +201,11 @@ def test_save_preset_writes_what_apply_preset_reads_back(user_presets):
 @pytest.mark.parametrize("name", ["paper", "Default", "QUICK", "", "   ", "../escape", "a/b", "x.json",
                                   ".hidden", "x" * 65])
 def test_save_preset_refuses_flaps_own_names_and_bad_names(user_presets, name):
-    shipped = {path: path.read_bytes() for path in engine_presets.PRESETS_DIR.glob("*.json")}
+    shipped = {path: path.read_bytes() for path in shipped_dir().glob("*.json")}
     before = sorted(user_presets.iterdir())
     with pytest.raises(RuntimeError, match="preset"):
         bpy.ops.flap.save_preset(name=name)
-    assert {path: path.read_bytes() for path in engine_presets.PRESETS_DIR.glob("*.json")} == shipped
+    assert {path: path.read_bytes() for path in shipped_dir().glob("*.json")} == shipped
     assert sorted(user_presets.iterdir()) == before
     assert settings().preset == "default"
 
@@ -208,7 +213,7 @@ def test_save_preset_refuses_flaps_own_names_and_bad_names(user_presets, name):
 def test_save_preset_never_removes_flaps_own():
     with pytest.raises(RuntimeError, match="never overwritten"):
         bpy.ops.flap.save_preset(name="quick", remove_name=True)
-    assert (engine_presets.PRESETS_DIR / "quick.json").is_file()
+    assert (shipped_dir() / "quick.json").is_file()
 
 
 # Target
@@ -465,7 +470,7 @@ def test_preset_menu_lists_flaps_presets_then_the_users(user_presets):
             lookalike.unlink()
     applied = [given["text"] for call, given in menu.calls
                if call == "operator" and given["operator"] == "flap.apply_preset"]
-    shipped = engine_presets.available()
+    shipped = sorted(path.stem for path in shipped_dir().glob("*.json"))
     assert applied[:len(shipped)] == shipped
     assert name in applied[len(shipped):] and "Quick" not in applied
     removes = [given for call, given in menu.calls if call == "operator" and given.get("icon") == "REMOVE"]
