@@ -13,6 +13,7 @@ import bpy
 
 from ..flap_addon.errors import FlapError
 from ..settings import ROLE_OVERRIDES, preset_settings
+from .status_bar import format_duration
 
 EVOLUTION_SETTINGS = ("population", "generations", "seed", "duration", "air_density", "drag_coefficient",
                       "motor_force_limit")
@@ -63,15 +64,10 @@ def wrapped_label(layout, context, text: str, icon: str = "NONE") -> None:
 
 
 def format_seconds(seconds) -> str:
-    """12 s, 3 min 05 s, 1 h 02 min; a dash when unknown."""
+    """As the status bar shows a time (45 s, 12 min, 3 h 05 min); a dash when unknown."""
     if seconds is None or not math.isfinite(seconds):
         return "–"
-    seconds = max(0, round(seconds))
-    if seconds < 60:
-        return f"{seconds} s"
-    if seconds < 3600:
-        return f"{seconds // 60} min {seconds % 60:02d} s"
-    return f"{seconds // 3600} h {seconds % 3600 // 60:02d} min"
+    return format_duration(seconds)
 
 
 def format_fitness(value) -> str:

@@ -436,11 +436,11 @@ def test_results_rows_and_progress_for_a_live_run():
             "best": 12345.678, "mean": float("nan"), "worst": float("-inf"), "failures": 3, "elapsed": 125.4,
             "eta": 3725.0, "history": [{"generation": 29, "closest": 2.345}]}
     assert sidebar.results_rows(info) == [("Best", "12,345.7"), ("Mean", "–"), ("Closest Approach", "2.35 m"),
-                                          ("Elapsed", "2 min 05 s"), ("Time Left", "1 h 02 min"),
+                                          ("Elapsed", "2 min"), ("Time Left", "1 h 02 min"),
                                           ("Failures", "3")]
     assert sidebar.progress(info) == (0.25, "Generation 30 / 120")
     assert sidebar.progress({**info, "generations": 0})[0] == 0.0
-    assert [sidebar.format_seconds(s) for s in (None, math.nan, 0.4, 59.6, 3600)] == ["–", "–", "0 s", "1 min 00 s",
+    assert [sidebar.format_seconds(s) for s in (None, math.nan, 0.4, 59.6, 3600)] == ["–", "–", "0 s", "1 min",
                                                                                     "1 h 00 min"]
 
 
