@@ -4,7 +4,8 @@ Blender's interactive Evolve Flight runs here: the child has its own interpreter
 its Python never competes with Blender's UI for the GIL, and a crash in it (MuJoCo,
 numpy, out of memory) ends the child, not Blender. The child writes its run
 directory after every generation (atomically); the parent reads it when it likes.
-The child stops by itself when Blender goes (it watches its stdin).
+The child stops by itself when Blender goes (it watches its stdin), and runs at a lower
+priority than Blender, so the UI stays smooth while spare CPU still goes to the run.
 """
 
 import os
@@ -37,7 +38,8 @@ class ChildRun:
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
         command = [sys.executable, "-m", "flap_addon", "evolve", "--out", str(directory),
-                   "--generations", str(generations), "--threads", str(threads), "--watch-stdin"]
+                   "--generations", str(generations), "--threads", str(threads), "--watch-stdin",
+                   "--low-priority"]
         if not resume:
             command += ["--seed", str(seed)]
             if settings_file is not None:
@@ -49,7 +51,8 @@ class ChildRun:
         log = open(directory / LOG, "ab")
         try:
             process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=log, stderr=subprocess.STDOUT,
-                                       cwd=directory, env=_child_environment())
+                                       cwd=directory, env=_child_environment(),
+                                       creationflags=getattr(subprocess, "BELOW_NORMAL_PRIORITY_CLASS", 0))
         except OSError:
             log.close()
             raise

@@ -33,6 +33,8 @@ def main(argv=None) -> int:
                         "results do not depend on it")
     evolve.add_argument("--watch-stdin", action="store_true", help="stop when standard input closes "
                         "(the program that started this one has gone)")
+    evolve.add_argument("--low-priority", action="store_true", help="run below interactive programs "
+                        "(Blender's UI stays smooth; spare CPU still goes to the run)")
 
     replay = commands.add_parser("replay", help="re-fly a run's champion and write a trace")
     replay.add_argument("run", type=Path, help="run directory written by evolve")
@@ -60,6 +62,8 @@ def main(argv=None) -> int:
 def _evolve(args) -> int:
     if args.watch_stdin:
         threading.Thread(target=_exit_at_end_of_input, daemon=True).start()
+    if args.low_priority and hasattr(os, "nice"):  # Windows: the parent sets the priority class
+        os.nice(10)
     if args.resume:
         if args.target or args.creature or args.preset or args.seed is not None:
             raise SettingError("--resume continues a run with its own creature, settings and seed: "

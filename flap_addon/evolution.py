@@ -161,10 +161,11 @@ class EvolutionRun:
         if self.champion is not None:
             arrays["champion_genome"] = self.champion["genome"]
         write_atomically(self.directory / "checkpoint.npz", lambda stream: np.savez(stream, **arrays))
-        write_atomically(self.directory / "history.csv", lambda stream: stream.write(self.history_csv().encode()))
         if self.champion is not None:
             write_atomically(self.directory / "champion.json",
                               lambda stream: stream.write(json.dumps(self.champion_record(), indent=1).encode()))
+        # Last: a reader that sees a generation in the history finds the other files there too.
+        write_atomically(self.directory / "history.csv", lambda stream: stream.write(self.history_csv().encode()))
 
     def history_csv(self) -> str:
         text = io.StringIO()

@@ -75,16 +75,16 @@ def tick() -> float | None:
     live = _live
     if live is None:
         return None
+    running = live.child.running  # read first: whatever it wrote before it ended is read below
     fresh = live.child.new_generations()
-    if not live.child.running:
-        fresh += live.child.new_generations()  # the last generation, written just before it ended
-    if fresh:
+    if fresh or (not running and live.history):
         live.history.extend(fresh)
         _store(live)
+    if fresh:
         print(f"Flap: {live.armature_name}: generation {live.generation}/{live.generations}, "
               f"best {fresh[-1]['best']:.1f}", flush=True)
-    if live.child.running:
-        _redraw()
+    if running:
+        _redraw(plot=bool(fresh))
         return POLL_INTERVAL
     ended = "finished" if live.child.returncode == 0 else live.child.describe_end()
     _end(live, ended)
@@ -156,12 +156,26 @@ def restore_after_undo() -> None:
         _store(_live)
 
 
-def _redraw() -> None:
-    window_manager = bpy.context.window_manager
-    for window in getattr(window_manager, "windows", ()):
+_last_redraw = [0.0]
+TEXT_REDRAW_INTERVAL = 1.0  # s: elapsed and time left tick on in the sidebar and status bar
+
+
+def _redraw(plot: bool = True) -> None:
+    """Redraw what shows the run: the sidebars and the status bar about once a second, the
+    viewports (the fitness plot) only when a generation came in. Under software OpenGL a
+    viewport redraw can take a quarter of a second of the UI's time."""
+    now = time.monotonic()
+    if not plot and now - _last_redraw[0] < TEXT_REDRAW_INTERVAL:
+        return
+    _last_redraw[0] = now
+    for window in getattr(bpy.context.window_manager, "windows", ()):
         for area in window.screen.areas:
-            if area.type in {"VIEW_3D", "STATUSBAR"}:
+            if area.type == "STATUSBAR":
                 area.tag_redraw()
+            elif area.type == "VIEW_3D":
+                for region in area.regions:
+                    if region.type == "UI" or (plot and region.type == "WINDOW"):
+                        region.tag_redraw()
 
 
 _cache: dict = {}

@@ -118,13 +118,17 @@ def counted_draw(name, draw):
     declares (default arguments included, left unset: a crash)."""
 
     def counted(self, context):
-        info = observations["draws"].setdefault(name, {"count": 0})
+        info = observations["draws"].setdefault(name, {"count": 0, "slowest": 0.0})
         info["count"] += 1
         info.update(area=context.area.type, region=context.region.type)
         if info["count"] <= DRAWS_WANTED:
             observations["buttons"][name], observations["props"][name] = [], []
             return draw(RecordingPanel(self, name), context)
-        return draw(self, context)
+        began = time.perf_counter()
+        try:
+            return draw(self, context)
+        finally:
+            info["slowest"] = max(info["slowest"], time.perf_counter() - began)
 
     return counted
 
@@ -238,6 +242,7 @@ def step_photograph_other():
 
 RUN_SETTINGS = {"preset": "quick", "population": 16, "duration": 5.0, "generations": 1000, "seed": 2}
 HEARTBEAT = 0.05  # s: the scenario's own timer, which must keep firing during the run
+BASELINE = 4.0  # s of orbiting with no run, first
 GENERATIONS_SEEN = 4  # before the photograph and Esc
 heartbeat = {"beats": [], "on": False}
 redraws = {"count": 0}
@@ -259,16 +264,62 @@ def count_redraw():
     redraws["count"] += 1
 
 
+def largest_gap(beats):
+    """The longest wait between heartbeats, the scenario's own photographs left out."""
+    gap, at = max((b - a, a) for a, b in zip(beats, beats[1:])
+                  if not any(a < end and b > begin for begin, end in photo_times))
+    note(f"largest heartbeat gap {gap:.3f} s from {at - started:.2f} s")
+    return gap
+
+
+def orbit():
+    window, area, main, _sidebar = view3d()
+    with bpy.context.temp_override(window=window, area=area, region=main):
+        bpy.ops.view3d.view_orbit(angle=0.15, type="ORBITLEFT")
+
+
+def step_baseline():
+    """The same heartbeat and orbiting with no run: what this machine's UI gives anyway."""
+    if not heartbeat["on"]:
+        note("baseline: orbit without a run")
+        _window, _area, _main, sidebar = view3d()
+        sidebar.active_panel_category = CATEGORY
+        heartbeat.update(on=True, baseline_from=time.monotonic())
+        bpy.app.timers.register(beat, first_interval=HEARTBEAT)
+    orbit()
+    if time.monotonic() - heartbeat["baseline_from"] < BASELINE:
+        return 0.2
+    observations["baseline"] = {"heartbeat_largest_gap": largest_gap(heartbeat["beats"]),
+                                "heartbeats": len(heartbeat["beats"])}
+    heartbeat["beats"] = []
+
+
+def timed_ticks():
+    """Flap's timer callback, timed: its share of the UI thread."""
+    module = session()
+    original = module.tick
+
+    def tick():
+        began = time.perf_counter()
+        try:
+            return original()
+        finally:
+            ticks.append(time.perf_counter() - began)
+
+    module.tick = tick  # begin() registers the module's `tick`, looked up when called
+
+
+ticks = []
+
+
 def step_start_evolve():
-    """Back on the Flap tab, Evolve Flight as its button calls it: invoked in the sidebar."""
+    """Evolve Flight as its button calls it: invoked in the sidebar."""
     note("evolve flight")
     window, area, _main, sidebar = view3d()
-    sidebar.active_panel_category = CATEGORY
     for name, value in RUN_SETTINGS.items():
         setattr(bpy.context.scene.flap, name, value)
     redraws["handle"] = bpy.types.SpaceView3D.draw_handler_add(count_redraw, (), "WINDOW", "POST_PIXEL")
-    heartbeat["on"] = True
-    bpy.app.timers.register(beat, first_interval=HEARTBEAT)
+    timed_ticks()
     with bpy.context.temp_override(window=window, area=area, region=sidebar):
         observations["evolve"] = sorted(bpy.ops.flap.evolve("INVOKE_DEFAULT"))
     observations["run"] = {"started": time.monotonic(), "redraws_before": redraws["count"]}
@@ -276,9 +327,7 @@ def step_start_evolve():
 
 def step_orbit_while_running():
     """Orbit the viewport (as a user would meanwhile) until a few generations are in."""
-    window, area, main, _sidebar = view3d()
-    with bpy.context.temp_override(window=window, area=area, region=main):
-        bpy.ops.view3d.view_orbit(angle=0.15, type="ORBITLEFT")
+    orbit()
     live = session().current()
     if live is not None and live.generation < GENERATIONS_SEEN and time.monotonic() - started < DEADLINE:
         return 0.2
@@ -309,10 +358,8 @@ def step_wait_cancelled():
     bpy.types.SpaceView3D.draw_handler_remove(redraws["handle"], "WINDOW")
     run = observations["run"]
     beats = heartbeat["beats"]
-    run.update(stopped_after_escape=waited if live is None else None,
-               heartbeat_largest_gap=max(b - a for a, b in zip(beats, beats[1:])
-                                         if not any(a < end and b > begin for begin, end in photo_times)),
-               heartbeats=len(beats),
+    run.update(stopped_after_escape=waited if live is None else None, heartbeat_largest_gap=largest_gap(beats),
+               heartbeats=len(beats), ticks=len(ticks), slowest_tick=max(ticks, default=None),
                redraws_during_run=redraws["count"] - run["redraws_before"],
                summary={k: v for k, v in (session().summary(bpy.context) or {}).items() if k != "history"})
     armature = bpy.context.scene.flap.armature
@@ -351,7 +398,7 @@ def step_photograph_baked():
 
 
 STEPS = [step_setup, step_open_tab, step_wait_for_draws, step_photograph, step_other_tab,
-         step_photograph_other, step_start_evolve, step_orbit_while_running, step_photograph_running,
+         step_photograph_other, step_baseline, step_start_evolve, step_orbit_while_running, step_photograph_running,
          step_escape, step_wait_cancelled, step_bake_and_play, step_photograph_playing,
          step_photograph_baked]
 

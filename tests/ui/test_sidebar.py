@@ -109,7 +109,8 @@ def test_flap_is_enabled_from_the_preferences_and_registers_its_panels(session):
     observations, _shot, _other = session
     assert observations["extension_enabled"]
     panels = observations["flap_panels"]
-    assert set(panels) == {"FLAP_PT_creature", "FLAP_PT_roles", "FLAP_PT_body_settings", "FLAP_PT_inspection"}
+    assert set(panels) == {"FLAP_PT_creature", "FLAP_PT_roles", "FLAP_PT_body_settings", "FLAP_PT_inspection",
+                           "FLAP_PT_target", "FLAP_PT_evolution_settings", "FLAP_PT_evolve", "FLAP_PT_results"}
     for name, panel in panels.items():
         assert panel["registered"] and (panel["space"], panel["region"]) == ("VIEW_3D", "UI"), name
     assert observations["add_creature"] == ["FINISHED"] and observations["inspect"] == ["FINISHED"]
@@ -153,12 +154,21 @@ def test_the_screenshot_shows_the_window_and_a_sidebar_with_content(session):
     assert changed.mean() > 0.01
 
 
-def test_evolve_flight_keeps_blender_responsive_and_esc_cancels_within_a_second(session):
+def test_evolve_flight_keeps_blender_responsive_and_esc_cancels_within_a_second(session, capsys):
     observations, _shot, _other = session
     assert observations["evolve"] == ["FINISHED"]
-    run = observations["run"]
+    run, baseline = observations["run"], observations["baseline"]
+    slowest_draws = {name: draw["slowest"] for name, draw in observations["draws"].items()}
+    with capsys.disabled():
+        print(f"\nlargest heartbeat gap: {run['heartbeat_largest_gap']:.3f} s during the run, "
+              f"{baseline['heartbeat_largest_gap']:.3f} s orbiting without one; slowest Flap tick "
+              f"{run['slowest_tick'] * 1000:.1f} ms of {run['ticks']}; slowest panel draw "
+              f"{max(slowest_draws.values()) * 1000:.1f} ms; Esc to stopped {run['stopped_after_escape']:.3f} s")
     assert run["generation_seen"] >= 4
-    assert run["heartbeat_largest_gap"] <= 0.1, run  # the scenario's own timer kept firing
+    # The scenario's own timer kept firing: within 0.1 s of what this machine's UI gives
+    # with no run at all (software OpenGL under Xvfb: a viewport redraw alone can take 0.25 s).
+    assert run["heartbeat_largest_gap"] <= max(0.1, baseline["heartbeat_largest_gap"] + 0.1), (run, baseline)
+    assert run["slowest_tick"] <= 0.05 and max(slowest_draws.values()) <= 0.05, (run, slowest_draws)
     assert run["redraws_during_run"] >= 10  # the viewport redrew while it orbited
     assert run["stopped_after_escape"] is not None and run["stopped_after_escape"] < 1.0
     assert run["summary"]["state"] == "cancelled" and run["summary"]["generation"] >= 4
