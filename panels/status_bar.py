@@ -18,6 +18,7 @@ def draw_status(self, context):
     if live.eta is not None:
         text += f" · {format_duration(live.eta)} left"
     row = self.layout.row(align=True)
+    row.ui_units_x = 20  # the status bar gives appended items little room otherwise
     if hasattr(row, "progress"):  # Blender 4.0+
         row.progress(factor=live.generation / max(live.generations, 1), type="BAR", text=text)
     else:

@@ -335,6 +335,13 @@ def step_orbit_while_running():
     observations["run"]["generation_seen"] = live.generation if live else None
 
 
+def step_scroll_to_results():
+    """Scroll the sidebar down to the Evolve and Results panels, as a user would to watch."""
+    window, area, _main, sidebar = view3d()
+    with bpy.context.temp_override(window=window, area=area, region=sidebar):
+        bpy.ops.view2d.scroll_down(deltay=2000)
+
+
 def step_photograph_running():
     note("photograph the run")
     photograph("evolving.png")
@@ -398,7 +405,8 @@ def step_photograph_baked():
 
 
 STEPS = [step_setup, step_open_tab, step_wait_for_draws, step_photograph, step_other_tab,
-         step_photograph_other, step_baseline, step_start_evolve, step_orbit_while_running, step_photograph_running,
+         step_photograph_other, step_baseline, step_start_evolve, step_orbit_while_running, step_scroll_to_results,
+         step_photograph_running,
          step_escape, step_wait_cancelled, step_bake_and_play, step_photograph_playing,
          step_photograph_baked]
 
