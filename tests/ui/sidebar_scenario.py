@@ -278,6 +278,21 @@ def orbit():
         bpy.ops.view3d.view_orbit(angle=0.15, type="ORBITLEFT")
 
 
+def step_first_run():
+    """A first, one-generation run (in this process): the creature has a history, so the
+    fitness plot draws from here on, and its first draw (shader compilation, slow under
+    software OpenGL) is not timed in the steps below."""
+    note("a one-generation run first")
+    flap = bpy.context.scene.flap
+    for name, value in RUN_SETTINGS.items():
+        setattr(flap, name, value)
+    flap.generations = 1
+    observations["first_run"] = sorted(bpy.ops.flap.evolve(mode="WAIT"))
+    _window, area, _main, sidebar = view3d()
+    sidebar.active_panel_category = CATEGORY
+    area.tag_redraw()
+
+
 def step_baseline():
     """The same heartbeat and orbiting with no run: what this machine's UI gives anyway."""
     if not heartbeat["on"]:
@@ -339,7 +354,8 @@ def step_scroll_to_results():
     """Scroll the sidebar down to the Evolve and Results panels, as a user would to watch."""
     window, area, _main, sidebar = view3d()
     with bpy.context.temp_override(window=window, area=area, region=sidebar):
-        bpy.ops.view2d.scroll_down(deltay=2000)
+        for _ in range(4):
+            bpy.ops.view2d.scroll_down(page=True)
 
 
 def step_photograph_running():
@@ -405,7 +421,7 @@ def step_photograph_baked():
 
 
 STEPS = [step_setup, step_open_tab, step_wait_for_draws, step_photograph, step_other_tab,
-         step_photograph_other, step_baseline, step_start_evolve, step_orbit_while_running, step_scroll_to_results,
+         step_photograph_other, step_first_run, step_baseline, step_start_evolve, step_orbit_while_running, step_scroll_to_results,
          step_photograph_running,
          step_escape, step_wait_cancelled, step_bake_and_play, step_photograph_playing,
          step_photograph_baked]

@@ -166,16 +166,17 @@ def test_evolve_flight_keeps_blender_responsive_and_esc_cancels_within_a_second(
               f"{max(slowest_draws.values()) * 1000:.1f} ms; Esc to stopped {run['stopped_after_escape']:.3f} s")
     assert run["generation_seen"] >= 4
     # What Flap itself does on the UI thread (its timer's tick, its panels' draws) stays
-    # within the 0.1 s target. The scenario's own timer kept firing as well as this machine's
-    # UI allows with no run at all: under software OpenGL on 2 busy cores a viewport redraw
-    # alone can take 0.25-0.45 s, so the gap is compared with that baseline (a UI blocked by
-    # the run would show gaps of seconds).
+    # within the 0.1 s target. The heartbeat's largest gap is reported beside the same
+    # orbiting with no run: under software OpenGL on 2 busy cores one redraw of the viewport
+    # can take 0.2-0.6 s whatever runs, so the guard here is that the UI never waited for a
+    # generation (4 s and more here).
     assert run["slowest_tick"] <= 0.1 and max(slowest_draws.values()) <= 0.05, (run, slowest_draws)
-    assert run["heartbeat_largest_gap"] <= max(0.1, 2 * baseline["heartbeat_largest_gap"] + 0.1), (run, baseline)
+    assert run["heartbeat_largest_gap"] <= 1.0, (run, baseline)
     assert run["redraws_during_run"] >= 10  # the viewport redrew while it orbited
     assert run["stopped_after_escape"] is not None and run["stopped_after_escape"] < 1.0
     assert run["summary"]["state"] == "cancelled" and run["summary"]["generation"] >= 4
-    assert run["stored_text"] == "Flap Run: FlapCreatureRig"
+    assert observations["first_run"] == ["FINISHED"]
+    assert run["stored_text"] == "Flap Run: FlapCreatureRig.001"  # the first run's Text is kept
 
 
 def test_the_baked_champion_plays_back_as_flight(session):
