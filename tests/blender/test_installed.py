@@ -8,6 +8,7 @@ these tests are skipped.
 """
 
 import importlib
+import subprocess
 import sys
 import tomllib
 from pathlib import Path
@@ -60,3 +61,23 @@ def test_the_installed_files_are_this_checkouts(installed):
     differ = [str(rel) for rel in (path.relative_to(package) for path in files)
               if not (ROOT / rel).is_file() or (ROOT / rel).read_bytes() != (package / rel).read_bytes()]
     assert differ == []
+
+
+HEADLESS = "import bpy; bpy.ops.flap.evolve(); bpy.ops.flap.bake(); bpy.ops.wm.save_mainfile()"
+
+
+def test_the_headless_command_evolves_bakes_and_saves(installed, tmp_path):
+    """`blender -b rig.blend --python-expr "…evolve(); …bake(); …save_mainfile()"`, as a farm runs it."""
+    bpy.ops.flap.add_creature()
+    flap = bpy.context.scene.flap
+    flap.preset, flap.population, flap.duration, flap.generations = "quick", 6, 0.5, 2
+    rig = tmp_path / "rig.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(rig))
+    result = subprocess.run([bpy.app.binary_path, "-b", str(rig), "--python-expr", HEADLESS],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    generations = [line.split()[1] for line in result.stdout.splitlines() if line.startswith("generation")]
+    assert generations == ["0", "1"]
+    bpy.ops.wm.open_mainfile(filepath=str(rig))
+    armature = bpy.data.objects["FlapCreatureRig"]
+    assert armature.flap_run is not None and armature.animation_data.action.name.startswith("Flap Flight")
