@@ -183,3 +183,16 @@ def test_undoing_an_edit_after_the_run_keeps_the_stored_run(creature, no_live_ru
     bpy.ops.ed.undo()
     armature = bpy.data.objects["FlapCreatureRig"]
     assert _stored(armature) == stored
+
+
+def test_an_undo_during_the_run_is_repaired_at_once(creature, no_live_run):
+    bpy.context.scene.flap.generations = 1000
+    bpy.ops.ed.undo_push(message="before the run")
+    bpy.ops.ed.undo_push(message="before the run, again")  # background mode's undo wants two
+    bpy.ops.flap.evolve(mode="CHILD_PROCESS")
+    _wait_for_generations(2)
+    live = session.current()
+    bpy.ops.ed.undo()  # back to before the run: the run's Text is gone with it
+    text = bpy.data.texts.get(live.text_name)
+    assert text is not None and run_record.loads(text.as_string())["generation"] == live.generation
+    assert bpy.data.objects["FlapCreatureRig"].flap_run == text
