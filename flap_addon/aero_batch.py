@@ -56,9 +56,19 @@ class AeroBatch:
         # (physics steps per call, calls) for one control step
         self._schedule = (1, flight.substeps) if flight.drag == "substep" else (flight.substeps, 1)
 
-    def reset(self, rows: np.ndarray) -> None:
-        """Back to the model's initial state, with derived fields current and no drag applied."""
-        self.batch.reset(rows, stage=VELOCITY_STAGE)
+    def reset(self, rows: np.ndarray, starts: np.ndarray | None = None) -> None:
+        """Back to the model's initial state, with derived fields current and no drag applied.
+
+        `starts` (len(rows), 6), if given, moves each creature by (dx, dy, dz) and sets it
+        moving at (vx, vy, vz) m/s as a whole: a perturbed start.
+        """
+        if starts is None:
+            self.batch.reset(rows, stage=VELOCITY_STAGE)
+        else:
+            self.batch.reset(rows, stage=int(mujoco.mjtStage.mjSTAGE_NONE))
+            self.qpos[rows, :3] += starts[:, :3]  # the torso's free joint: position, then velocity
+            self.qvel[rows, :3] = starts[:, 3:]
+            self.batch.forward(rows, stage=VELOCITY_STAGE)
         self.xfrc[rows] = 0.0
 
     def advance(self, rows: np.ndarray, after_substep=None) -> None:

@@ -15,6 +15,7 @@ import numpy as np
 from .errors import SettingError, require_non_negative, require_positive, require_whole
 
 FAILED = -math.inf
+TRIAL_FITNESS = ("mean", "min")
 
 
 @dataclass(frozen=True)
@@ -27,6 +28,13 @@ class EvolutionSettings:
     mutation_scale: float = 0.5  # standard deviation of a mutation
     initial_range: float = 3.0  # genes start uniform in ±this (DESIGN.md: it decides take-off)
     reevaluate_elites: bool = False  # evaluation is deterministic, so by default they keep their score
+    # Flights per genome: the unperturbed start, then start_trials - 1 starts perturbed by
+    # up to the jitters (fixed for the run, drawn from its seed); the genome scores the
+    # mean or the min of their fitness. 1: the study's single flight.
+    start_trials: int = 1
+    start_position_jitter: float = 0.01  # m, each axis uniform in ±this
+    start_velocity_jitter: float = 0.1  # m/s, each axis uniform in ±this
+    trial_fitness: str = "mean"  # "mean" or "min"
 
     def validate(self) -> None:
         require_whole(self, "population", minimum=2)
@@ -39,6 +47,11 @@ class EvolutionSettings:
         if not 0 <= self.mutation_probability <= 1:
             raise SettingError(f"Setting 'mutation_probability' must be from 0 to 1, not {self.mutation_probability}")
         require_positive(self, "initial_range")
+        require_whole(self, "start_trials")
+        require_non_negative(self, "start_position_jitter", "start_velocity_jitter")
+        if self.trial_fitness not in TRIAL_FITNESS:
+            raise SettingError(f"Setting 'trial_fitness' must be one of {', '.join(TRIAL_FITNESS)}, "
+                               f"not '{self.trial_fitness}'")
 
 
 class RealCodedGA:

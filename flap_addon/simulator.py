@@ -102,11 +102,12 @@ class FlightSimulator:
         self._subtree_com, self._xquat = air.subtree_com, air.xquat
 
     def evaluate(self, genomes: np.ndarray, early_stop: bool = True, trace: bool = False,
-                 poses: bool = False) -> Evaluation:
+                 poses: bool = False, starts: np.ndarray | None = None) -> Evaluation:
         """Fly each genome once from the start, for at most the duration.
 
         `trace` records every control step, `poses` every body's pose after every physics
-        substep; neither changes the flight by a bit.
+        substep; neither changes the flight by a bit. `starts` (n, 6) perturbs each
+        creature's start: position offset (m) and velocity (m/s), see AeroBatch.reset.
         """
         flight = self.flight
         genomes = np.atleast_2d(genomes)
@@ -115,7 +116,7 @@ class FlightSimulator:
             raise ValueError(f"{count} genomes for a batch of {self.capacity}")
         network = controller.Network.from_genomes(genomes, flight.hidden_units)
         ids = np.arange(count)
-        self.air.reset(ids)
+        self.air.reset(ids, None if starts is None else np.asarray(starts, float).reshape(count, 6))
         fitness, phase = np.zeros(count), np.zeros(count)
         failed, steps = np.zeros(count, bool), np.zeros(count, int)
         closest = np.full(count, np.inf)
