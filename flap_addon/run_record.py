@@ -32,13 +32,23 @@ def pack(directory, generations: int | None = None) -> dict:
     champion_path = directory / "champion.json"
     champion = json.loads(champion_path.read_text(encoding="utf-8")) if champion_path.is_file() else None
     history = read_history(directory / "history.csv")
-    files = {}
-    for name in BINARY_FILES:
-        encoded = base64.b64encode((directory / name).read_bytes()).decode("ascii")
-        files[name] = [encoded[at:at + _LINE] for at in range(0, len(encoded), _LINE)]
+    files = {name: _lines((directory / name).read_bytes()) for name in BINARY_FILES}
     return {"format": RECORD_FORMAT, "version": RECORD_VERSION,
             "generation": len(history), "generations": generations, "champion": champion,
             "history": history, "files": files}
+
+
+def from_champion(champion: dict, spec: CreatureSpec) -> dict:
+    """A record holding only a champion (no history, no checkpoint): one to bake, not resume."""
+    buffer = io.BytesIO()
+    spec.write(buffer)
+    return {"format": RECORD_FORMAT, "version": RECORD_VERSION, "generation": 0, "generations": None,
+            "champion": champion, "history": [], "files": {"creature.npz": _lines(buffer.getvalue())}}
+
+
+def _lines(data: bytes) -> list[str]:
+    encoded = base64.b64encode(data).decode("ascii")
+    return [encoded[at:at + _LINE] for at in range(0, len(encoded), _LINE)]
 
 
 def read_history(path) -> list[dict]:
@@ -67,14 +77,16 @@ def loads(text: str, where: str = "the stored run") -> dict:
     if record.get("version") != RECORD_VERSION:
         raise SettingError(f"{where} has record version {record.get('version')}; this Flap reads "
                            f"version {RECORD_VERSION}")
-    missing = [name for name in BINARY_FILES if name not in record.get("files", {})]
-    if missing:
-        raise SettingError(f"{where} lacks {', '.join(missing)}")
+    if "creature.npz" not in record.get("files", {}):
+        raise SettingError(f"{where} lacks its creature (creature.npz)")
     return record
 
 
 def unpack(record: dict, directory) -> Path:
     """Write the run's files into `directory`, ready for `EvolutionRun.resume` or `replay`."""
+    if "checkpoint.npz" not in record["files"]:
+        raise SettingError("The stored run holds a champion only (an example, or one loaded from a file): "
+                           "it can be baked, not resumed; evolve afresh instead")
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     for name in BINARY_FILES:

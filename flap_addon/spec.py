@@ -124,7 +124,10 @@ class CreatureSpec:
 
     def save(self, path) -> Path:
         """Write the spec atomically (a half-written file never replaces a good one)."""
-        path = Path(path)
+        return write_atomically(Path(path), self.write)
+
+    def write(self, stream) -> None:
+        """The spec's .npz into an open binary stream."""
         arrays = {"creature_to_world": self.creature_to_world}
         bodies = []
         for body in self.bodies:
@@ -140,7 +143,7 @@ class CreatureSpec:
                   "joints": joints, "servos": [s.__dict__ for s in self.servos], "settings": self.settings,
                   "source": self.source, "dropped": self.dropped, "warnings": list(self.warnings)}
         arrays["header"] = np.array(json.dumps(header))
-        return write_atomically(path, lambda stream: np.savez(stream, **arrays))
+        np.savez(stream, **arrays)
 
     @classmethod
     def load(cls, path) -> "CreatureSpec":

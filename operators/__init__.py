@@ -6,14 +6,14 @@ from . import evolve_session
 from .add_creature import FLAP_OT_add_creature
 from .bake import FLAP_OT_bake
 from .evolve import FLAP_OT_cancel, FLAP_OT_evolve
+from .example_champion import FLAP_OT_load_example_champion
 from .export_mjcf import FLAP_OT_export_mjcf
 from .inspect import FLAP_OT_inspect
 from .presets import FLAP_OT_apply_preset, FLAP_OT_save_preset
 from .target import FLAP_OT_add_target
 
-CLASSES = (FLAP_OT_add_creature, FLAP_OT_inspect, FLAP_OT_export_mjcf, FLAP_OT_evolve, FLAP_OT_cancel)
-CLASSES += (FLAP_OT_bake,)
-CLASSES += (FLAP_OT_add_target, FLAP_OT_apply_preset, FLAP_OT_save_preset)
+CLASSES = (FLAP_OT_add_creature, FLAP_OT_inspect, FLAP_OT_export_mjcf, FLAP_OT_add_target, FLAP_OT_apply_preset,
+           FLAP_OT_save_preset, FLAP_OT_evolve, FLAP_OT_cancel, FLAP_OT_bake, FLAP_OT_load_example_champion)
 
 
 def register():

@@ -95,26 +95,6 @@ def progress(info: dict) -> tuple[float, str]:
     return factor, f"Generation {done} / {goal}"
 
 
-def operator_exists(idname: str) -> bool:
-    category, name = idname.split(".")
-    try:
-        getattr(getattr(bpy.ops, category), name).get_rna_type()
-    except KeyError:
-        return False
-    return True
-
-
-def operator_button(layout, idname: str, **kwargs):
-    """layout.operator(), or a greyed-out label while that operator is not registered (the
-    evolution's and the bake's come from other modules); the button's properties or None."""
-    if not operator_exists(idname):
-        row = layout.row()
-        row.enabled = False
-        row.label(text=kwargs.get("text", idname), icon=kwargs.get("icon", "NONE"))
-        return None
-    return layout.operator(idname, **kwargs)
-
-
 class FlapPanel:
     bl_space_type = "VIEW_3D"
     bl_region_type = "UI"
@@ -235,14 +215,13 @@ class FLAP_PT_evolve(FlapPanel, bpy.types.Panel):
         column = layout.column()
         column.scale_y = 1.4
         if evolve_session.current() is not None:
-            operator_button(column, "flap.cancel", text="Cancel", icon="CANCEL")
+            column.operator("flap.cancel", text="Cancel", icon="CANCEL")
         else:
-            operator_button(column, "flap.evolve", text="Evolve Flight", icon="PLAY")
+            column.operator("flap.evolve", text="Evolve Flight", icon="PLAY")
         column = layout.column(align=True)
-        preview = operator_button(column, "flap.bake", text="Preview Champion", icon="HIDE_OFF")
-        if preview is not None:
-            preview.preview = True
-        operator_button(column, "flap.bake", text="Bake", icon="ACTION")
+        column.operator("flap.bake", text="Preview Champion", icon="HIDE_OFF").preview = True
+        column.operator("flap.bake", text="Bake", icon="ACTION")
+        layout.operator("flap.load_example_champion", icon="IMPORT")
 
 
 class FLAP_PT_results(FlapPanel, bpy.types.Panel):

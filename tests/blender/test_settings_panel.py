@@ -297,7 +297,7 @@ class CheckedLayout:
             if name == "prop_search":
                 assert given["search_property"] in given["search_data"].bl_rna.properties
             if name == "operator":
-                assert sidebar.operator_exists(given["operator"]), f"no operator {given['operator']}"
+                assert _operator_exists(given["operator"]), f"no operator {given['operator']}"
                 return CheckedProperties(given["operator"])
             if name == "menu":
                 assert getattr(bpy.types, given["menu"], None) is not None, f"no menu {given['menu']}"
@@ -374,15 +374,20 @@ def test_every_panel_draws_in_an_empty_scene():
     assert "Evolve Flight" in evolve_texts and "Preview Champion" in evolve_texts and "Bake" in evolve_texts
 
 
-def test_evolve_panel_draws_the_run_and_bake_buttons():
+def _operator_exists(idname: str) -> bool:
+    category, name = idname.split(".")
+    try:
+        getattr(getattr(bpy.ops, category), name).get_rna_type()
+    except KeyError:
+        return False
+    return True
+
+
+def test_evolve_panel_draws_the_run_bake_and_example_buttons():
     calls = draw_all()["FLAP_PT_evolve"]
-    buttons = [(given.get("operator"), given["text"]) for name, given in calls
-               if name == "operator" or (name == "label" and given.get("text") in ("Evolve Flight", "Bake",
-                                                                                     "Preview Champion"))]
-    # Registered operators are buttons; one not registered yet is a greyed-out label.
-    for idname, text in (("flap.evolve", "Evolve Flight"), ("flap.bake", "Preview Champion"), ("flap.bake", "Bake")):
-        assert ((idname, text) in buttons) == sidebar.operator_exists(idname)
-        assert ((None, text) in buttons) != sidebar.operator_exists(idname)
+    buttons = [(given.get("operator"), given.get("text")) for name, given in calls if name == "operator"]
+    assert buttons == [("flap.evolve", "Evolve Flight"), ("flap.bake", "Preview Champion"), ("flap.bake", "Bake"),
+                       ("flap.load_example_champion", None)]
 
 
 def test_a_bad_setting_is_shown_in_the_settings_panel():
