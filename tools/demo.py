@@ -2,7 +2,8 @@
 
 Adds the creature with the real extension, inspects it, exports its model, loads
 that file in MuJoCo and prints the summary; then evolves the exported creature
-with the engine's command line (preset `quick`) and replays the champion.
+with the engine's command line (preset `quick`) and replays the champion; last, bakes
+the shipped example champion onto a fresh creature (out/demo/example_flight.blend).
 """
 
 import shutil
@@ -46,6 +47,7 @@ def main() -> None:
         print(f"  joint {model.joint(joint).name:<19} axis {np.round(model.jnt_axis[joint], 3)} "
               f"range {low:+.0f}°..{high:+.0f}°")
     evolve(xml.with_suffix("").with_name(xml.stem + ".creature.npz"))
+    bake_example()
     print(f"\nFiles in {OUT.relative_to(ROOT)}: " + ", ".join(sorted(p.name for p in OUT.iterdir())))
 
 
@@ -60,6 +62,16 @@ def evolve(creature: Path) -> None:
     subprocess.run(engine + ["replay", str(run), "--out", str(run / "trace.csv")], cwd=ROOT, check=True)
     print(f"Run in {run.relative_to(ROOT)}: history.csv (a row a generation), champion.json (genome, "
           "settings, fitness), checkpoint.npz (resume with --resume), trace.csv (the champion's flight)")
+
+
+def bake_example() -> None:
+    """The shipped champion (presets/champions/) baked onto a fresh creature, no evolving."""
+    print("\nflap.load_example_champion(): the shipped champion, baked")
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.flap.load_example_champion()
+    blend = OUT / "example_flight.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    print(f"Saved {blend.relative_to(ROOT)}: open it and press Play")
 
 
 if __name__ == "__main__":
