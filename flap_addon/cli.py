@@ -1,4 +1,4 @@
-"""`python -m flap_addon evolve|replay|bench`: the engine without Blender."""
+"""`python -m flap_addon evolve|replay|robustness|bench`: the engine without Blender."""
 
 import argparse
 import os
@@ -42,6 +42,16 @@ def main(argv=None) -> int:
     replay.add_argument("--drag", choices=DRAG_RULES, help="drag rule (default: the run's)")
     replay.add_argument("--cd", type=float, help="drag coefficient (default: the run's)")
 
+    robust = commands.add_parser("robustness", help="fly a run's champion as recorded, from perturbed "
+                                 "starts and under both drag rules; print a table")
+    robust.add_argument("run", type=Path, help="run directory written by evolve")
+    robust.add_argument("--starts", type=int, default=10, help="perturbed starts per drag rule (default 10; "
+                        "±1 cm position, ±0.1 m/s velocity per axis)")
+    robust.add_argument("--seed", type=int, default=0, help="fixes the perturbed starts (default 0)")
+    robust.add_argument("--json", type=Path, help="also write the whole result here as JSON")
+    robust.add_argument("--threads", type=int, default=1, help="simulation threads (default 1); "
+                        "results do not depend on it")
+
     bench = commands.add_parser("bench", help="time a generation against bare MuJoCo stepping")
     bench.add_argument("--quick", action="store_true", help="fewer repeats and sizes (a smoke run)")
 
@@ -51,6 +61,8 @@ def main(argv=None) -> int:
             return _evolve(args)
         if args.command == "replay":
             return _replay(args)
+        if args.command == "robustness":
+            return _robustness(args)
         from .bench import run_bench
         run_bench(quick=args.quick)
         return 0
@@ -101,4 +113,16 @@ def _replay(args) -> int:
     champion, evaluation = replay(args.run, drag=args.drag, drag_coefficient=args.cd)
     write_trace(evaluation, args.out)
     print(f"Replayed {args.run}: {describe(champion, evaluation)}; trace in {args.out}")
+    return 0
+
+
+def _robustness(args) -> int:
+    from .robustness import assess, describe
+    if args.starts < 0:
+        raise SettingError("--starts must be 0 or more")
+    result = assess(args.run, starts=args.starts, seed=args.seed, threads=args.threads)
+    print(describe(result))
+    if args.json:
+        args.json.write_text(result.to_json() + "\n", encoding="utf-8")
+        print(f"Written {args.json}")
     return 0

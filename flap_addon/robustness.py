@@ -1,0 +1,291 @@
+"""How robust a run's champion is, and what its recorded flight looks like.
+
+`assess(directory)` flies the champion of a run directory (written by `evolve`):
+
+- as recorded: from the run's own start (and its training starts, when the run scored
+  each genome over several: `reproduced` says whether their aggregate is exactly the
+  fitness in champion.json);
+- from `starts` perturbed starts (default 10): each axis of the start position offset
+  uniform in ±1 cm and of the start velocity in ±0.1 m/s, from a Generator of its own
+  seeded by `seed` (a stream apart from `evolution.trial_starts`', so these are not the
+  starts the run trained on);
+- both under the run's own drag rule and under the other one ("held" / "substep").
+
+Every flight reports its fitness, whether it stayed airborne the whole duration (head
+above the floor, 10 m, for all 20 s under the paper's settings), its closest approach to
+the target and whether that came within `REACH` (3 m). The recorded flight under the run's
+own drag rule is also measured: wingbeat frequency, body roll and pitch ranges, time above
+the floor. From history.csv come the generations (and wall seconds) to the first best
+fitness of `FITNESS_MILESTONE` (6,700) and to the first generation in which a creature
+came within 3 m while the champion stayed airborne (see `milestones`).
+"""
+
+import csv
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .evolution import TrialsEvaluation, trial_starts
+from .flight import DRAG_RULES
+from .presets import Settings
+from .replay import _euler, load_champion
+from .simulator import Evaluation, FlightSimulator
+from .spec import CreatureSpec
+
+REACH = 3.0  # m: "came to the target"
+FITNESS_MILESTONE = 6700.0  # the study's 10,000 over 30 s, on our 20 s scale (PAPER.md)
+POSITION_JITTER = 0.01  # m, each axis
+VELOCITY_JITTER = 0.1  # m/s, each axis
+_STREAM = 0x524F42  # "ROB": this module's perturbations, apart from trial_starts' 0x5747
+
+
+@dataclass(frozen=True)
+class Flight:
+    """One flight of the champion."""
+
+    condition: str  # "recorded" (the run's plain start) or "perturbed"
+    drag: str  # the drag rule it flew under
+    start: list[float]  # position offset (m) and velocity (m/s), x y z each
+    fitness: float  # -inf for a failed simulation
+    airborne: bool  # above the floor the whole duration
+    closest: float  # m, head to target
+    failed: bool
+
+    @property
+    def reached(self) -> bool:
+        return bool(self.closest < REACH)
+
+
+@dataclass(frozen=True)
+class FlightMeasures:
+    """The shape of one flight, from its trace (the rows flown above the floor)."""
+
+    wingbeat_hz: float  # right wing's flapping cycles per second; nan if it did not cycle twice
+    roll_range: tuple[float, float]  # degrees, min and max; unwrapped, so a full turn shows as 360
+    pitch_range: tuple[float, float]  # degrees, min and max (nose up positive)
+    time_above_floor: float  # s until the head first came down to the floor (the duration if never)
+
+
+@dataclass(frozen=True)
+class Milestone:
+    """The first generation of a history that met a condition."""
+
+    generation: int  # as numbered in history.csv (the first is 0)
+    seconds: float  # wall time of generations 0..generation together (history's seconds column)
+
+
+@dataclass
+class Robustness:
+    """Everything `assess` found about one run; `to_dict` / `to_json` serialise it."""
+
+    run: str
+    seed: int
+    generations: int  # rows of history.csv (0 when none was given)
+    wall_seconds: float  # sum of its seconds column
+    champion_generation: int
+    recorded_fitness: float  # champion.json's
+    reproduced: bool  # the run's own start(s) and drag gave exactly recorded_fitness
+    drag: str  # the run's own drag rule
+    perturbation_seed: int
+    flights: list[Flight] = field(default_factory=list)
+    measures: FlightMeasures | None = None  # of the recorded flight under the run's drag
+    to_fitness: Milestone | None = None  # best fitness >= FITNESS_MILESTONE first
+    to_reach: Milestone | None = None  # a creature within REACH m while the champion stays up
+
+    def flight(self, condition: str, drag: str) -> list[Flight]:
+        return [f for f in self.flights if f.condition == condition and f.drag == drag]
+
+    def recorded(self, drag: str | None = None) -> Flight:
+        return self.flight("recorded", drag or self.drag)[0]
+
+    def robust_count(self, drag: str) -> tuple[int, int]:
+        """(k, n): k of the n perturbed starts under `drag` stayed airborne and came within REACH."""
+        perturbed = self.flight("perturbed", drag)
+        return sum(f.airborne and f.reached for f in perturbed), len(perturbed)
+
+    def to_dict(self) -> dict:
+        """Plain JSON values: non-finite numbers (a failed flight, no wingbeat) become None."""
+        values = asdict(self)
+        for flight, record in zip(self.flights, values["flights"]):
+            record["reached"] = flight.reached
+        values["robust"] = {drag: list(self.robust_count(drag)) for drag in DRAG_RULES}
+        return _finite(values)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=1, allow_nan=False)
+
+
+def assess(directory, starts: int = 10, seed: int = 0, threads: int = 1,
+           position_jitter: float = POSITION_JITTER, velocity_jitter: float = VELOCITY_JITTER) -> Robustness:
+    """The champion of the run in `directory`, with its history's milestones."""
+    directory = Path(directory)
+    champion, spec = load_champion(directory)
+    history = read_history(directory / "history.csv") if (directory / "history.csv").is_file() else []
+    return assess_champion(champion, spec, Settings.from_dict(champion["settings"]), history, starts, seed,
+                           threads, position_jitter, velocity_jitter, name=str(directory))
+
+
+def assess_champion(champion: dict, spec: CreatureSpec, settings: Settings, history: list[dict] = (),
+                    starts: int = 10, seed: int = 0, threads: int = 1,
+                    position_jitter: float = POSITION_JITTER, velocity_jitter: float = VELOCITY_JITTER,
+                    name: str = "") -> Robustness:
+    """`assess` for a champion record (champion.json's form), its creature and settings."""
+    trained = trial_starts(settings.evolution, int(champion.get("seed", 0)))
+    perturbed = perturbed_starts(starts, seed, position_jitter, velocity_jitter)
+    own = settings.flight.drag
+    result = Robustness(run=name, seed=int(champion.get("seed", 0)), generations=len(history),
+                        wall_seconds=float(sum(row["seconds"] for row in history)),
+                        champion_generation=int(champion["generation"]),
+                        recorded_fitness=float(champion["fitness"]), reproduced=False, drag=own,
+                        perturbation_seed=seed)
+    genome = np.asarray(champion["genome"], float)
+    for drag in (own, *(rule for rule in DRAG_RULES if rule != own)):
+        flight = settings.replace("flight", drag=drag).flight
+        simulator = FlightSimulator(spec, flight, capacity=len(trained) + len(perturbed), threads=threads)
+        flown = np.concatenate([trained, perturbed])
+        evaluation = simulator.evaluate(np.repeat(genome[None], len(flown), axis=0), trace=drag == own,
+                                        starts=flown)
+        for index in [0, *range(len(trained), len(flown))]:
+            result.flights.append(Flight("recorded" if index == 0 else "perturbed", drag,
+                                         flown[index].tolist(), float(evaluation.fitness[index]),
+                                         bool(evaluation.airborne[index]), float(evaluation.closest[index]),
+                                         bool(evaluation.failed[index])))
+        if drag == own:
+            aggregate = TrialsEvaluation.of(_first(evaluation, len(trained)), len(trained),
+                                            settings.evolution.trial_fitness)
+            result.reproduced = bool(aggregate.fitness[0] == result.recorded_fitness)
+            result.measures = measure(creature_trace(evaluation, 0), flight.control_step)
+    result.to_fitness, result.to_reach = milestones(history)
+    return result
+
+
+def perturbed_starts(count: int, seed: int, position_jitter: float = POSITION_JITTER,
+                     velocity_jitter: float = VELOCITY_JITTER) -> np.ndarray:
+    """(count, 6) starts: position offset and velocity, each axis uniform in ±its jitter."""
+    rng = np.random.default_rng([seed, _STREAM])
+    jitter = np.repeat([position_jitter, velocity_jitter], 3)
+    return rng.uniform(-1.0, 1.0, (count, 6)) * jitter
+
+
+def creature_trace(evaluation: Evaluation, index: int) -> dict:
+    """One creature's trace, cut to the rows it flew above the floor (a batch's trace goes on
+    for the longest flight, the others repeating their last values)."""
+    rows = max(int(evaluation.steps[index]), 1)
+    return {name: values[:rows, index] for name, values in evaluation.trace.items()}
+
+
+def roll_pitch(trace: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The torso's roll (unwrapped: continuous through ±180) and pitch over a trace, degrees."""
+    roll, pitch, _ = _euler(np.asarray(trace["orientation"]))
+    return np.degrees(np.unwrap(np.radians(roll))), pitch
+
+
+def wingbeat_frequency(time: np.ndarray, angle: np.ndarray) -> float:
+    """Cycles per second of a flapping angle: upward crossings of its mean, counted with a
+    hysteresis of a quarter of its standard deviation (servo ripple is not a wingbeat),
+    interpolated between samples; (crossings - 1) / (last - first). nan under two crossings."""
+    time, swing = np.asarray(time, float), np.asarray(angle, float) - np.mean(angle)
+    band = 0.25 * float(np.std(swing))
+    if band == 0.0:
+        return math.nan
+    crossings, armed = [], False
+    for k in range(1, len(swing)):
+        armed |= swing[k - 1] < -band
+        if armed and swing[k - 1] < 0.0 <= swing[k]:
+            fraction = -swing[k - 1] / (swing[k] - swing[k - 1])
+            crossings.append(time[k - 1] + fraction * (time[k] - time[k - 1]))
+            armed = False
+    if len(crossings) < 2:
+        return math.nan
+    return (len(crossings) - 1) / (crossings[-1] - crossings[0])
+
+
+def measure(trace: dict, control_step: float) -> FlightMeasures:
+    """Wingbeat, roll and pitch ranges and time above the floor of one creature's trace."""
+    roll, pitch = roll_pitch(trace)
+    return FlightMeasures(wingbeat_frequency(trace["time"], trace["angles"][:, 0]),
+                          (float(roll.min()), float(roll.max())), (float(pitch.min()), float(pitch.max())),
+                          len(trace["time"]) * control_step)
+
+
+def read_history(path) -> list[dict]:
+    """history.csv as a row a dict of numbers (generation and counts as int)."""
+    with open(path, newline="", encoding="utf-8") as stream:
+        return [{key: int(value) if key in {"generation", "failures", "airborne", "champion_airborne"}
+                 else float(value) for key, value in row.items()} for row in csv.DictReader(stream)]
+
+
+def milestones(history: list[dict], fitness: float = FITNESS_MILESTONE,
+               reach: float = REACH) -> tuple[Milestone | None, Milestone | None]:
+    """The first generation whose best-so-far fitness is at least `fitness`, and the first
+    whose `closest` (the nearest approach of any creature flown that generation) is under
+    `reach` m while `champion_airborne` is 1 (the best so far stays up the whole duration).
+
+    The history does not say which creature came closest, so the second is not
+    necessarily one creature within 3 m that also stayed up: the champion that stays up
+    and the creature that came near may differ. None when never met (or, for the second,
+    when the history has no champion_airborne column).
+    """
+    seconds = np.cumsum([row["seconds"] for row in history])
+
+    def first(condition) -> Milestone | None:
+        index = next((i for i, row in enumerate(history) if condition(row)), None)
+        return None if index is None else Milestone(int(history[index]["generation"]), float(seconds[index]))
+
+    return (first(lambda row: row["best"] >= fitness),
+            first(lambda row: row["closest"] < reach and row.get("champion_airborne", 0) == 1))
+
+
+def describe(result: Robustness) -> str:
+    """A short readable table of `result`: a row per drag rule and start kind (for the
+    perturbed starts, counts of n and the medians of fitness and closest approach)."""
+    lines = [f"{result.run}: seed {result.seed}, {result.generations} generations "
+             f"({result.wall_seconds / 60:.1f} min), champion of generation {result.champion_generation}, "
+             f"fitness {result.recorded_fitness:.1f} "
+             f"({'reproduced exactly' if result.reproduced else 'NOT reproduced'}), drag '{result.drag}'",
+             f"  {'flights':<22} {'fitness':>10} {'airborne':>9} {'closest m':>10} {'< 3 m':>6} {'both':>6}"]
+    for drag in (result.drag, *(rule for rule in DRAG_RULES if rule != result.drag)):
+        for condition in ("recorded", "perturbed"):
+            flights = result.flight(condition, drag)
+            if not flights:
+                continue
+            n = len(flights)
+            k = sum(f.airborne and f.reached for f in flights)
+            label = f"{condition}{f' x{n}' if condition == 'perturbed' else ''}, {drag}"
+            lines.append(f"  {label:<22} {float(np.median([f.fitness for f in flights])):10.1f} "
+                         f"{sum(f.airborne for f in flights):>5}/{n:<3} "
+                         f"{float(np.median([f.closest for f in flights])):10.2f} "
+                         f"{sum(f.reached for f in flights):>3}/{n:<2} {k:>3}/{n:<2}")
+    if result.measures is not None:
+        m = result.measures
+        lines.append(f"recorded flight: wingbeat {m.wingbeat_hz:.2f} Hz, roll {m.roll_range[0]:.0f} to "
+                     f"{m.roll_range[1]:.0f} deg, pitch {m.pitch_range[0]:.0f} to {m.pitch_range[1]:.0f} deg, "
+                     f"{m.time_above_floor:.2f} s above the floor")
+    lines.append(f"to best fitness {FITNESS_MILESTONE:,.0f}: {format_milestone(result.to_fitness)}; "
+                 f"to a creature within {REACH:g} m, champion airborne: {format_milestone(result.to_reach)}")
+    return "\n".join(lines)
+
+
+def format_milestone(milestone: Milestone | None) -> str:
+    if milestone is None:
+        return "never"
+    return f"generation {milestone.generation} ({milestone.seconds / 60:.1f} min)"
+
+
+def _first(evaluation: Evaluation, count: int) -> Evaluation:
+    """The first `count` creatures of an evaluation (its arrays cut; no trace)."""
+    return Evaluation(evaluation.fitness[:count], evaluation.failed[:count], evaluation.steps[:count],
+                      evaluation.closest[:count], evaluation.duration_steps)
+
+
+def _finite(value):
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {key: _finite(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(item) for item in value]
+    return value
