@@ -1,0 +1,251 @@
+"""The reproduction study's figures and tables, regenerated from run directories.
+
+    .venv/bin/python tools/reproduction.py \\
+        --runs paper=/work/runs/paper-s1,/work/runs/paper-s2 limited=/work/runs/exp/a-s1 \\
+        --out docs/figures [--starts 10] [--seed 0] [--seconds 2] [--threads 1]
+
+Each `--runs` item is a group, LABEL=DIR[,DIR...] (one run directory per seed, written
+by `python -m flap_addon evolve`). Every run is read from a snapshot of its
+champion.json, creature.npz and history.csv (a run still evolving replaces them each
+generation), its champion assessed by `flap_addon.robustness` and flown again by
+`flap_addon.replay`. Into OUT, per run NAME (LABEL-sSEED):
+
+- NAME-fitness.svg: best, mean and worst fitness per generation (the study's Fig. 2),
+  log y when every value is positive, else linear (the title says which), with the
+  6,700 milestone dashed;
+- NAME-flapping.svg, NAME-feathering.svg: the champion's target (dashed) and actual
+  angles, right and left wing, over the first --seconds s (Fig. 3);
+- NAME-path-top.svg (x-y) and NAME-path-side.svg (x-z): the head's path, start and
+  target marked, equal axes;
+- NAME.json: the robustness result;
+
+and, with two groups or more, roll.svg: every champion's body roll over its flight, a
+colour per group, titled with the settings the groups differ in; and tables.md: a
+table per group, a row per run. The measurements are all flap_addon.robustness's; this
+file only draws and writes.
+"""
+
+import argparse
+import shlex
+import shutil
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from flap_addon import robustness  # noqa: E402  (needs the root on sys.path)
+from flap_addon.flight import DRAG_RULES  # noqa: E402
+from flap_addon.replay import replay  # noqa: E402
+from tools.svg_plot import COLOURS, Chart  # noqa: E402
+
+RUN_FILES = ("champion.json", "creature.npz", "history.csv")
+RIGHT, LEFT = COLOURS[0], COLOURS[1]
+
+
+@dataclass
+class Run:
+    """One run directory, read and measured."""
+
+    group: str
+    name: str
+    directory: Path
+    settings: dict
+    history: list[dict]
+    result: robustness.Robustness
+    trace: dict  # the recorded flight's, one creature (robustness.creature_trace)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--runs", nargs="+", required=True, metavar="LABEL=DIR[,DIR...]",
+                        help="a group of run directories (one per seed) under a label")
+    parser.add_argument("--out", type=Path, required=True, help="folder for the figures and tables.md")
+    parser.add_argument("--starts", type=int, default=10, help="perturbed starts per drag rule (default 10)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the perturbed starts (default 0)")
+    parser.add_argument("--seconds", type=float, default=2.0, help="span of the angle figures, s (default 2)")
+    parser.add_argument("--threads", type=int, default=1, help="simulation threads (default 1)")
+    args = parser.parse_args(argv)
+    groups = [_group(item) for item in args.runs]
+    args.out.mkdir(parents=True, exist_ok=True)
+    runs, taken = [], set()
+    for label, directories in groups:
+        for directory in directories:
+            run = read_run(label, directory, args.starts, args.seed, args.threads, taken)
+            print(robustness.describe(run.result), flush=True)
+            runs.append(run)
+    written = []
+    for run in runs:
+        (args.out / f"{run.name}.json").write_text(run.result.to_json() + "\n", encoding="utf-8")
+        written += write_run_figures(run, args.out, args.seconds)
+    if len(groups) > 1:
+        written.append(_write(args.out / "roll.svg", roll_chart(runs, [label for label, _ in groups])))
+    command = " ".join(["tools/reproduction.py", *map(shlex.quote, argv if argv is not None else sys.argv[1:])])
+    tables = args.out / "tables.md"
+    tables.write_text(tables_markdown(runs, [label for label, _ in groups], written, command, args.starts),
+                      encoding="utf-8")
+    print(f"Written {len(written)} figures and {tables}")
+    return 0
+
+
+def _group(item: str) -> tuple[str, list[Path]]:
+    label, equals, directories = item.partition("=")
+    if not equals or not label or not directories:
+        raise SystemExit(f"--runs takes LABEL=DIR[,DIR...], not '{item}'")
+    return label, [Path(d) for d in directories.split(",") if d]
+
+
+def read_run(group: str, directory: Path, starts: int, seed: int, threads: int, taken: set) -> Run:
+    """Snapshot a run directory's files, assess its champion and fly it again for its trace."""
+    with tempfile.TemporaryDirectory(prefix="flap-reproduction-") as snapshot:
+        for name in RUN_FILES:
+            if (directory / name).is_file():
+                shutil.copy2(directory / name, snapshot)
+        result = robustness.assess(snapshot, starts=starts, seed=seed, threads=threads)
+        champion, evaluation = replay(snapshot, threads=threads)
+        history = robustness.read_history(Path(snapshot) / "history.csv")
+    result.run = str(directory)
+    name = f"{group}-s{result.seed}"
+    while name in taken:
+        name += "'"
+    taken.add(name)
+    return Run(group, _safe(name), directory, champion["settings"], history, result,
+               robustness.creature_trace(evaluation, 0))
+
+
+def _safe(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
+
+
+def write_run_figures(run: Run, out: Path, seconds: float) -> list[Path]:
+    charts = {"fitness": fitness_chart(run), "flapping": angle_chart(run, 0, "flapping", seconds),
+              "feathering": angle_chart(run, 2, "feathering", seconds),
+              "path-top": path_chart(run, 1, "top view"), "path-side": path_chart(run, 2, "side view")}
+    return [_write(out / f"{run.name}-{kind}.svg", chart) for kind, chart in charts.items()]
+
+
+def _write(path: Path, chart: Chart) -> Path:
+    path.write_text(chart.svg(), encoding="utf-8")
+    return path
+
+
+def fitness_chart(run: Run) -> Chart:
+    """Best, mean and worst per generation; log y when every value is positive."""
+    generation = [row["generation"] for row in run.history]
+    columns = {name: [row[name] for row in run.history] for name in ("best", "mean", "worst")}
+    finite = [v for values in columns.values() for v in values if np.isfinite(v)]
+    log = bool(finite) and min(finite) > 0
+    chart = Chart(f"{run.name}: fitness per generation ({'log' if log else 'linear'} y)", "generation",
+                  "fitness", log_y=log)
+    for name, values in columns.items():
+        chart.add(name, generation, values)
+    return chart.reference(robustness.FITNESS_MILESTONE, f"{robustness.FITNESS_MILESTONE:,.0f}")
+
+
+def angle_chart(run: Run, first: int, kind: str, seconds: float) -> Chart:
+    """Target (dashed) and actual angles of both wings, degrees, over the first seconds."""
+    time = run.trace["time"]
+    shown = time <= seconds + 1e-9
+    chart = Chart(f"{run.name}: {kind} angles, first {seconds:g} s", "time (s)", f"{kind} angle (deg)")
+    for column, side, colour in ((first, "right", RIGHT), (first + 1, "left", LEFT)):
+        chart.add(f"{side} target", time[shown], np.degrees(run.trace["target_angles"][shown, column]),
+                  colour=colour, dash=True)
+        chart.add(f"{side} actual", time[shown], np.degrees(run.trace["angles"][shown, column]), colour=colour)
+    return chart
+
+
+def path_chart(run: Run, axis: int, view: str) -> Chart:
+    """The head's path seen from above (axis 1: y) or the side (axis 2: z), equal axes."""
+    flight = run.settings["flight"]
+    head, start, target = run.trace["head"], flight["start"], flight["target"]
+    names = "xyz"
+    chart = Chart(f"{run.name}: flight path, {view}", "x (m)", f"{names[axis]} (m)", equal_axes=True)
+    chart.add("head", head[:, 0], head[:, axis], colour=COLOURS[0])
+    chart.add("start", [start[0]], [start[axis]], marker="circle", colour=COLOURS[2])
+    chart.add("target", [target[0]], [target[axis]], marker="square", colour=COLOURS[1])
+    if axis == 2:
+        chart.reference(flight["floor"], "floor")
+    return chart
+
+
+def roll_chart(runs: list[Run], groups: list[str]) -> Chart:
+    """Every champion's body roll over its flight, one colour per group."""
+    chart = Chart(f"Body roll, {settings_difference(runs, groups)}", "time (s)", "roll (deg, unwrapped)")
+    for index, group in enumerate(groups):
+        for number, run in enumerate(r for r in runs if r.group == group):
+            roll, _ = robustness.roll_pitch(run.trace)
+            chart.add(group if number == 0 else "", run.trace["time"], roll, colour=COLOURS[index % len(COLOURS)])
+    return chart
+
+
+def settings_difference(runs: list[Run], groups: list[str]) -> str:
+    """The settings in which the groups' first runs differ, as "name a / b"."""
+    firsts = [_flat(next(r for r in runs if r.group == group).settings) for group in groups]
+    keys = sorted(key for key in set().union(*firsts) if len({repr(f.get(key)) for f in firsts}) > 1)
+    if not keys:
+        return "same settings"
+    return "; ".join(f"{key} " + " / ".join(f"{f.get(key)!r}" for f in firsts) for key in keys)
+
+
+def _flat(settings: dict) -> dict:
+    return {f"{section}.{key}": value for section, values in settings.items() for key, value in values.items()}
+
+
+def tables_markdown(runs: list[Run], groups: list[str], figures: list[Path], command: str, starts: int) -> str:
+    reach = f"{robustness.REACH:g} m"
+    lines = ["# Reproduction: tables", "", f"Generated by `{command}`.", "",
+             f"- *robust*: of {starts} perturbed starts (±1 cm position, ±0.1 m/s velocity per axis, uniform), "
+             f"how many stayed airborne the whole flight and came within {reach} of the target, under "
+             "each drag rule; * marks the run's own rule.",
+             "- *airborne*, *closest*: the champion's recorded flight (its own start and drag rule).",
+             "- *wingbeat*: upward mean crossings of the right flapping angle per second; *roll* "
+             "(unwrapped) and *pitch*: the torso's min to max over the recorded flight, degrees.",
+             f"- *to {robustness.FITNESS_MILESTONE:,.0f}*: the first generation (numbered from 0) whose best "
+             "fitness reached it, with the wall time of the generations up to it.",
+             f"- *to d < {reach}*: the first generation in which a creature flown came within {reach} while the "
+             "best so far stayed airborne (history.csv does not say whether that was one creature).", ""]
+    for group in groups:
+        lines += [f"## {group}", "",
+                  "| run | seed | generations | wall time | best fitness | airborne | closest (m) | "
+                  + " | ".join(f"robust, {drag}" for drag in DRAG_RULES)
+                  + f" | wingbeat (Hz) | roll (deg) | pitch (deg) | to {robustness.FITNESS_MILESTONE:,.0f} "
+                  f"| to d < {reach} |",
+                  "|---|--:|--:|--:|--:|:-:|--:|" + "--:|" * len(DRAG_RULES) + "--:|--:|--:|--:|--:|"]
+        lines += [_row(run) for run in runs if run.group == group]
+        lines.append("")
+    lines += ["## Figures", ""] + [f"- [{path.name}]({path.name})" for path in figures] + [""]
+    return "\n".join(lines)
+
+
+def _row(run: Run) -> str:
+    result = run.result
+    recorded = result.recorded()
+    robust = []
+    for drag in DRAG_RULES:
+        k, n = result.robust_count(drag)
+        robust.append(f"{k}/{n}{'*' if drag == result.drag else ''}")
+    m = result.measures
+    cells = [run.name, result.seed, result.generations, _duration(result.wall_seconds),
+             f"{result.recorded_fitness:,.0f}", "yes" if recorded.airborne else "no", f"{recorded.closest:.2f}",
+             *robust, f"{m.wingbeat_hz:.2f}", f"{m.roll_range[0]:.0f} to {m.roll_range[1]:.0f}",
+             f"{m.pitch_range[0]:.0f} to {m.pitch_range[1]:.0f}", _milestone(result.to_fitness),
+             _milestone(result.to_reach)]
+    return "| " + " | ".join(str(cell) for cell in cells) + " |"
+
+
+def _milestone(milestone: robustness.Milestone | None) -> str:
+    return "never" if milestone is None else f"{milestone.generation} ({_duration(milestone.seconds)})"
+
+
+def _duration(seconds: float) -> str:
+    if seconds >= 3600:
+        return f"{seconds / 3600:.1f} h"
+    return f"{seconds / 60:.1f} min" if seconds >= 60 else f"{seconds:.0f} s"
+
+
+if __name__ == "__main__":
+    sys.exit(main())
