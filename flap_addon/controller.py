@@ -9,24 +9,54 @@ Outputs o0..o8 give the four wing targets, eq. (5)-(9):
     θR1 = A1·o1·sin(H − o2),  θL1 = A1·o3·sin(H − o4)   (flapping, A1 = 4π/9)
     θR2 = A2·o5·sin(H − o6),  θL2 = A2·o7·sin(H − o8)   (feathering, A2 = 2π/9)
 
+The "modulated" controller (FlightSettings.controller) is a per-beat modulated
+oscillator instead: the same network with 11 outputs, the phase advancing by a
+bounded frequency every step and the wingbeat's shape latched once per beat
+(ModulatedWings). The paper's flaw (2), outputs that barely change, is measured
+by flap_addon.modulation for both.
+
 Every operation is elementwise or a sum along a fixed axis, so a creature's
 numbers do not depend on how many others share the arrays.
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from .flight import CONTROLLERS
+
 INPUTS = 9
-OUTPUTS = 9
+OUTPUTS = 9  # the paper controller's
+# Outputs of each controller: the paper's o0..o8, the modulated one's frequency and
+# five wingbeat parameters per wing (ModulatedWings).
+OUTPUT_COUNTS = {"paper": OUTPUTS, "modulated": 11}
 INPUT_NAMES = ("target_elevation", "target_azimuth", "target_distance", "right_flap", "left_flap",
                "right_flap_change", "left_flap_change", "body_pitch", "body_heading")
 # Target order used everywhere: right flap, left flap, right feather, left feather.
 TARGET_NAMES = ("right_flap", "left_flap", "right_feather", "left_feather")
 
 
-def genome_length(hidden: int) -> int:
-    return INPUTS * hidden + 2 * hidden + hidden * OUTPUTS + 2 * OUTPUTS
+# The wingbeat in physical terms, one value per creature and control step, for both
+# controllers: frequency (Hz), and per wing (right, left) the flap's amplitude, offset
+# (mean angle) and phase lag behind H, the feather's amplitude, offset and its phase
+# lead over the flap (radians). θ1 = offset + amplitude·sin(H − lag),
+# θ2 = offset + amplitude·sin(H − lag + lead).
+WINGBEAT_NAMES = ("frequency",) + tuple(
+    f"{side}_{name}" for name in ("flap_amplitude", "flap_offset", "flap_lag", "feather_amplitude",
+                                  "feather_offset", "feather_lead") for side in ("right", "left"))
+
+
+def output_count(variant: str = "paper") -> int:
+    if variant not in OUTPUT_COUNTS:
+        raise ValueError(f"Unknown controller '{variant}'; controllers are: {', '.join(CONTROLLERS)}")
+    return OUTPUT_COUNTS[variant]
+
+
+def genome_length(hidden: int, variant: str = "paper") -> int:
+    """Genes of a network with `hidden` units for the controller `variant`."""
+    outputs = output_count(variant)
+    return INPUTS * hidden + 2 * hidden + hidden * outputs + 2 * outputs
 
 
 @dataclass(frozen=True)
@@ -36,27 +66,29 @@ class Network:
     input_weights: np.ndarray  # (n, 9, hidden)
     hidden_thresholds: np.ndarray  # (n, hidden)
     hidden_gains: np.ndarray  # (n, hidden)
-    output_weights: np.ndarray  # (n, hidden, 9)
-    output_thresholds: np.ndarray  # (n, 9)
-    output_gains: np.ndarray  # (n, 9)
+    output_weights: np.ndarray  # (n, hidden, outputs)
+    output_thresholds: np.ndarray  # (n, outputs)
+    output_gains: np.ndarray  # (n, outputs)
 
     @classmethod
-    def from_genomes(cls, genomes: np.ndarray, hidden: int) -> "Network":
+    def from_genomes(cls, genomes: np.ndarray, hidden: int, variant: str = "paper") -> "Network":
+        """The layout of the module's docstring, with the variant's number of outputs."""
         genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
-        if genomes.shape[1] != genome_length(hidden):
-            raise ValueError(f"A genome for {hidden} hidden units has {genome_length(hidden)} genes, "
-                             f"not {genomes.shape[1]}")
-        sizes = (INPUTS * hidden, hidden, hidden, hidden * OUTPUTS, OUTPUTS, OUTPUTS)
+        outputs, wanted = output_count(variant), genome_length(hidden, variant)
+        if genomes.shape[1] != wanted:
+            raise ValueError(f"A genome for {hidden} hidden units has {wanted} genes, not {genomes.shape[1]} "
+                             f"(controller '{variant}')")
+        sizes = (INPUTS * hidden, hidden, hidden, hidden * outputs, outputs, outputs)
         parts = np.split(genomes, np.cumsum(sizes)[:-1], axis=1)
         count = len(genomes)
         return cls(parts[0].reshape(count, INPUTS, hidden).copy(), parts[1].copy(), parts[2].copy(),
-                   parts[3].reshape(count, hidden, OUTPUTS).copy(), parts[4].copy(), parts[5].copy())
+                   parts[3].reshape(count, hidden, outputs).copy(), parts[4].copy(), parts[5].copy())
 
     def take(self, rows: np.ndarray) -> "Network":
         return Network(*(getattr(self, name)[rows] for name in self.__dataclass_fields__))
 
     def outputs(self, inputs: np.ndarray) -> np.ndarray:
-        """(n, 9) inputs -> (n, 9) outputs in 0..1."""
+        """(n, 9) inputs -> (n, outputs) outputs in 0..1."""
         hidden = _sigmoid(self.hidden_gains, (inputs[:, :, None] * self.input_weights).sum(axis=1)
                           - self.hidden_thresholds)
         return _sigmoid(self.output_gains, (hidden[:, :, None] * self.output_weights).sum(axis=1)
@@ -73,3 +105,99 @@ def wing_targets(outputs: np.ndarray, phase: np.ndarray, flap_amplitude: float,
     """(n, 9) outputs and (n,) phase H(t) -> (n, 4) target angles, in TARGET_NAMES order."""
     amplitude = np.array([flap_amplitude, flap_amplitude, feather_amplitude, feather_amplitude])
     return amplitude * outputs[:, 1::2] * np.sin(phase[:, None] - outputs[:, 2::2])
+
+
+def wing_controller(flight, count: int) -> "PaperWings | ModulatedWings":
+    """The state that turns each step's outputs into targets, for `count` creatures."""
+    kinds = {"paper": PaperWings, "modulated": ModulatedWings}
+    if flight.controller not in kinds:
+        raise ValueError(f"Unknown controller '{flight.controller}'; controllers are: {', '.join(CONTROLLERS)}")
+    return kinds[flight.controller](flight, count)
+
+
+class PaperWings:
+    """Eq. (5)-(9): H(t) the running sum of o0, the targets from this step's outputs."""
+
+    def __init__(self, flight, count: int):
+        self._flight = flight
+        self.phase = np.zeros(count)  # H(t), radians
+
+    def targets(self, rows: np.ndarray, outputs: np.ndarray) -> np.ndarray:
+        """(len(rows), 9) outputs of creatures `rows` -> (len(rows), 4) targets; H advances."""
+        self.phase[rows] += outputs[:, 0]
+        return wing_targets(outputs, self.phase[rows], self._flight.flap_amplitude,
+                            self._flight.feather_amplitude)
+
+    def wingbeat(self, rows: np.ndarray, outputs: np.ndarray) -> np.ndarray:
+        """The step's wingbeat in WINGBEAT_NAMES terms: θ1 = A1·o1·sin(H − o2), θ2 = A2·o5·sin(H − o6)."""
+        flap, feather = self._flight.flap_amplitude, self._flight.feather_amplitude
+        zero = np.zeros(len(rows))
+        o = outputs
+        return np.column_stack([o[:, 0] / (2 * math.pi * self._flight.control_step),
+                                flap * o[:, 1], flap * o[:, 3], zero, zero, o[:, 2], o[:, 4],
+                                feather * o[:, 5], feather * o[:, 7], zero, zero,
+                                o[:, 2] - o[:, 6], o[:, 4] - o[:, 8]])
+
+
+# Wingbeat frequencies the modulated controller's o0 maps to (Hz): the beat always ends
+# within a second, so the wingbeat is re-shaped at least once a second.
+FREQUENCY_RANGE = (1.0, 8.0)
+
+
+def modulated_parameters(outputs: np.ndarray, flap_amplitude: float, feather_amplitude: float) -> np.ndarray:
+    """(n, 11) outputs -> (n, 10) wingbeat parameters, each a (right, left) pair:
+    flap amplitude, flap offset, feather amplitude, feather offset, feather lead.
+
+    With A the joint's amplitude setting: offset b = A·(o − ½) in ±A/2, amplitude
+    a = (A − |b|)·o, so that |b| + a ≤ A (targets stay within ±A without clipping),
+    and the feather's phase lead φ = 2π·(o − ½) in ±π.
+    """
+    flap_offset = flap_amplitude * (outputs[:, 3:5] - 0.5)
+    feather_offset = feather_amplitude * (outputs[:, 7:9] - 0.5)
+    return np.column_stack([(flap_amplitude - np.abs(flap_offset)) * outputs[:, 1:3], flap_offset,
+                            (feather_amplitude - np.abs(feather_offset)) * outputs[:, 5:7], feather_offset,
+                            2 * math.pi * (outputs[:, 9:11] - 0.5)])
+
+
+class ModulatedWings:
+    """A per-beat modulated oscillator (a central pattern generator with sensory modulation).
+
+    Every step the phase advances by the network's frequency, f = f_min + (f_max − f_min)·o0
+    (FREQUENCY_RANGE): H += 2π·f·Δt. When H passes a multiple of 2π (and at the start) a
+    new beat begins and the step's outputs o1..o10 are latched as its shape
+    (modulated_parameters); within a beat the shape stays, so each beat is one clean stroke
+    decided by what the creature sensed at its start:
+        θ1 = b1 + a1·sin(H),   θ2 = b2 + a2·sin(H + φ)   (each wing its own a, b, φ)
+    clipped to ±A1 and ±A2 (a guard only: |b| + a ≤ A already).
+    """
+
+    def __init__(self, flight, count: int):
+        self._flight = flight
+        self.phase = np.zeros(count)  # H, radians
+        self.beats = np.full(count, -1.0)  # the beat (⌊H/2π⌋) whose shape is latched; -1: none yet
+        self.latched = np.zeros((count, 10))  # modulated_parameters of that beat
+        self.frequency = np.zeros(count)  # Hz, this step's
+        self._limits = np.array([flight.flap_amplitude] * 2 + [flight.feather_amplitude] * 2)
+
+    def targets(self, rows: np.ndarray, outputs: np.ndarray) -> np.ndarray:
+        """(len(rows), 11) outputs of creatures `rows` -> (len(rows), 4) targets; H advances."""
+        flight = self._flight
+        low, high = FREQUENCY_RANGE
+        frequency = low + (high - low) * outputs[:, 0]
+        phase = self.phase[rows] + 2 * math.pi * flight.control_step * frequency
+        beat = np.floor(phase / (2 * math.pi))
+        starts = beat > self.beats[rows]
+        if starts.any():
+            self.latched[rows[starts]] = modulated_parameters(outputs[starts], flight.flap_amplitude,
+                                                              flight.feather_amplitude)
+            self.beats[rows[starts]] = beat[starts]
+        self.phase[rows], self.frequency[rows] = phase, frequency
+        p = self.latched[rows]
+        flap = p[:, 2:4] + p[:, 0:2] * np.sin(phase[:, None])
+        feather = p[:, 6:8] + p[:, 4:6] * np.sin(phase[:, None] + p[:, 8:10])
+        return np.clip(np.column_stack([flap, feather]), -self._limits, self._limits)
+
+    def wingbeat(self, rows: np.ndarray, outputs: np.ndarray) -> np.ndarray:
+        """The step's wingbeat in WINGBEAT_NAMES terms (no flap lag: both wings share H)."""
+        p, zero = self.latched[rows], np.zeros((len(rows), 2))
+        return np.column_stack([self.frequency[rows], p[:, 0:4], zero, p[:, 4:10]])

@@ -11,6 +11,7 @@ from .errors import SettingError, require_non_negative, require_positive, requir
 
 DRAG_RULES = ("substep", "held")
 INTEGRATORS = ("rk4", "implicitfast", "implicit", "euler")
+CONTROLLERS = ("paper", "modulated")
 
 
 @dataclass(frozen=True)
@@ -35,6 +36,10 @@ class FlightSettings:
     # Degrees: neighbouring triangles whose normals differ by less are merged into one
     # drag panel (0 = exact, one panel per triangle); for dense artist meshes.
     drag_merge_angle: float = 0.0
+    # "paper": eq. (5)-(9), the targets set afresh by every step's outputs; "modulated": a
+    # wingbeat oscillator whose frequency the network sets every step and whose shape
+    # (amplitudes, offsets, feather lead per wing) it sets once per beat (controller.py).
+    controller: str = "paper"
 
     def validate(self) -> None:
         require_positive(self, "control_step", "duration", "flap_amplitude", "feather_amplitude")
@@ -45,6 +50,9 @@ class FlightSettings:
         if self.integrator not in INTEGRATORS:
             raise SettingError(f"Setting 'integrator' must be one of {', '.join(INTEGRATORS)}, "
                                f"not '{self.integrator}'")
+        if self.controller not in CONTROLLERS:
+            raise SettingError(f"Setting 'controller' must be one of {', '.join(CONTROLLERS)}, "
+                               f"not '{self.controller}'")
         if self.drag not in DRAG_RULES:
             raise SettingError(f"Setting 'drag' must be one of {', '.join(DRAG_RULES)}, not '{self.drag}'")
         for name in ("start", "target"):

@@ -22,7 +22,9 @@ from .spec import CreatureSpec
 
 WINGS = {"right_flap": "wing_right_flap", "left_flap": "wing_left_flap",
          "right_feather": "wing_right_feather", "left_feather": "wing_left_feather"}
-TRACE_FIELDS = ("time", "head", "com", "orientation", "target_angles", "angles", "fitness")
+# inputs, outputs: the network's; wingbeat: controller.WINGBEAT_NAMES; phase: H, radians
+TRACE_FIELDS = ("time", "head", "com", "orientation", "target_angles", "angles", "fitness",
+                "inputs", "outputs", "wingbeat", "phase")
 
 
 @dataclass
@@ -114,10 +116,11 @@ class FlightSimulator:
         count = len(genomes)
         if count > self.capacity:
             raise ValueError(f"{count} genomes for a batch of {self.capacity}")
-        network = controller.Network.from_genomes(genomes, flight.hidden_units)
+        network = controller.Network.from_genomes(genomes, flight.hidden_units, flight.controller)
+        wings = controller.wing_controller(flight, count)
         ids = np.arange(count)
         self.air.reset(ids, None if starts is None else np.asarray(starts, float).reshape(count, 6))
-        fitness, phase = np.zeros(count), np.zeros(count)
+        fitness = np.zeros(count)
         failed, steps = np.zeros(count, bool), np.zeros(count, int)
         closest = np.full(count, np.inf)
         previous_flaps = self._qpos[:count][:, self._angle_columns[:2]].copy()
@@ -131,9 +134,7 @@ class FlightSimulator:
             net = network.take(rows) if len(rows) < count else network
             inputs, flaps = self._inputs(rows, previous_flaps[rows])
             outputs = net.outputs(inputs)
-            phase[rows] += outputs[:, 0]
-            targets = controller.wing_targets(outputs, phase[rows], flight.flap_amplitude,
-                                              flight.feather_amplitude)
+            targets = wings.targets(rows, outputs)
             previous_flaps[rows] = flaps
             bad = ~np.isfinite(targets).all(axis=1)
             self._ctrl[rows[:, None], self._servo_columns] = np.where(bad[:, None], 0.0, targets)
@@ -155,7 +156,9 @@ class FlightSimulator:
             closest[rows] = np.where(flying, np.minimum(closest[rows], distance), closest[rows])
             failed[rows] |= bad
             if trace:
-                self._record(records, (step + 1) * flight.control_step, rows, count, targets, fitness)
+                self._record(records, (step + 1) * flight.control_step, rows, count, fitness,
+                             {"target_angles": targets, "inputs": inputs, "outputs": outputs,
+                              "wingbeat": wings.wingbeat(rows, outputs), "phase": wings.phase[rows]})
             alive = rows[flying]
             if not len(alive):
                 break
@@ -180,15 +183,19 @@ class FlightSimulator:
                                   flaps - previous_flaps, pitch, heading])
         return inputs, flaps
 
-    def _record(self, records, time, rows, count, targets, fitness) -> None:
-        """Trace rows for every creature of the evaluation (fallen ones keep their last values)."""
-        full_targets = records["target_angles"][-1].copy() if records["target_angles"] else np.zeros((count, 4))
-        full_targets[rows] = targets
+    def _record(self, records, time, rows, count, fitness, controls) -> None:
+        """Trace rows for every creature of the evaluation (fallen ones keep their last values).
+
+        `controls`: the values of this step's flying creatures `rows`, by trace field.
+        """
+        for name, values in controls.items():
+            full = records[name][-1].copy() if records[name] else np.zeros((count,) + values.shape[1:])
+            full[rows] = values
+            records[name].append(full)
         records["time"].append(np.full(count, time))
         records["head"].append(self._xipos[:count, self._head].copy())
         records["com"].append(self._subtree_com[:count, self._torso].copy())
         records["orientation"].append(self._xquat[:count, self._torso].copy())
-        records["target_angles"].append(full_targets)
         records["angles"].append(self._qpos[:count][:, self._angle_columns].copy())
         records["fitness"].append(fitness.copy())
 
