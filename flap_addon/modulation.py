@@ -1,0 +1,75 @@
+"""How much a flown controller's outputs modulate its wingbeat (the study's flaw 2, as numbers).
+
+The study found its network's outputs nearly constant: the wingbeat was a fixed
+open-loop pattern. For one creature of a traced evaluation (FlightSimulator.evaluate
+with trace=True) this reports, over the steps it flew after the first second (the
+start's transient left out):
+
+- the standard deviation of each network output (0..1; the outputs mean different
+  things in the two controllers),
+- the standard deviation of each wingbeat parameter in physical units
+  (controller.WINGBEAT_NAMES: Hz and radians, the same meaning for both controllers,
+  so the two are comparable),
+- the correlation of the left-right flap-amplitude difference (left − right) with the
+  target's azimuth input (positive: target to the left): a wingbeat that steers by
+  its sensing correlates; a fixed pattern has no variance, and the correlation is NaN.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .controller import WINGBEAT_NAMES
+
+SETTLE = 1.0  # s left out at the start
+AZIMUTH = 1  # the target azimuth's column among the network inputs (controller.INPUT_NAMES)
+
+
+@dataclass(frozen=True)
+class Modulation:
+    steps: int  # control steps measured
+    output_std: tuple[float, ...]  # per network output
+    wingbeat_std: dict[str, float]  # per WINGBEAT_NAMES entry
+    flap_difference_std: float  # of left − right flap amplitude, rad
+    azimuth_correlation: float  # of left − right flap amplitude with the target azimuth; NaN if either is constant
+
+    def summary(self) -> str:
+        w = self.wingbeat_std
+        return (f"over {self.steps} steps: std frequency {w['frequency']:.3g} Hz, flap amplitude "
+                f"R {w['right_flap_amplitude']:.3g} / L {w['left_flap_amplitude']:.3g} rad, "
+                f"L−R {self.flap_difference_std:.3g} rad, correlation of L−R with azimuth "
+                f"{self.azimuth_correlation:.2f}")
+
+
+def measure(evaluation, control_step: float, creature: int = 0, settle: float = SETTLE) -> Modulation:
+    """The modulation of creature `creature` of a traced evaluation."""
+    trace = evaluation.trace
+    if trace is None:
+        raise ValueError("The evaluation has no trace: evaluate with trace=True")
+    first, last = int(round(settle / control_step)), int(evaluation.steps[creature])
+    flown = slice(first, max(first, last))
+    outputs = trace["outputs"][flown, creature]
+    wingbeat = trace["wingbeat"][flown, creature]
+    azimuth = trace["inputs"][flown, creature, AZIMUTH]
+    names = list(WINGBEAT_NAMES)
+    difference = (wingbeat[:, names.index("left_flap_amplitude")]
+                  - wingbeat[:, names.index("right_flap_amplitude")])
+    return Modulation(len(outputs), tuple(_std(column) for column in outputs.T),
+                      {name: _std(column) for name, column in zip(WINGBEAT_NAMES, wingbeat.T)},
+                      _std(difference), _correlation(difference, azimuth))
+
+
+def _std(values: np.ndarray) -> float:
+    """The standard deviation; exactly 0 for a constant (np.std's mean would leave rounding noise)."""
+    if not len(values):
+        return math.nan
+    return 0.0 if values.min() == values.max() else float(np.std(values))
+
+
+def _correlation(a: np.ndarray, b: np.ndarray) -> float:
+    """Pearson's r, NaN when there are fewer than two values or either does not vary."""
+    if len(a) < 2 or a.min() == a.max() or b.min() == b.max():
+        return math.nan
+    a, b = a - a.mean(), b - b.mean()
+    return float((a * b).sum()) / math.sqrt(float((a * a).sum()) * float((b * b).sum()))
