@@ -1,0 +1,86 @@
+"""tools/reproduction.py on tiny real runs: valid SVG figures, the tables; svg_plot's axes."""
+
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+from flap_addon import presets
+from flap_addon.evolution import EvolutionRun, builtin_creature
+from tools.svg_plot import Chart
+
+ROOT = Path(__file__).resolve().parents[2]
+SVG = "{http://www.w3.org/2000/svg}"
+# 8 creatures flying 2 s each; the second group differs in its motor force limit.
+SMALL = presets.settings("quick").replace("evolution", population=8).replace("flight", duration=2.0)
+LIMITED = SMALL.replace("creature", motor_force_limit=300.0)
+
+
+@pytest.fixture(scope="module")
+def figures(tmp_path_factory):
+    base = tmp_path_factory.mktemp("reproduction")
+    groups = []
+    for label, settings in (("free", SMALL), ("limited", LIMITED)):
+        run = EvolutionRun.start(base / label, builtin_creature(settings), settings, seed=3, threads=1)
+        for _ in range(2):
+            run.step()
+        groups.append(f"{label}={base / label}")
+    out = base / "figures"
+    done = subprocess.run([sys.executable, str(ROOT / "tools" / "reproduction.py"), "--runs", *groups,
+                           "--out", str(out), "--starts", "2", "--seconds", "1"],
+                          capture_output=True, text=True, cwd=base, timeout=300)
+    assert done.returncode == 0, done.stderr
+    return out, done.stdout
+
+
+def test_every_figure_is_valid_svg_with_something_drawn(figures):
+    out, _ = figures
+    names = sorted(path.name for path in out.glob("*.svg"))
+    per_run = ["feathering", "fitness", "flapping", "path-side", "path-top"]
+    assert names == sorted([f"{run}-{kind}.svg" for run in ("free-s3", "limited-s3") for kind in per_run]
+                           + ["roll.svg"])
+    for path in out.glob("*.svg"):
+        root = ET.parse(path).getroot()
+        assert root.tag == f"{SVG}svg"
+        assert root.findall(f"{SVG}polyline"), path.name
+
+
+def test_the_paths_mark_start_and_target_and_roll_names_the_difference(figures):
+    out, _ = figures
+    top = ET.parse(out / "free-s3-path-top.svg").getroot()
+    assert len(top.findall(f"{SVG}circle")) == 2 and len(top.findall(f"{SVG}rect")) >= 4  # start, target
+    title = ET.parse(out / "roll.svg").getroot().find(f"{SVG}text").text
+    assert "creature.motor_force_limit 0.0 / 300.0" in title
+
+
+def test_the_tables_have_a_row_per_run(figures):
+    out, printed = figures
+    tables = (out / "tables.md").read_text()
+    assert "## free" in tables and "## limited" in tables and "robust, held" in tables
+    rows = [line for line in tables.splitlines() if line.startswith(("| free-s3 |", "| limited-s3 |"))]
+    assert len(rows) == 2
+    cells = rows[0].split("|")[1:-1]
+    assert len(cells) == 14 and cells[2].strip() == "2"  # generations
+    assert cells[7].strip() in {f"{k}/2*" for k in range(3)}  # robust under substep drag, the run's own
+    assert (out / "free-s3.json").is_file() and "reproduced exactly" in printed
+
+
+def test_a_log_axis_ticks_at_powers_of_ten_and_leaves_out_what_it_cannot_show():
+    chart = Chart("t", "x", "y", log_y=True).add("a", [0, 1, 2, 3], [1.0, 10.0, -5.0, 1e5])
+    chart.reference(6700, "6,700")
+    root = ET.fromstring(chart.svg())
+    labels = [t.text for t in root.findall(f"{SVG}text")]
+    assert {"1", "10", "100", "1000", "10k", "100k"} <= set(labels) and "6,700" in labels
+    points = root.find(f"{SVG}polyline").get("points").split()
+    assert len(points) == 3  # -5 has no logarithm
+    heights = [float(p.split(",")[1]) for p in points]
+    assert heights[0] - heights[1] == pytest.approx((heights[1] - heights[2]) / 4, abs=0.2)
+
+
+def test_equal_axes_keep_metres_per_pixel_alike():
+    chart = Chart("t", "x", "y", equal_axes=True).add("p", [0.0, 40.0], [0.0, 10.0])
+    points = ET.fromstring(chart.svg()).find(f"{SVG}polyline").get("points").split()
+    (x0, y0), (x1, y1) = (map(float, p.split(",")) for p in points)
+    assert (x1 - x0) == pytest.approx(4 * (y0 - y1), rel=0.01)

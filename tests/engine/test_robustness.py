@@ -1,0 +1,151 @@
+"""A champion's robustness on real MuJoCo: exact reproduction, perturbed starts, the other
+drag rule; the flight measures and history milestones on synthetic data; JSON and the CLI."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from flap_addon import cli, presets, robustness
+from flap_addon.evolution import EvolutionRun, builtin_creature, trial_starts
+from flap_addon.replay import replay
+
+# Small and short: 8 creatures flying 2 s each, drag recomputed every substep.
+SMALL = presets.settings("quick").replace("evolution", population=8).replace("flight", duration=2.0)
+
+
+@pytest.fixture(scope="module")
+def spec():
+    return builtin_creature(SMALL)
+
+
+def evolved(directory, spec, settings, generations=2):
+    run = EvolutionRun.start(directory, spec, settings, seed=5, threads=1)
+    for _ in range(generations):
+        run.step()
+    return directory
+
+
+@pytest.fixture(scope="module")
+def run_directory(tmp_path_factory, spec):
+    return evolved(tmp_path_factory.mktemp("run"), spec, SMALL)
+
+
+@pytest.fixture(scope="module")
+def assessed(run_directory):
+    return robustness.assess(run_directory, starts=3, seed=2)
+
+
+def test_a_zero_perturbation_reproduces_the_recorded_fitness_exactly(run_directory):
+    champion = json.loads((run_directory / "champion.json").read_text())
+    result = robustness.assess(run_directory, starts=2, position_jitter=0.0, velocity_jitter=0.0)
+    assert result.reproduced and result.recorded_fitness == champion["fitness"]
+    own = result.flight("recorded", "substep") + result.flight("perturbed", "substep")
+    assert len(own) == 3 and all(flight.fitness == champion["fitness"] for flight in own)
+
+
+def test_a_run_trained_on_several_starts_is_reproduced_by_their_aggregate(tmp_path, spec):
+    settings = SMALL.replace("evolution", start_trials=2, trial_fitness="min")
+    directory = evolved(tmp_path, spec, settings, generations=1)
+    result = robustness.assess(directory, starts=0)
+    assert result.reproduced and result.recorded().fitness >= result.recorded_fitness
+    assert [f.condition for f in result.flights] == ["recorded", "recorded"]
+
+
+def test_the_other_drag_rule_is_flown_too(run_directory, assessed):
+    assert assessed.drag == "substep"
+    assert {(f.condition, f.drag) for f in assessed.flights} == {
+        (condition, drag) for condition in ("recorded", "perturbed") for drag in ("held", "substep")}
+    _, held = replay(run_directory, drag="held")
+    assert assessed.recorded("held").fitness == held.fitness[0]
+    assert assessed.recorded("held").fitness != assessed.recorded().fitness
+
+
+def test_perturbed_starts_are_the_seeds_own_within_the_jitter_and_not_the_training_ones(assessed):
+    starts = robustness.perturbed_starts(10, seed=2)
+    assert np.array_equal(starts, robustness.perturbed_starts(10, seed=2))
+    assert not np.array_equal(starts, robustness.perturbed_starts(10, seed=3))
+    assert np.abs(starts[:, :3]).max() <= 0.01 and np.abs(starts[:, 3:]).max() <= 0.1
+    assert np.abs(starts[:, :3]).max() > 0.005 and np.abs(starts[:, 3:]).max() > 0.05
+    training = trial_starts(SMALL.evolution.__class__(start_trials=11), seed=2)[1:]
+    assert not np.isin(starts, training).any()
+    flown = [f.start for f in assessed.flight("perturbed", "held")]
+    assert np.array_equal(flown, robustness.perturbed_starts(3, seed=2))
+    assert np.array_equal(flown, [f.start for f in assessed.flight("perturbed", "substep")])
+    assert assessed.recorded().start == [0.0] * 6
+
+
+def test_counts_and_measures_of_the_recorded_flight(assessed):
+    for drag in ("held", "substep"):
+        k, n = assessed.robust_count(drag)
+        perturbed = assessed.flight("perturbed", drag)
+        assert n == 3 and k == sum(f.airborne and f.closest < 3.0 for f in perturbed)
+    recorded, measures = assessed.recorded(), assessed.measures
+    if recorded.airborne:
+        assert measures.time_above_floor == pytest.approx(2.0)
+    else:
+        assert measures.time_above_floor < 2.0
+    assert measures.roll_range[0] <= measures.roll_range[1] and measures.pitch_range[0] <= measures.pitch_range[1]
+    assert assessed.generations == 2 and assessed.wall_seconds > 0
+
+
+def test_the_result_is_plain_json(assessed):
+    values = json.loads(assessed.to_json())
+    assert len(values["flights"]) == 8 and values["robust"]["held"][1] == 3
+    assert values["flights"][0]["reached"] == assessed.flights[0].reached
+    assert set(values["measures"]) == {"wingbeat_hz", "roll_range", "pitch_range", "time_above_floor"}
+
+
+def test_not_finite_numbers_become_null():
+    flight = robustness.Flight("recorded", "held", [0.0] * 6, -math.inf, False, math.inf, True)
+    result = robustness.Robustness("r", 1, 0, 0.0, 0, 1.0, False, "held", 0, [flight],
+                                   robustness.FlightMeasures(math.nan, (0.0, 1.0), (0.0, 1.0), 0.5))
+    values = json.loads(result.to_json())
+    assert values["flights"][0]["fitness"] is None and values["flights"][0]["closest"] is None
+    assert values["measures"]["wingbeat_hz"] is None and values["to_fitness"] is None
+
+
+def test_the_command_prints_a_table_and_writes_json(run_directory, tmp_path, capsys):
+    out = tmp_path / "robust.json"
+    assert cli.main(["robustness", str(run_directory), "--starts", "1", "--json", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "reproduced exactly" in printed and "perturbed x1, held" in printed and "Hz" in printed
+    assert json.loads(out.read_text())["robust"]["substep"][1] == 1
+    assert cli.main(["robustness", str(tmp_path / "none")]) == 2
+
+
+@pytest.mark.parametrize("hertz", [0.7, 3.7, 9.3])
+def test_the_wingbeat_of_a_sine_with_ripple(hertz):
+    time = np.arange(1, 1201) / 60.0
+    angle = 0.3 + 0.8 * np.sin(2 * np.pi * hertz * time + 0.4) + 0.02 * np.sin(2 * np.pi * 29 * time)
+    assert robustness.wingbeat_frequency(time, angle) == pytest.approx(hertz, rel=2e-3)
+
+
+def test_no_wingbeat_without_two_cycles():
+    time = np.arange(1, 121) / 60.0
+    assert math.isnan(robustness.wingbeat_frequency(time, np.full(120, 0.5)))
+    assert math.isnan(robustness.wingbeat_frequency(time, np.sin(2 * np.pi * 0.5 * time)))
+
+
+def test_roll_is_unwrapped_through_a_whole_turn():
+    angle = np.linspace(0.0, 3 * np.pi, 200)  # a turn and a half about the forward (x) axis
+    quaternions = np.column_stack([np.cos(angle / 2), np.sin(angle / 2), np.zeros(200), np.zeros(200)])
+    roll, pitch = robustness.roll_pitch({"orientation": quaternions})
+    assert roll == pytest.approx(np.degrees(angle), abs=1e-9) and np.abs(pitch).max() < 1e-9
+
+
+def history(best, closest, airborne, seconds=2.0):
+    return [{"generation": g, "best": b, "closest": c, "champion_airborne": a, "seconds": seconds}
+            for g, (b, c, a) in enumerate(zip(best, closest, airborne))]
+
+
+def test_milestones_from_a_synthetic_history():
+    rows = history(best=[10, 6000, 6700, 9000, 9000], closest=[40, 2.0, 5, 2.5, 1.0], airborne=[0, 0, 1, 1, 1])
+    to_fitness, to_reach = robustness.milestones(rows)
+    assert to_fitness == robustness.Milestone(2, 6.0)  # 6,700 reached: counts
+    assert to_reach == robustness.Milestone(3, 8.0)  # generation 1 came near but its champion fell
+    assert robustness.milestones(rows, fitness=1e6, reach=0.5) == (None, None)
+    assert robustness.milestones([]) == (None, None)
+    without_column = [{k: v for k, v in row.items() if k != "champion_airborne"} for row in rows]
+    assert robustness.milestones(without_column)[1] is None
