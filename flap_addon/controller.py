@@ -140,22 +140,25 @@ class PaperWings:
 
 
 # Wingbeat frequencies the modulated controller's o0 maps to (Hz): the beat always ends
-# within a second, so the wingbeat is re-shaped at least once a second.
-FREQUENCY_RANGE = (1.0, 8.0)
+# within a second, so the wingbeat is re-shaped at least once a second; the top is about
+# the paper's (o0 ≤ 1 rad a 1/60 s step: 9.55 Hz).
+FREQUENCY_RANGE = (1.0, 9.5)
 
 
 def modulated_parameters(outputs: np.ndarray, flap_amplitude: float, feather_amplitude: float) -> np.ndarray:
     """(n, 11) outputs -> (n, 10) wingbeat parameters, each a (right, left) pair:
     flap amplitude, flap offset, feather amplitude, feather offset, feather lead.
 
-    With A the joint's amplitude setting: offset b = A·(o − ½) in ±A/2, amplitude
-    a = (A − |b|)·o, so that |b| + a ≤ A (targets stay within ±A without clipping),
-    and the feather's phase lead φ = 2π·(o − ½) in ±π.
+    With A the joint's amplitude setting: amplitude a = A·o in 0..A, offset (the stroke's
+    mean angle) b = (A − a)·(2o − 1) within the room the amplitude leaves, so that
+    |b| + a ≤ A (targets stay within ±A without clipping); a full stroke is centred, as
+    the paper's, and a smaller one can be biased up or down. The feather's phase lead
+    over the flap is φ = 2π·(o − ½) in ±π.
     """
-    flap_offset = flap_amplitude * (outputs[:, 3:5] - 0.5)
-    feather_offset = feather_amplitude * (outputs[:, 7:9] - 0.5)
-    return np.column_stack([(flap_amplitude - np.abs(flap_offset)) * outputs[:, 1:3], flap_offset,
-                            (feather_amplitude - np.abs(feather_offset)) * outputs[:, 5:7], feather_offset,
+    flap = flap_amplitude * outputs[:, 1:3]
+    feather = feather_amplitude * outputs[:, 5:7]
+    return np.column_stack([flap, (flap_amplitude - flap) * (2 * outputs[:, 3:5] - 1),
+                            feather, (feather_amplitude - feather) * (2 * outputs[:, 7:9] - 1),
                             2 * math.pi * (outputs[:, 9:11] - 0.5)])
 
 

@@ -109,14 +109,14 @@ def plain_modulated_targets(outputs, control_step, flap=A1, feather=A2):
     """The modulated controller by hand, one creature, plain floats: (targets, beat per step)."""
     phase, beat, shape, targets, beats = 0.0, -1, None, [], []
     for o in outputs.tolist():
-        phase += 2 * math.pi * control_step * (1.0 + 7.0 * o[0])  # 1..8 Hz
+        phase += 2 * math.pi * control_step * (1.0 + 8.5 * o[0])  # 1..9.5 Hz
         if math.floor(phase / (2 * math.pi)) > beat:  # a new beat: latch its shape
             beat = math.floor(phase / (2 * math.pi))
             shape = []
             for wing in (0, 1):  # right, left
-                flap_offset, feather_offset = flap * (o[3 + wing] - 0.5), feather * (o[7 + wing] - 0.5)
-                shape.append(((flap - abs(flap_offset)) * o[1 + wing], flap_offset,
-                              (feather - abs(feather_offset)) * o[5 + wing], feather_offset,
+                flap_amplitude, feather_amplitude = flap * o[1 + wing], feather * o[5 + wing]
+                shape.append((flap_amplitude, (flap - flap_amplitude) * (2 * o[3 + wing] - 1),
+                              feather_amplitude, (feather - feather_amplitude) * (2 * o[7 + wing] - 1),
                               2 * math.pi * (o[9 + wing] - 0.5)))
         flaps = [b + a * math.sin(phase) for a, b, _, _, _ in shape]
         feathers = [d + c * math.sin(phase + lead) for _, _, c, d, lead in shape]
@@ -175,8 +175,9 @@ def test_modulated_targets_stay_in_the_joints_ranges(modulated_flights):
     assert (worst <= limits).all()
     assert worst[0] == pytest.approx(A1, rel=1e-3) and worst[2] == pytest.approx(A2, rel=1e-3)
     parameters = controller.modulated_parameters(corners, A1, A2)
-    assert (np.abs(parameters[:, 2:4]) <= A1 / 2).all() and (np.abs(parameters[:, 6:8]) <= A2 / 2).all()
     assert (parameters[:, 0:2] + np.abs(parameters[:, 2:4]) <= A1).all()
+    assert (parameters[:, 4:6] + np.abs(parameters[:, 6:8]) <= A2).all()
+    assert {*parameters[:, 2].tolist()} == {-A1, 0.0, A1}  # wing held at either end, or a centred full stroke
     assert (np.abs(parameters[:, 8:10]) <= math.pi).all()
 
 
