@@ -12,7 +12,13 @@ start's transient left out):
   so the two are comparable),
 - the correlation of the left-right flap-amplitude difference (left − right) with the
   target's azimuth input (positive: target to the left): a wingbeat that steers by
-  its sensing correlates; a fixed pattern has no variance, and the correlation is NaN.
+  its sensing correlates; a fixed pattern has no variance, and the correlation is NaN;
+- the same two per beat (beat_std, beat_azimuth_correlation): each parameter averaged
+  over each whole wingbeat (H from one multiple of 2π to the next) first. The paper's
+  outputs also change within a beat, following the wing's own angle among the inputs;
+  that reshapes the stroke but is no beat-to-beat adaptation, and these leave it out.
+  For the modulated controller, whose shape is latched per beat, they differ from the
+  per-step numbers only by the frequency's changes within a beat.
 """
 
 import math
@@ -33,13 +39,17 @@ class Modulation:
     wingbeat_std: dict[str, float]  # per WINGBEAT_NAMES entry
     flap_difference_std: float  # of left − right flap amplitude, rad
     azimuth_correlation: float  # of left − right flap amplitude with the target azimuth; NaN if either is constant
+    beats: int  # whole wingbeats measured
+    beat_std: dict[str, float]  # per WINGBEAT_NAMES entry, of its means over each whole beat
+    beat_flap_difference_std: float  # of the beat means of left − right flap amplitude
+    beat_azimuth_correlation: float  # of the beat means of left − right flap amplitude and of the azimuth
 
     def summary(self) -> str:
         w = self.wingbeat_std
         return (f"over {self.steps} steps: std frequency {w['frequency']:.3g} Hz, flap amplitude "
                 f"R {w['right_flap_amplitude']:.3g} / L {w['left_flap_amplitude']:.3g} rad, "
                 f"L−R {self.flap_difference_std:.3g} rad, correlation of L−R with azimuth "
-                f"{self.azimuth_correlation:.2f}")
+                f"{self.azimuth_correlation:.2f} (per beat, {self.beats} beats: {self.beat_azimuth_correlation:.2f})")
 
 
 def measure(evaluation, control_step: float, creature: int = 0, settle: float = SETTLE) -> Modulation:
@@ -55,9 +65,15 @@ def measure(evaluation, control_step: float, creature: int = 0, settle: float = 
     names = list(WINGBEAT_NAMES)
     difference = (wingbeat[:, names.index("left_flap_amplitude")]
                   - wingbeat[:, names.index("right_flap_amplitude")])
+    beat = np.floor(trace["phase"][flown, creature] / (2 * math.pi))
+    whole = np.unique(beat)[1:-1]  # the first and last beat measured may be cut
+    columns = np.column_stack([wingbeat, difference, azimuth])
+    means = np.array([columns[beat == b].mean(axis=0) for b in whole]).reshape(len(whole), columns.shape[1])
     return Modulation(len(outputs), tuple(_std(column) for column in outputs.T),
                       {name: _std(column) for name, column in zip(WINGBEAT_NAMES, wingbeat.T)},
-                      _std(difference), _correlation(difference, azimuth))
+                      _std(difference), _correlation(difference, azimuth), len(whole),
+                      {name: _std(column) for name, column in zip(WINGBEAT_NAMES, means.T)},
+                      _std(means[:, -2]), _correlation(means[:, -2], means[:, -1]))
 
 
 def _std(values: np.ndarray) -> float:

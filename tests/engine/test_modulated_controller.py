@@ -238,6 +238,8 @@ def test_a_fixed_pattern_measures_as_unmodulated(spec):
     assert measured.steps == 60  # 2 s, the first one left out
     assert max(measured.output_std) == 0 and max(measured.wingbeat_std.values()) == 0
     assert measured.flap_difference_std == 0 and math.isnan(measured.azimuth_correlation)
+    # o0 = 0.5 rad a step: H goes from 30.5 to 60 rad over the steps measured, beats 4 to 9
+    assert measured.beats == 4 and max(measured.beat_std.values()) < 1e-15
     flight = settings.replace("flight", controller="modulated").flight
     modulated = FlightSimulator(spec, flight, 1, threads=1).evaluate(
         constant_genome([0.5] * 11, "modulated"), trace=True)
@@ -250,7 +252,8 @@ def test_the_measure_by_hand():
     wingbeat, inputs = rng.normal(size=(150, 2, 13)), rng.normal(size=(150, 2, 9))
     names = list(controller.WINGBEAT_NAMES)
     inputs[:, 1, 1] = wingbeat[:, 1, names.index("left_flap_amplitude")] - wingbeat[:, 1, names.index("right_flap_amplitude")]
-    flown = SimpleNamespace(trace={"outputs": outputs, "wingbeat": wingbeat, "inputs": inputs},
+    phase = np.cumsum(np.full((150, 2), 2 * math.pi / 10), axis=0) + 0.1  # ten steps a beat
+    flown = SimpleNamespace(trace={"outputs": outputs, "wingbeat": wingbeat, "inputs": inputs, "phase": phase},
                             steps=np.array([steps, 100]))
     first = modulation.measure(flown, 1 / 60, creature=0)
     assert first.steps == 90
@@ -259,6 +262,15 @@ def test_the_measure_by_hand():
     difference = wingbeat[60:, 0, 2] - wingbeat[60:, 0, 1]
     assert first.flap_difference_std == pytest.approx(difference.std())
     assert first.azimuth_correlation == pytest.approx(np.corrcoef(difference, inputs[60:, 0, 1])[0, 1], rel=1e-12)
+    # Steps 60..149 are beats 6 (steps 59..68: cut at the start) to 15 (steps 149..158: cut at
+    # the end): the eight whole beats 7..14 are steps 69..148, ten a beat.
+    assert first.beats == 8
+    beat_means = wingbeat[69:149, 0].reshape(8, 10, 13).mean(axis=1)
+    assert first.beat_std["frequency"] == pytest.approx(beat_means[:, 0].std(), rel=1e-12)
+    assert first.beat_flap_difference_std == pytest.approx((beat_means[:, 2] - beat_means[:, 1]).std(), rel=1e-9)
+    azimuth_means = inputs[69:149, 0, 1].reshape(8, 10).mean(axis=1)
+    assert first.beat_azimuth_correlation == pytest.approx(
+        np.corrcoef(beat_means[:, 2] - beat_means[:, 1], azimuth_means)[0, 1], rel=1e-9)
     second = modulation.measure(flown, 1 / 60, creature=1)  # fell after 100 steps: only those count
     assert second.steps == 40 and second.azimuth_correlation == pytest.approx(1.0, rel=1e-12)
     with pytest.raises(ValueError, match="no trace"):

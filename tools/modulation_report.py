@@ -1,0 +1,82 @@
+"""How much each run's champion modulates its wingbeat, as Markdown tables.
+
+    .venv/bin/python tools/modulation_report.py RUN_DIR [RUN_DIR ...] [--threads 1]
+
+For each finished run directory (written by `python -m flap_addon evolve`): the
+champion's fitness and generation, the first generation whose champion stayed
+airborne the whole flight (history.csv's champion_airborne), the champion's closest
+approach and the run's (any creature flown), then the champion flown again alone
+(flap_addon.replay, which must give the recorded fitness) and measured by
+flap_addon.modulation: the standard deviation of its wingbeat parameters after the
+first second, and the correlation of its left − right flap amplitude with the target
+azimuth, each per control step and per whole wingbeat (beat means). A second table
+gives every wingbeat parameter's standard deviation, per step and per beat.
+"""
+
+import argparse
+import csv
+import math
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from flap_addon import modulation, replay  # noqa: E402  (needs the root on sys.path)
+from flap_addon.controller import WINGBEAT_NAMES  # noqa: E402
+from flap_addon.presets import Settings  # noqa: E402
+
+
+def run_row(directory: Path, threads: int) -> tuple[list[str], list[str]]:
+    with open(directory / "history.csv", newline="", encoding="utf-8") as stream:
+        history = list(csv.DictReader(stream))
+    airborne = next((row["generation"] for row in history if row["champion_airborne"] == "1"), "never")
+    run_closest = min(float(row["closest"]) for row in history)
+    record, flown = replay.replay(directory, threads=threads)
+    settings = Settings.from_dict(record["settings"])
+    if float(flown.fitness[0]) != record["fitness"]:
+        raise SystemExit(f"{directory}: the champion replays to {float(flown.fitness[0])!r}, "
+                         f"not its recorded {record['fitness']!r}")
+    measured = modulation.measure(flown, settings.flight.control_step)
+    w, b = measured.wingbeat_std, measured.beat_std
+
+    def pair(name: str) -> str:  # per step | per beat
+        return f"{w[name]:.3g} \\| {b[name]:.3g}"
+
+    summary = [directory.name, settings.flight.controller, f"{record['fitness']:.1f}", str(record["generation"]),
+               airborne, f"{flown.closest[0]:.2f}", f"{run_closest:.2f}",
+               f"{flown.steps[0] * settings.flight.control_step:.1f}", str(measured.beats), pair("frequency"),
+               pair("right_flap_amplitude"), pair("left_flap_amplitude"),
+               f"{measured.flap_difference_std:.3g} \\| {measured.beat_flap_difference_std:.3g}",
+               f"{_signed(measured.azimuth_correlation)} \\| {_signed(measured.beat_azimuth_correlation)}"]
+    detail = [directory.name, settings.flight.controller] + [pair(name) for name in WINGBEAT_NAMES]
+    return summary, detail
+
+
+def _signed(value: float) -> str:
+    return "n/a" if math.isnan(value) else f"{value:+.2f}"
+
+
+def table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    return "\n".join(lines + ["| " + " | ".join(row) + " |" for row in rows])
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", type=Path, nargs="+", help="run directories")
+    parser.add_argument("--threads", type=int, default=1, help="simulation threads for the replays")
+    args = parser.parse_args(argv)
+    rows = [run_row(directory, args.threads) for directory in args.runs]
+    print("Standard deviations after the first second, per control step \\| per wingbeat (beat means).\n")
+    print(table(["run", "controller", "best fitness", "champion from gen", "champion airborne 20 s from gen",
+                 "champion closest m", "run closest m", "champion flew s", "beats", "std frequency Hz",
+                 "std R flap amplitude rad", "std L flap amplitude rad", "std L−R flap amplitude rad",
+                 "corr(L−R amplitude, azimuth)"], [row[0] for row in rows]))
+    print()
+    print(table(["run", "controller"] + list(WINGBEAT_NAMES), [row[1] for row in rows]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
