@@ -14,10 +14,13 @@
 Every flight reports its fitness, whether it stayed airborne the whole duration (head
 above the floor, 10 m, for all 20 s under the paper's settings), its closest approach to
 the target and whether that came within `REACH` (3 m). The recorded flight under the run's
-own drag rule is also measured: wingbeat frequency, body roll and pitch ranges, time above
-the floor. From history.csv come the generations (and wall seconds) to the first best
-fitness of `FITNESS_MILESTONE` (6,700) and to the first generation in which a creature
-came within 3 m while the champion stayed airborne (see `milestones`).
+own drag rule is also kept (`RecordedFlight`, for figures) and measured: wingbeat frequency,
+body roll and pitch ranges and the share of time upside down (from the torso's pose after
+every physics substep: a light torso under unlimited motors turns tens of degrees in one
+control step, too fast for roll sampled at 60 Hz to be unwrapped), time above the floor.
+From history.csv come the generations (and wall seconds) to the first best fitness of
+`FITNESS_MILESTONE` (6,700) and to the first generation in which a creature came within
+3 m while the champion stayed airborne (see `milestones`).
 """
 
 import csv
@@ -60,12 +63,44 @@ class Flight:
 
 
 @dataclass(frozen=True)
+class RecordedFlight:
+    """One creature's flight, cut to what it flew above the floor: per control step (`time`
+    from the end of the first, `head` position, wing `target_angles` and `angles` in
+    radians, TARGET_NAMES order) and per physics substep (`body_time` from 0, the torso's
+    `body_orientation`, w x y z, its `roll`, unwrapped, and `pitch`, degrees)."""
+
+    time: np.ndarray
+    head: np.ndarray
+    target_angles: np.ndarray
+    angles: np.ndarray
+    body_time: np.ndarray
+    body_orientation: np.ndarray
+    roll: np.ndarray
+    pitch: np.ndarray
+
+    @classmethod
+    def of(cls, evaluation: Evaluation, index: int) -> "RecordedFlight":
+        """Creature `index` of an evaluation flown with trace and poses (a batch's series go on
+        for its longest flight, the others repeating their last values: those are cut)."""
+        steps = max(int(evaluation.steps[index]), 1)
+        trace = {name: values[:steps, index] for name, values in evaluation.trace.items()}
+        poses = evaluation.poses
+        samples = int(poses.samples[index])
+        orientation = poses.orientation[:samples, index, poses.bodies.index("body")]
+        return cls(trace["time"], trace["head"], trace["target_angles"], trace["angles"],
+                   poses.time[:samples], orientation, *roll_pitch(orientation))
+
+
+@dataclass(frozen=True)
 class FlightMeasures:
     """The shape of one flight, from its trace (the rows flown above the floor)."""
 
     wingbeat_hz: float  # right wing's flapping cycles per second; nan if it did not cycle twice
-    roll_range: tuple[float, float]  # degrees, min and max; unwrapped, so a full turn shows as 360
+    # Degrees, min and max; unwrapped, so whole turns add 360 each. Near pitch ±90 roll is ill
+    # defined (a small turn can swing it by up to 180 in one substep): read it as turns, roughly.
+    roll_range: tuple[float, float]
     pitch_range: tuple[float, float]  # degrees, min and max (nose up positive)
+    inverted: float  # share of the flight's substeps with the torso's up axis pointing down
     time_above_floor: float  # s until the head first came down to the floor (the duration if never)
 
 
@@ -94,6 +129,7 @@ class Robustness:
     measures: FlightMeasures | None = None  # of the recorded flight under the run's drag
     to_fitness: Milestone | None = None  # best fitness >= FITNESS_MILESTONE first
     to_reach: Milestone | None = None  # a creature within REACH m while the champion stays up
+    recorded_flight: RecordedFlight | None = field(default=None, repr=False, compare=False)  # not serialised
 
     def flight(self, condition: str, drag: str) -> list[Flight]:
         return [f for f in self.flights if f.condition == condition and f.drag == drag]
@@ -109,6 +145,7 @@ class Robustness:
     def to_dict(self) -> dict:
         """Plain JSON values: non-finite numbers (a failed flight, no wingbeat) become None."""
         values = asdict(self)
+        del values["recorded_flight"]
         for flight, record in zip(self.flights, values["flights"]):
             record["reached"] = flight.reached
         values["robust"] = {drag: list(self.robust_count(drag)) for drag in DRAG_RULES}
@@ -147,7 +184,7 @@ def assess_champion(champion: dict, spec: CreatureSpec, settings: Settings, hist
         simulator = FlightSimulator(spec, flight, capacity=len(trained) + len(perturbed), threads=threads)
         flown = np.concatenate([trained, perturbed])
         evaluation = simulator.evaluate(np.repeat(genome[None], len(flown), axis=0), trace=drag == own,
-                                        starts=flown)
+                                        poses=drag == own, starts=flown)
         for index in [0, *range(len(trained), len(flown))]:
             result.flights.append(Flight("recorded" if index == 0 else "perturbed", drag,
                                          flown[index].tolist(), float(evaluation.fitness[index]),
@@ -157,7 +194,8 @@ def assess_champion(champion: dict, spec: CreatureSpec, settings: Settings, hist
             aggregate = TrialsEvaluation.of(_first(evaluation, len(trained)), len(trained),
                                             settings.evolution.trial_fitness)
             result.reproduced = bool(aggregate.fitness[0] == result.recorded_fitness)
-            result.measures = measure(creature_trace(evaluation, 0), flight.control_step)
+            result.recorded_flight = RecordedFlight.of(evaluation, 0)
+            result.measures = measure(result.recorded_flight, flight.control_step)
     result.to_fitness, result.to_reach = milestones(history)
     return result
 
@@ -170,16 +208,10 @@ def perturbed_starts(count: int, seed: int, position_jitter: float = POSITION_JI
     return rng.uniform(-1.0, 1.0, (count, 6)) * jitter
 
 
-def creature_trace(evaluation: Evaluation, index: int) -> dict:
-    """One creature's trace, cut to the rows it flew above the floor (a batch's trace goes on
-    for the longest flight, the others repeating their last values)."""
-    rows = max(int(evaluation.steps[index]), 1)
-    return {name: values[:rows, index] for name, values in evaluation.trace.items()}
-
-
-def roll_pitch(trace: dict) -> tuple[np.ndarray, np.ndarray]:
-    """The torso's roll (unwrapped: continuous through ±180) and pitch over a trace, degrees."""
-    roll, pitch, _ = _euler(np.asarray(trace["orientation"]))
+def roll_pitch(quaternions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Roll (unwrapped: continuous through ±180, so samples must be under half a turn apart)
+    and pitch, degrees, of a series of torso orientations (w x y z)."""
+    roll, pitch, _ = _euler(np.asarray(quaternions))
     return np.degrees(np.unwrap(np.radians(roll))), pitch
 
 
@@ -203,12 +235,14 @@ def wingbeat_frequency(time: np.ndarray, angle: np.ndarray) -> float:
     return (len(crossings) - 1) / (crossings[-1] - crossings[0])
 
 
-def measure(trace: dict, control_step: float) -> FlightMeasures:
-    """Wingbeat, roll and pitch ranges and time above the floor of one creature's trace."""
-    roll, pitch = roll_pitch(trace)
-    return FlightMeasures(wingbeat_frequency(trace["time"], trace["angles"][:, 0]),
+def measure(flight: RecordedFlight, control_step: float) -> FlightMeasures:
+    """Wingbeat, roll and pitch ranges, time upside down and above the floor of one flight."""
+    roll, pitch = flight.roll, flight.pitch
+    _, x, y, _ = flight.body_orientation.T
+    up_z = 1.0 - 2.0 * (x * x + y * y)  # the torso's z axis, world z component
+    return FlightMeasures(wingbeat_frequency(flight.time, flight.angles[:, 0]),
                           (float(roll.min()), float(roll.max())), (float(pitch.min()), float(pitch.max())),
-                          len(trace["time"]) * control_step)
+                          float(np.mean(up_z < 0.0)), len(flight.time) * control_step)
 
 
 def read_history(path) -> list[dict]:
@@ -263,7 +297,7 @@ def describe(result: Robustness) -> str:
         m = result.measures
         lines.append(f"recorded flight: wingbeat {m.wingbeat_hz:.2f} Hz, roll {m.roll_range[0]:.0f} to "
                      f"{m.roll_range[1]:.0f} deg, pitch {m.pitch_range[0]:.0f} to {m.pitch_range[1]:.0f} deg, "
-                     f"{m.time_above_floor:.2f} s above the floor")
+                     f"upside down {m.inverted:.0%} of the time, {m.time_above_floor:.2f} s above the floor")
     lines.append(f"to best fitness {FITNESS_MILESTONE:,.0f}: {format_milestone(result.to_fitness)}; "
                  f"to a creature within {REACH:g} m, champion airborne: {format_milestone(result.to_reach)}")
     return "\n".join(lines)

@@ -7,8 +7,8 @@
 Each `--runs` item is a group, LABEL=DIR[,DIR...] (one run directory per seed, written
 by `python -m flap_addon evolve`). Every run is read from a snapshot of its
 champion.json, creature.npz and history.csv (a run still evolving replaces them each
-generation), its champion assessed by `flap_addon.robustness` and flown again by
-`flap_addon.replay`. Into OUT, per run NAME (LABEL-sSEED):
+generation) and its champion assessed by `flap_addon.robustness`, whose recorded flight
+the figures show. Into OUT, per run NAME (LABEL-sSEED):
 
 - NAME-fitness.svg: best, mean and worst fitness per generation (the study's Fig. 2),
   log y when every value is positive, else linear (the title says which), with the
@@ -26,6 +26,7 @@ file only draws and writes.
 """
 
 import argparse
+import json
 import shlex
 import shutil
 import sys
@@ -40,7 +41,6 @@ sys.path.insert(0, str(ROOT))
 
 from flap_addon import robustness  # noqa: E402  (needs the root on sys.path)
 from flap_addon.flight import DRAG_RULES  # noqa: E402
-from flap_addon.replay import replay  # noqa: E402
 from tools.svg_plot import COLOURS, Chart  # noqa: E402
 
 RUN_FILES = ("champion.json", "creature.npz", "history.csv")
@@ -57,7 +57,7 @@ class Run:
     settings: dict
     history: list[dict]
     result: robustness.Robustness
-    trace: dict  # the recorded flight's, one creature (robustness.creature_trace)
+    flight: robustness.RecordedFlight  # the champion's, from its own start under its own drag rule
 
 
 def main(argv=None) -> int:
@@ -100,21 +100,20 @@ def _group(item: str) -> tuple[str, list[Path]]:
 
 
 def read_run(group: str, directory: Path, starts: int, seed: int, threads: int, taken: set) -> Run:
-    """Snapshot a run directory's files, assess its champion and fly it again for its trace."""
+    """Snapshot a run directory's files and assess its champion."""
     with tempfile.TemporaryDirectory(prefix="flap-reproduction-") as snapshot:
         for name in RUN_FILES:
             if (directory / name).is_file():
                 shutil.copy2(directory / name, snapshot)
         result = robustness.assess(snapshot, starts=starts, seed=seed, threads=threads)
-        champion, evaluation = replay(snapshot, threads=threads)
         history = robustness.read_history(Path(snapshot) / "history.csv")
+        settings = json.loads((Path(snapshot) / "champion.json").read_text(encoding="utf-8"))["settings"]
     result.run = str(directory)
     name = f"{group}-s{result.seed}"
     while name in taken:
         name += "'"
     taken.add(name)
-    return Run(group, _safe(name), directory, champion["settings"], history, result,
-               robustness.creature_trace(evaluation, 0))
+    return Run(group, _safe(name), directory, settings, history, result, result.recorded_flight)
 
 
 def _safe(name: str) -> str:
@@ -148,20 +147,20 @@ def fitness_chart(run: Run) -> Chart:
 
 def angle_chart(run: Run, first: int, kind: str, seconds: float) -> Chart:
     """Target (dashed) and actual angles of both wings, degrees, over the first seconds."""
-    time = run.trace["time"]
+    time = run.flight.time
     shown = time <= seconds + 1e-9
     chart = Chart(f"{run.name}: {kind} angles, first {seconds:g} s", "time (s)", f"{kind} angle (deg)")
     for column, side, colour in ((first, "right", RIGHT), (first + 1, "left", LEFT)):
-        chart.add(f"{side} target", time[shown], np.degrees(run.trace["target_angles"][shown, column]),
+        chart.add(f"{side} target", time[shown], np.degrees(run.flight.target_angles[shown, column]),
                   colour=colour, dash=True)
-        chart.add(f"{side} actual", time[shown], np.degrees(run.trace["angles"][shown, column]), colour=colour)
+        chart.add(f"{side} actual", time[shown], np.degrees(run.flight.angles[shown, column]), colour=colour)
     return chart
 
 
 def path_chart(run: Run, axis: int, view: str) -> Chart:
     """The head's path seen from above (axis 1: y) or the side (axis 2: z), equal axes."""
     flight = run.settings["flight"]
-    head, start, target = run.trace["head"], flight["start"], flight["target"]
+    head, start, target = run.flight.head, flight["start"], flight["target"]
     names = "xyz"
     chart = Chart(f"{run.name}: flight path, {view}", "x (m)", f"{names[axis]} (m)", equal_axes=True)
     chart.add("head", head[:, 0], head[:, axis], colour=COLOURS[0])
@@ -173,12 +172,12 @@ def path_chart(run: Run, axis: int, view: str) -> Chart:
 
 
 def roll_chart(runs: list[Run], groups: list[str]) -> Chart:
-    """Every champion's body roll over its flight, one colour per group."""
+    """Every champion's body roll over its flight (every physics substep), one colour per group."""
     chart = Chart(f"Body roll, {settings_difference(runs, groups)}", "time (s)", "roll (deg, unwrapped)")
     for index, group in enumerate(groups):
         for number, run in enumerate(r for r in runs if r.group == group):
-            roll, _ = robustness.roll_pitch(run.trace)
-            chart.add(group if number == 0 else "", run.trace["time"], roll, colour=COLOURS[index % len(COLOURS)])
+            chart.add(group if number == 0 else "", run.flight.body_time, run.flight.roll,
+                      colour=COLOURS[index % len(COLOURS)])
     return chart
 
 
@@ -203,7 +202,9 @@ def tables_markdown(runs: list[Run], groups: list[str], figures: list[Path], com
              "each drag rule; * marks the run's own rule.",
              "- *airborne*, *closest*: the champion's recorded flight (its own start and drag rule).",
              "- *wingbeat*: upward mean crossings of the right flapping angle per second; *roll* "
-             "(unwrapped) and *pitch*: the torso's min to max over the recorded flight, degrees.",
+             "(unwrapped, so whole turns add 360 each; ill defined near pitch ±90, read it as turns, roughly) "
+             "and *pitch*: the torso's min to max over the recorded flight, degrees, every physics substep; "
+             "*inverted*: the share of that flight with the torso's up axis pointing down.",
              f"- *to {robustness.FITNESS_MILESTONE:,.0f}*: the first generation (numbered from 0) whose best "
              "fitness reached it, with the wall time of the generations up to it.",
              f"- *to d < {reach}*: the first generation in which a creature flown came within {reach} while the "
@@ -212,9 +213,9 @@ def tables_markdown(runs: list[Run], groups: list[str], figures: list[Path], com
         lines += [f"## {group}", "",
                   "| run | seed | generations | wall time | best fitness | airborne | closest (m) | "
                   + " | ".join(f"robust, {drag}" for drag in DRAG_RULES)
-                  + f" | wingbeat (Hz) | roll (deg) | pitch (deg) | to {robustness.FITNESS_MILESTONE:,.0f} "
-                  f"| to d < {reach} |",
-                  "|---|--:|--:|--:|--:|:-:|--:|" + "--:|" * len(DRAG_RULES) + "--:|--:|--:|--:|--:|"]
+                  + " | wingbeat (Hz) | roll (deg) | pitch (deg) | inverted "
+                  f"| to {robustness.FITNESS_MILESTONE:,.0f} | to d < {reach} |",
+                  "|---|--:|--:|--:|--:|:-:|--:|" + "--:|" * len(DRAG_RULES) + "--:|--:|--:|--:|--:|--:|"]
         lines += [_row(run) for run in runs if run.group == group]
         lines.append("")
     lines += ["## Figures", ""] + [f"- [{path.name}]({path.name})" for path in figures] + [""]
@@ -232,8 +233,8 @@ def _row(run: Run) -> str:
     cells = [run.name, result.seed, result.generations, _duration(result.wall_seconds),
              f"{result.recorded_fitness:,.0f}", "yes" if recorded.airborne else "no", f"{recorded.closest:.2f}",
              *robust, f"{m.wingbeat_hz:.2f}", f"{m.roll_range[0]:.0f} to {m.roll_range[1]:.0f}",
-             f"{m.pitch_range[0]:.0f} to {m.pitch_range[1]:.0f}", _milestone(result.to_fitness),
-             _milestone(result.to_reach)]
+             f"{m.pitch_range[0]:.0f} to {m.pitch_range[1]:.0f}", f"{m.inverted:.0%}",
+             _milestone(result.to_fitness), _milestone(result.to_reach)]
     return "| " + " | ".join(str(cell) for cell in cells) + " |"
 
 

@@ -94,13 +94,13 @@ def test_the_result_is_plain_json(assessed):
     values = json.loads(assessed.to_json())
     assert len(values["flights"]) == 8 and values["robust"]["held"][1] == 3
     assert values["flights"][0]["reached"] == assessed.flights[0].reached
-    assert set(values["measures"]) == {"wingbeat_hz", "roll_range", "pitch_range", "time_above_floor"}
+    assert set(values["measures"]) == {"wingbeat_hz", "roll_range", "pitch_range", "inverted", "time_above_floor"}
 
 
 def test_not_finite_numbers_become_null():
     flight = robustness.Flight("recorded", "held", [0.0] * 6, -math.inf, False, math.inf, True)
     result = robustness.Robustness("r", 1, 0, 0.0, 0, 1.0, False, "held", 0, [flight],
-                                   robustness.FlightMeasures(math.nan, (0.0, 1.0), (0.0, 1.0), 0.5))
+                                   robustness.FlightMeasures(math.nan, (0.0, 1.0), (0.0, 1.0), 0.0, 0.5))
     values = json.loads(result.to_json())
     assert values["flights"][0]["fitness"] is None and values["flights"][0]["closest"] is None
     assert values["measures"]["wingbeat_hz"] is None and values["to_fitness"] is None
@@ -131,8 +131,15 @@ def test_no_wingbeat_without_two_cycles():
 def test_roll_is_unwrapped_through_a_whole_turn():
     angle = np.linspace(0.0, 3 * np.pi, 200)  # a turn and a half about the forward (x) axis
     quaternions = np.column_stack([np.cos(angle / 2), np.sin(angle / 2), np.zeros(200), np.zeros(200)])
-    roll, pitch = robustness.roll_pitch({"orientation": quaternions})
+    roll, pitch = robustness.roll_pitch(quaternions)
     assert roll == pytest.approx(np.degrees(angle), abs=1e-9) and np.abs(pitch).max() < 1e-9
+    time = np.arange(1, 51) / 60.0
+    flight = robustness.RecordedFlight(time, np.zeros((50, 3)), np.zeros((50, 4)), np.zeros((50, 4)),
+                                       np.arange(200) / 240.0, quaternions, roll, pitch)
+    measures = robustness.measure(flight, 1 / 60)
+    assert measures.roll_range == pytest.approx((0.0, 540.0))
+    assert measures.time_above_floor == pytest.approx(50 / 60)
+    assert measures.inverted == pytest.approx(0.5, abs=0.01)  # from 1/4 to 3/4 of a turn, and past 5/4
 
 
 def history(best, closest, airborne, seconds=2.0):
@@ -149,3 +156,14 @@ def test_milestones_from_a_synthetic_history():
     assert robustness.milestones([]) == (None, None)
     without_column = [{k: v for k, v in row.items() if k != "champion_airborne"} for row in rows]
     assert robustness.milestones(without_column)[1] is None
+
+
+def test_the_recorded_flight_has_the_torso_every_substep(run_directory, assessed):
+    flight, (_, replayed) = assessed.recorded_flight, replay(run_directory)
+    steps = len(flight.time)
+    assert len(flight.body_time) == 4 * steps + 1 and flight.body_time[4] == pytest.approx(flight.time[0])
+    assert np.array_equal(flight.head, replayed.trace["head"][:steps, 0])
+    assert flight.roll[0] == pytest.approx(0.0, abs=1e-9)  # the start is level
+    roll, pitch = robustness.roll_pitch(replayed.trace["orientation"][:steps, 0])
+    assert np.allclose(np.mod(flight.roll[4::4] - roll + 180, 360) - 180, 0.0, atol=1e-9)
+    assert np.allclose(flight.pitch[4::4], pitch, atol=1e-9)
