@@ -123,6 +123,8 @@ class Robustness:
     champion_generation: int
     recorded_fitness: float  # champion.json's
     reproduced: bool  # the run's own start(s) and drag gave exactly recorded_fitness
+    training_starts: int  # starts the run scored each genome over (1: the plain start alone)
+    trial_fitness: str  # how it combined them ("mean" or "min")
     drag: str  # the run's own drag rule
     perturbation_seed: int
     flights: list[Flight] = field(default_factory=list)
@@ -176,7 +178,8 @@ def assess_champion(champion: dict, spec: CreatureSpec, settings: Settings, hist
     result = Robustness(run=name, seed=int(champion.get("seed", 0)), generations=len(history),
                         wall_seconds=float(sum(row["seconds"] for row in history)),
                         champion_generation=int(champion["generation"]),
-                        recorded_fitness=float(champion["fitness"]), reproduced=False, drag=own,
+                        recorded_fitness=float(champion["fitness"]), reproduced=False,
+                        training_starts=len(trained), trial_fitness=settings.evolution.trial_fitness, drag=own,
                         perturbation_seed=seed)
     genome = np.asarray(champion["genome"], float)
     for drag in (own, *(rule for rule in DRAG_RULES if rule != own)):
@@ -276,10 +279,11 @@ def milestones(history: list[dict], fitness: float = FITNESS_MILESTONE,
 def describe(result: Robustness) -> str:
     """A short readable table of `result`: a row per drag rule and start kind (for the
     perturbed starts, counts of n and the medians of fitness and closest approach)."""
+    trained = "" if result.training_starts == 1 else f"{result.trial_fitness} of {result.training_starts} starts, "
     lines = [f"{result.run}: seed {result.seed}, {result.generations} generations "
              f"({result.wall_seconds / 60:.1f} min), champion of generation {result.champion_generation}, "
-             f"fitness {result.recorded_fitness:.1f} "
-             f"({'reproduced exactly' if result.reproduced else 'NOT reproduced'}), drag '{result.drag}'",
+             f"fitness {result.recorded_fitness:.1f} ({trained}"
+             f"{'reproduced exactly' if result.reproduced else 'NOT reproduced'}), drag '{result.drag}'",
              f"  {'flights':<22} {'fitness':>10} {'airborne':>9} {'closest m':>10} {'< 3 m':>6} {'both':>6}"]
     for drag in (result.drag, *(rule for rule in DRAG_RULES if rule != result.drag)):
         for condition in ("recorded", "perturbed"):

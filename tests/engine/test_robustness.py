@@ -50,6 +50,7 @@ def test_a_run_trained_on_several_starts_is_reproduced_by_their_aggregate(tmp_pa
     directory = evolved(tmp_path, spec, settings, generations=1)
     result = robustness.assess(directory, starts=0)
     assert result.reproduced and result.recorded().fitness >= result.recorded_fitness
+    assert result.training_starts == 2 and "min of 2 starts, reproduced exactly" in robustness.describe(result)
     assert [f.condition for f in result.flights] == ["recorded", "recorded"]
 
 
@@ -99,7 +100,7 @@ def test_the_result_is_plain_json(assessed):
 
 def test_not_finite_numbers_become_null():
     flight = robustness.Flight("recorded", "held", [0.0] * 6, -math.inf, False, math.inf, True)
-    result = robustness.Robustness("r", 1, 0, 0.0, 0, 1.0, False, "held", 0, [flight],
+    result = robustness.Robustness("r", 1, 0, 0.0, 0, 1.0, False, 1, "mean", "held", 0, [flight],
                                    robustness.FlightMeasures(math.nan, (0.0, 1.0), (0.0, 1.0), 0.0, 0.5))
     values = json.loads(result.to_json())
     assert values["flights"][0]["fitness"] is None and values["flights"][0]["closest"] is None
