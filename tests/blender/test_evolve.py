@@ -196,3 +196,12 @@ def test_an_undo_during_the_run_is_repaired_at_once(creature, no_live_run):
     text = bpy.data.texts.get(live.text_name)
     assert text is not None and run_record.loads(text.as_string())["generation"] == live.generation
     assert bpy.data.objects["FlapCreatureRig"].flap_run == text
+
+
+def test_preview_champion_during_a_run_keys_the_best_so_far(creature, no_live_run):
+    bpy.context.scene.flap.generations = 1000
+    bpy.ops.flap.evolve(mode="CHILD_PROCESS")
+    _wait_for_generations(1)
+    assert bpy.ops.flap.bake(preview=True) == {"FINISHED"}
+    assert creature.animation_data.action.name == "Flap Preview (FlapCreatureRig)"
+    assert session.current() is not None  # the run goes on
