@@ -9,7 +9,9 @@ start's transient left out):
   things in the two controllers),
 - the standard deviation of each wingbeat parameter in physical units
   (controller.WINGBEAT_NAMES: Hz and radians, the same meaning for both controllers,
-  so the two are comparable),
+  so the two are comparable); for the phases (lags and leads) the circular standard
+  deviation sqrt(−2·ln R), R the length of the mean of exp(iφ), since a lead of π and
+  one of −π are the same,
 - the correlation of the left-right flap-amplitude difference (left − right) with the
   target's azimuth input (positive: target to the left): a wingbeat that steers by
   its sensing correlates; a fixed pattern has no variance, and the correlation is NaN;
@@ -30,6 +32,7 @@ from .controller import WINGBEAT_NAMES
 
 SETTLE = 1.0  # s left out at the start
 AZIMUTH = 1  # the target azimuth's column among the network inputs (controller.INPUT_NAMES)
+PHASES = frozenset(name for name in WINGBEAT_NAMES if name.endswith(("_lag", "_lead")))
 
 
 @dataclass(frozen=True)
@@ -67,13 +70,29 @@ def measure(evaluation, control_step: float, creature: int = 0, settle: float = 
                   - wingbeat[:, names.index("right_flap_amplitude")])
     beat = np.floor(trace["phase"][flown, creature] / (2 * math.pi))
     whole = np.unique(beat)[1:-1]  # the first and last beat measured may be cut
+    names += ["difference", "azimuth"]
     columns = np.column_stack([wingbeat, difference, azimuth])
-    means = np.array([columns[beat == b].mean(axis=0) for b in whole]).reshape(len(whole), columns.shape[1])
+    means = np.array([[_mean(name, column[beat == b]) for name, column in zip(names, columns.T)]
+                      for b in whole]).reshape(len(whole), len(names))
     return Modulation(len(outputs), tuple(_std(column) for column in outputs.T),
-                      {name: _std(column) for name, column in zip(WINGBEAT_NAMES, wingbeat.T)},
+                      {name: _spread(name, column) for name, column in zip(WINGBEAT_NAMES, wingbeat.T)},
                       _std(difference), _correlation(difference, azimuth), len(whole),
-                      {name: _std(column) for name, column in zip(WINGBEAT_NAMES, means.T)},
+                      {name: _spread(name, column) for name, column in zip(WINGBEAT_NAMES, means.T)},
                       _std(means[:, -2]), _correlation(means[:, -2], means[:, -1]))
+
+
+def _mean(name: str, values: np.ndarray) -> float:
+    if name in PHASES:
+        return math.atan2(float(np.sin(values).mean()), float(np.cos(values).mean()))
+    return float(values.mean())
+
+
+def _spread(name: str, values: np.ndarray) -> float:
+    """The standard deviation of a wingbeat parameter, circular for a phase."""
+    if name not in PHASES or not len(values) or values.min() == values.max():
+        return _std(values)
+    length = math.hypot(float(np.sin(values).mean()), float(np.cos(values).mean()))
+    return math.sqrt(-2 * math.log(min(length, 1.0))) if length > 0 else math.inf
 
 
 def _std(values: np.ndarray) -> float:

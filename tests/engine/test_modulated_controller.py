@@ -258,7 +258,10 @@ def test_the_measure_by_hand():
     first = modulation.measure(flown, 1 / 60, creature=0)
     assert first.steps == 90
     np.testing.assert_allclose(first.output_std, outputs[60:, 0].std(axis=0), rtol=1e-12)
-    assert first.wingbeat_std["left_feather_lead"] == pytest.approx(wingbeat[60:, 0, 12].std())
+    lead = wingbeat[60:, 0, 12]  # a phase: its circular standard deviation
+    assert first.wingbeat_std["left_feather_lead"] == pytest.approx(
+        math.sqrt(-2 * math.log(abs(np.exp(1j * lead).mean()))), rel=1e-12)
+    assert first.wingbeat_std["left_feather_amplitude"] == pytest.approx(wingbeat[60:, 0, 8].std(), rel=1e-12)
     difference = wingbeat[60:, 0, 2] - wingbeat[60:, 0, 1]
     assert first.flap_difference_std == pytest.approx(difference.std())
     assert first.azimuth_correlation == pytest.approx(np.corrcoef(difference, inputs[60:, 0, 1])[0, 1], rel=1e-12)
@@ -271,6 +274,9 @@ def test_the_measure_by_hand():
     azimuth_means = inputs[69:149, 0, 1].reshape(8, 10).mean(axis=1)
     assert first.beat_azimuth_correlation == pytest.approx(
         np.corrcoef(beat_means[:, 2] - beat_means[:, 1], azimuth_means)[0, 1], rel=1e-9)
+    # A lead wavering about ±π (the same phase) spreads by its wavering, not by 2π.
+    wingbeat[:, 0, 11] = np.where(np.arange(150) % 2, math.pi - 0.1, -math.pi + 0.1)
+    assert modulation.measure(flown, 1 / 60).wingbeat_std["right_feather_lead"] == pytest.approx(0.1, rel=0.01)
     second = modulation.measure(flown, 1 / 60, creature=1)  # fell after 100 steps: only those count
     assert second.steps == 40 and second.azimuth_correlation == pytest.approx(1.0, rel=1e-12)
     with pytest.raises(ValueError, match="no trace"):
