@@ -24,11 +24,11 @@ from . import controller
 from .atomic import write_atomically
 from .build import build_creature
 from .errors import SettingError
-from .ga import FAILED, RealCodedGA
+from .ga import RealCodedGA
 from .paper_creature import paper_rig
 from .presets import Settings
-from .simulator import FlightSimulator
 from .spec import CreatureSpec
+from .trials import Trials
 
 CHECKPOINT_FORMAT = "flap-checkpoint"
 CHECKPOINT_VERSION = 1
@@ -73,38 +73,6 @@ class GenerationStats:
                 f"worst {self.worst:10.1f}  {self.seconds:6.2f} s  failures {self.failures}")
 
 
-def trial_starts(settings, seed: int) -> np.ndarray:
-    """(start_trials, 6) start perturbations of a run: none for the first, the rest drawn
-    once from the seed (their own stream: the GA's numbers are untouched)."""
-    starts = np.zeros((settings.start_trials, 6))
-    rng = np.random.default_rng([seed, 0x5747])
-    jitter = np.repeat([settings.start_position_jitter, settings.start_velocity_jitter], 3)
-    starts[1:] = rng.uniform(-1.0, 1.0, (settings.start_trials - 1, 6)) * jitter
-    return starts
-
-
-@dataclass(frozen=True)
-class TrialsEvaluation:
-    """Per genome over its trials: the aggregated fitness, failed if any trial failed,
-    airborne if every trial was, and the worst trial's closest approach."""
-
-    fitness: np.ndarray
-    failed: np.ndarray
-    airborne: np.ndarray
-    closest: np.ndarray
-
-    @classmethod
-    def of(cls, evaluation, trials: int, rule: str) -> "TrialsEvaluation":
-        def per_genome(values):
-            return np.asarray(values).reshape(-1, trials)
-
-        fitness = per_genome(evaluation.fitness)
-        failed = per_genome(evaluation.failed).any(axis=1)
-        scores = fitness.mean(axis=1) if rule == "mean" else fitness.min(axis=1)
-        return cls(np.where(failed, FAILED, scores), failed, per_genome(evaluation.airborne).all(axis=1),
-                   per_genome(evaluation.closest).max(axis=1))
-
-
 class EvolutionRun:
     """One seed's evolution in one directory."""
 
@@ -115,9 +83,7 @@ class EvolutionRun:
         self.ga = RealCodedGA(settings.evolution, genes, seed)
         self.history: list[GenerationStats] = []
         self.champion: dict | None = None
-        trials = settings.evolution.start_trials
-        self.starts = trial_starts(settings.evolution, seed)
-        self.simulator = FlightSimulator(spec, settings.flight, settings.evolution.population * trials, threads)
+        self.trials = Trials(spec, settings, seed, settings.evolution.population, threads)
 
     @classmethod
     def start(cls, directory, spec: CreatureSpec, settings: Settings, seed: int, threads: int = 0):
@@ -162,7 +128,7 @@ class EvolutionRun:
         """Evaluate one generation, breed the next, and save everything."""
         began = time.perf_counter()
         evaluated = np.flatnonzero(self.ga.pending())
-        evaluation = self._evaluate(self.ga.ask())
+        evaluation = self.trials.evaluate(self.ga.ask())
         generation = self.ga.generation
         genomes, fitness = self.ga.tell(evaluation.fitness)
         finite = fitness[np.isfinite(fitness)]
@@ -182,13 +148,6 @@ class EvolutionRun:
         self.history.append(stats)
         self.save()
         return stats
-
-    def _evaluate(self, genomes: np.ndarray) -> "TrialsEvaluation":
-        """Fly every genome from each of the run's starts; score each by its trials together."""
-        trials = len(self.starts)
-        evaluation = self.simulator.evaluate(np.repeat(genomes, trials, axis=0),
-                                             starts=None if trials == 1 else np.tile(self.starts, (len(genomes), 1)))
-        return TrialsEvaluation.of(evaluation, trials, self.settings.evolution.trial_fitness)
 
     def save(self) -> None:
         state = self.ga.state()

@@ -35,6 +35,8 @@ class EvolutionSettings:
     start_position_jitter: float = 0.01  # m, each axis uniform in ±this
     start_velocity_jitter: float = 0.1  # m/s, each axis uniform in ±this
     trial_fitness: str = "mean"  # "mean" or "min"
+    # Drag rules every trial start is flown under ("substep", "held"); empty: the flight's own.
+    trial_drags: tuple[str, ...] = ()
 
     def validate(self) -> None:
         require_whole(self, "population", minimum=2)
@@ -49,6 +51,10 @@ class EvolutionSettings:
         require_positive(self, "initial_range")
         require_whole(self, "start_trials")
         require_non_negative(self, "start_position_jitter", "start_velocity_jitter")
+        unknown = [rule for rule in self.trial_drags if rule not in ("substep", "held")]
+        if unknown or len(set(self.trial_drags)) != len(self.trial_drags):
+            raise SettingError(f"Setting 'trial_drags' must list distinct drag rules (substep, held), "
+                               f"not {list(self.trial_drags)}")
         if self.trial_fitness not in TRIAL_FITNESS:
             raise SettingError(f"Setting 'trial_fitness' must be one of {', '.join(TRIAL_FITNESS)}, "
                                f"not '{self.trial_fitness}'")

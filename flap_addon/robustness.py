@@ -7,7 +7,7 @@
   fitness in champion.json);
 - from `starts` perturbed starts (default 10): each axis of the start position offset
   uniform in ±1 cm and of the start velocity in ±0.1 m/s, from a Generator of its own
-  seeded by `seed` (a stream apart from `evolution.trial_starts`', so these are not the
+  seeded by `seed` (a stream apart from `trials.trial_starts`', so these are not the
   starts the run trained on);
 - both under the run's own drag rule and under the other one ("held" / "substep").
 
@@ -23,7 +23,6 @@ From history.csv come the generations (and wall seconds) to the first best fitne
 3 m while the champion stayed airborne (see `milestones`).
 """
 
-import csv
 import json
 import math
 from dataclasses import asdict, dataclass, field
@@ -31,12 +30,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .evolution import TrialsEvaluation, trial_starts
 from .flight import DRAG_RULES
 from .presets import Settings
 from .replay import _euler, load_champion
+from .run_record import read_history
 from .simulator import Evaluation, FlightSimulator
 from .spec import CreatureSpec
+from .trials import Trials
 
 REACH = 3.0  # m: "came to the target"
 FITNESS_MILESTONE = 6700.0  # the study's 10,000 over 30 s, on our 20 s scale (PAPER.md)
@@ -162,7 +162,7 @@ def assess(directory, starts: int = 10, seed: int = 0, threads: int = 1,
     """The champion of the run in `directory`, with its history's milestones."""
     directory = Path(directory)
     champion, spec = load_champion(directory)
-    history = read_history(directory / "history.csv") if (directory / "history.csv").is_file() else []
+    history = read_history(directory / "history.csv")
     return assess_champion(champion, spec, Settings.from_dict(champion["settings"]), history, starts, seed,
                            threads, position_jitter, velocity_jitter, name=str(directory))
 
@@ -172,31 +172,30 @@ def assess_champion(champion: dict, spec: CreatureSpec, settings: Settings, hist
                     position_jitter: float = POSITION_JITTER, velocity_jitter: float = VELOCITY_JITTER,
                     name: str = "") -> Robustness:
     """`assess` for a champion record (champion.json's form), its creature and settings."""
-    trained = trial_starts(settings.evolution, int(champion.get("seed", 0)))
+    seed_of_run = int(champion.get("seed", 0))
+    trained = Trials(spec, settings, seed_of_run, capacity=1, threads=threads)
     perturbed = perturbed_starts(starts, seed, position_jitter, velocity_jitter)
     own = settings.flight.drag
-    result = Robustness(run=name, seed=int(champion.get("seed", 0)), generations=len(history),
+    result = Robustness(run=name, seed=seed_of_run, generations=len(history),
                         wall_seconds=float(sum(row["seconds"] for row in history)),
                         champion_generation=int(champion["generation"]),
                         recorded_fitness=float(champion["fitness"]), reproduced=False,
-                        training_starts=len(trained), trial_fitness=settings.evolution.trial_fitness, drag=own,
-                        perturbation_seed=seed)
+                        training_starts=len(trained.starts) * len(trained.drags),
+                        trial_fitness=settings.evolution.trial_fitness, drag=own, perturbation_seed=seed)
     genome = np.asarray(champion["genome"], float)
+    result.reproduced = bool(trained.evaluate(genome[None]).fitness[0] == result.recorded_fitness)
     for drag in (own, *(rule for rule in DRAG_RULES if rule != own)):
         flight = settings.replace("flight", drag=drag).flight
-        simulator = FlightSimulator(spec, flight, capacity=len(trained) + len(perturbed), threads=threads)
-        flown = np.concatenate([trained, perturbed])
+        simulator = FlightSimulator(spec, flight, capacity=1 + len(perturbed), threads=threads)
+        flown = np.concatenate([np.zeros((1, 6)), perturbed])
         evaluation = simulator.evaluate(np.repeat(genome[None], len(flown), axis=0), trace=drag == own,
                                         poses=drag == own, starts=flown)
-        for index in [0, *range(len(trained), len(flown))]:
+        for index in range(len(flown)):
             result.flights.append(Flight("recorded" if index == 0 else "perturbed", drag,
                                          flown[index].tolist(), float(evaluation.fitness[index]),
                                          bool(evaluation.airborne[index]), float(evaluation.closest[index]),
                                          bool(evaluation.failed[index])))
         if drag == own:
-            aggregate = TrialsEvaluation.of(_first(evaluation, len(trained)), len(trained),
-                                            settings.evolution.trial_fitness)
-            result.reproduced = bool(aggregate.fitness[0] == result.recorded_fitness)
             result.recorded_flight = RecordedFlight.of(evaluation, 0)
             result.measures = measure(result.recorded_flight, flight.control_step)
     result.to_fitness, result.to_reach = milestones(history)
@@ -246,13 +245,6 @@ def measure(flight: RecordedFlight, control_step: float) -> FlightMeasures:
     return FlightMeasures(wingbeat_frequency(flight.time, flight.angles[:, 0]),
                           (float(roll.min()), float(roll.max())), (float(pitch.min()), float(pitch.max())),
                           float(np.mean(up_z < 0.0)), len(flight.time) * control_step)
-
-
-def read_history(path) -> list[dict]:
-    """history.csv as a row a dict of numbers (generation and counts as int)."""
-    with open(path, newline="", encoding="utf-8") as stream:
-        return [{key: int(value) if key in {"generation", "failures", "airborne", "champion_airborne"}
-                 else float(value) for key, value in row.items()} for row in csv.DictReader(stream)]
 
 
 def milestones(history: list[dict], fitness: float = FITNESS_MILESTONE,
@@ -311,12 +303,6 @@ def format_milestone(milestone: Milestone | None) -> str:
     if milestone is None:
         return "never"
     return f"generation {milestone.generation} ({milestone.seconds / 60:.1f} min)"
-
-
-def _first(evaluation: Evaluation, count: int) -> Evaluation:
-    """The first `count` creatures of an evaluation (its arrays cut; no trace)."""
-    return Evaluation(evaluation.fitness[:count], evaluation.failed[:count], evaluation.steps[:count],
-                      evaluation.closest[:count], evaluation.duration_steps)
 
 
 def _finite(value):

@@ -39,7 +39,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from flap_addon import robustness  # noqa: E402  (needs the root on sys.path)
+from flap_addon import robustness, run_record  # noqa: E402  (needs the root on sys.path)
 from flap_addon.flight import DRAG_RULES  # noqa: E402
 from tools.svg_plot import COLOURS, Chart  # noqa: E402
 
@@ -106,7 +106,7 @@ def read_run(group: str, directory: Path, starts: int, seed: int, threads: int, 
             if (directory / name).is_file():
                 shutil.copy2(directory / name, snapshot)
         result = robustness.assess(snapshot, starts=starts, seed=seed, threads=threads)
-        history = robustness.read_history(Path(snapshot) / "history.csv")
+        history = run_record.read_history(Path(snapshot) / "history.csv")
         settings = json.loads((Path(snapshot) / "champion.json").read_text(encoding="utf-8"))["settings"]
     result.run = str(directory)
     name = f"{group}-s{result.seed}"

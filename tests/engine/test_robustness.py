@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from flap_addon import cli, presets, robustness
-from flap_addon.evolution import EvolutionRun, builtin_creature, trial_starts
+from flap_addon.evolution import EvolutionRun, builtin_creature
+from flap_addon.trials import trial_starts
 from flap_addon.replay import replay
 
 # Small and short: 8 creatures flying 2 s each, drag recomputed every substep.

@@ -5,7 +5,8 @@ import pytest
 
 from flap_addon import presets
 from flap_addon.errors import SettingError
-from flap_addon.evolution import EvolutionRun, builtin_creature, trial_starts
+from flap_addon.evolution import EvolutionRun, builtin_creature
+from flap_addon.trials import trial_starts
 from flap_addon.simulator import FlightSimulator
 
 SMALL = presets.settings("quick").replace("evolution", population=6).replace("flight", duration=1.0)
@@ -56,7 +57,7 @@ def test_a_genome_scores_its_trials_together(tmp_path, spec, rule):
     run = EvolutionRun.start(tmp_path, spec, settings, seed=3, threads=1)
     run.step()
     alone = FlightSimulator(spec, settings.flight, capacity=3, threads=1)
-    flown = alone.evaluate(np.repeat(run.champion["genome"][None], 3, axis=0), starts=run.starts)
+    flown = alone.evaluate(np.repeat(run.champion["genome"][None], 3, axis=0), starts=run.trials.starts)
     aggregate = np.mean if rule == "mean" else np.min
     assert run.champion["fitness"] == aggregate(flown.fitness)
     assert run.champion["airborne"] == bool(flown.airborne.all())
@@ -68,3 +69,15 @@ def test_trial_settings_are_checked_by_name():
         SMALL.replace("evolution", trial_fitness="median")
     with pytest.raises(SettingError, match="start_trials"):
         SMALL.replace("evolution", start_trials=0)
+
+
+def test_a_genome_can_be_scored_under_both_drag_rules(tmp_path, spec):
+    settings = SMALL.replace("evolution", start_trials=2, trial_drags=("substep", "held"), trial_fitness="min")
+    run = EvolutionRun.start(tmp_path, spec, settings, seed=3, threads=1)
+    run.step()
+    genome = np.repeat(run.champion["genome"][None], 2, axis=0)
+    scores = [FlightSimulator(spec, settings.replace("flight", drag=rule).flight, capacity=2, threads=1)
+              .evaluate(genome, starts=run.trials.starts).fitness for rule in ("substep", "held")]
+    assert run.champion["fitness"] == np.min(np.concatenate(scores))
+    with pytest.raises(SettingError, match="trial_drags"):
+        SMALL.replace("evolution", trial_drags=("substep", "substep"))

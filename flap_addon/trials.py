@@ -1,0 +1,72 @@
+"""The flights a genome is scored by: each trial start under each trial drag rule.
+
+The study flew each genome once. A champion found that way can be a numerical
+accident: chaotic flight that a 1 cm nudge of the start, or the other drag rule,
+turns into a fall. Scoring each genome over several starts (the plain one and
+fixed perturbed ones, drawn once from the run's seed) and drag rules rewards
+flight that does not depend on either.
+"""
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from .ga import FAILED
+from .presets import Settings
+from .simulator import Evaluation, FlightSimulator
+from .spec import CreatureSpec
+
+_STREAM = 0x5747  # the trial starts' own stream of the seed: the GA's numbers are untouched
+
+
+def trial_starts(settings, seed: int) -> np.ndarray:
+    """(start_trials, 6) start perturbations of a run (EvolutionSettings): none for the
+    first, each axis of the rest uniform within the jitters."""
+    starts = np.zeros((settings.start_trials, 6))
+    rng = np.random.default_rng([seed, _STREAM])
+    jitter = np.repeat([settings.start_position_jitter, settings.start_velocity_jitter], 3)
+    starts[1:] = rng.uniform(-1.0, 1.0, (settings.start_trials - 1, 6)) * jitter
+    return starts
+
+
+@dataclass(frozen=True)
+class TrialsEvaluation:
+    """Per genome over its trials: the aggregated fitness, failed if any trial failed,
+    airborne if every trial was, and the worst trial's closest approach."""
+
+    fitness: np.ndarray
+    failed: np.ndarray
+    airborne: np.ndarray
+    closest: np.ndarray
+
+    @classmethod
+    def of(cls, evaluations: list[Evaluation], trials: int, rule: str) -> "TrialsEvaluation":
+        """From one evaluation per drag rule, each of every genome `trials` times in a row."""
+        def per_genome(field):
+            return np.concatenate([np.asarray(getattr(e, field)).reshape(-1, trials) for e in evaluations], axis=1)
+
+        fitness = per_genome("fitness")
+        failed = per_genome("failed").any(axis=1)
+        scores = fitness.mean(axis=1) if rule == "mean" else fitness.min(axis=1)
+        return cls(np.where(failed, FAILED, scores), failed, per_genome("airborne").all(axis=1),
+                   per_genome("closest").max(axis=1))
+
+
+class Trials:
+    """Scores up to `capacity` genomes at a time as the run's settings say."""
+
+    def __init__(self, spec: CreatureSpec, settings: Settings, seed: int, capacity: int, threads: int = 0):
+        evolution = settings.evolution
+        self.starts = trial_starts(evolution, seed)
+        self.drags = evolution.trial_drags or (settings.flight.drag,)
+        self.rule = evolution.trial_fitness
+        self.simulators = [FlightSimulator(spec, dataclasses.replace(settings.flight, drag=drag),
+                                           capacity * len(self.starts), threads) for drag in self.drags]
+
+    def evaluate(self, genomes: np.ndarray) -> TrialsEvaluation:
+        count = len(self.starts)
+        flown = np.repeat(np.atleast_2d(genomes), count, axis=0)
+        starts = None if count == 1 else np.tile(self.starts, (len(flown) // count, 1))
+        evaluations = [simulator.evaluate(flown, starts=starts) for simulator in self.simulators]
+        return TrialsEvaluation.of(evaluations, count, self.rule)
