@@ -26,7 +26,7 @@ POLL_INTERVAL = 0.2  # s between looks at the run directory
 class LiveRun:
     """An evolution in a child process, seen from Blender."""
 
-    def __init__(self, child, armature_name: str, text_name: str, generations: int, done: int):
+    def __init__(self, child, armature_name: str, text_name: str | None, generations: int, done: int):
         self.child, self.armature_name, self.text_name = child, armature_name, text_name
         self.generations, self.resumed_at = generations, done
         self.history = []  # every generation of the run, those before a resume included
