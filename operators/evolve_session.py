@@ -50,7 +50,7 @@ class LiveRun:
 
 
 _live: LiveRun | None = None
-_outcome: dict = {}  # armature name -> the last run's end, in words (the panel shows it)
+_outcome: dict = {}  # the run's Text name -> how its run ended, in words (the panel shows it)
 
 
 def current() -> LiveRun | None:
@@ -62,7 +62,6 @@ def begin(child, armature, text_name: str | None, generations: int, done: int) -
     """Follow `child`, storing into the Text `text_name` (None: a new Text at the first generation)."""
     global _live
     _live = LiveRun(child, armature.name, text_name, generations, done)
-    _outcome.pop(armature.name, None)
     if not bpy.app.timers.is_registered(tick):
         bpy.app.timers.register(tick, first_interval=POLL_INTERVAL)
     _redraw()
@@ -124,7 +123,8 @@ def _end(live: LiveRun, how: str) -> None:
         shutil.rmtree(live.child.directory, ignore_errors=True)  # all of it is in the Text now
     else:
         how += f"; its files are in {live.child.directory}"
-    _outcome[live.armature_name] = {"state": how, "elapsed": live.elapsed}
+    if live.text_name:
+        _outcome[live.text_name] = {"state": how, "elapsed": live.elapsed}
     message = f"Flap: the evolution of '{live.armature_name}' {how} at generation {live.generation}"
     print(message, flush=True)
     # An undo step holding the stored run: undoing a later edit comes back here, not to
@@ -198,7 +198,8 @@ def summary(context) -> dict | None:
     """What the Results panel, the plot and the status bar show for the scene's creature.
 
     Keys: armature (name), running (bool), state (str: "running", "finished", "cancelled",
-    "stored", or a failure's explanation), generation (finished generations), generations
+    "stored", "champion" (a champion without its run, e.g. the example), or a failure's
+    explanation), generation (finished generations), generations
     (the goal), best, mean, worst (of the newest generation; best is the best so far),
     failures (all generations), elapsed (s), eta (s or None), history (list of history
     rows: dicts with generation, best, mean, worst, seconds, failures, airborne, closest,
@@ -224,9 +225,10 @@ def summary(context) -> dict | None:
     if record is None:
         return None
     history = record["history"]
-    outcome = _outcome.get(armature.name, {})
+    outcome = _outcome.get(armature.flap_run.name, {})
+    stored = "stored" if "checkpoint.npz" in record["files"] else "champion"  # no run: a loaded champion
     return _summary(armature.name, history, record.get("generations") or len(history), running=False,
-                    state=outcome.get("state", "stored"),
+                    state=outcome.get("state", stored),
                     elapsed=outcome.get("elapsed", sum(row["seconds"] for row in history)), eta=None)
 
 

@@ -18,7 +18,8 @@ from .status_bar import format_duration
 EVOLUTION_SETTINGS = ("population", "generations", "seed", "duration", "air_density", "drag_coefficient",
                       "motor_force_limit")
 SHORT_LABELS = {"motor_force_limit": "Motor Limit"}  # the full name is cut in a narrow sidebar
-STATES = {"running": "Evolving", "finished": "Finished", "cancelled": "Cancelled", "stored": "Stored run"}
+STATES = {"running": "Evolving", "finished": "Finished", "cancelled": "Cancelled", "stored": "Stored run",
+          "champion": "A champion without its run (bake it)"}
 
 
 def wrap_text(text: str, width: float | None, measure) -> list[str]:
@@ -240,11 +241,12 @@ class FLAP_PT_results(FlapPanel, bpy.types.Panel):
             known = state.split(";")[0] in STATES
             wrapped_label(layout, context, STATES.get(state, state[:1].upper() + state[1:]),
                           "SORTTIME" if info["running"] else ("CHECKMARK" if known else "ERROR"))
-            factor, text = progress(info)
-            if hasattr(layout, "progress"):  # Blender 4.0 and newer
-                layout.progress(factor=factor, text=text)
-            else:
-                layout.label(text=f"{text} ({factor:.0%})")
+            if info["generations"]:  # a champion without its run has no progress to show
+                factor, text = progress(info)
+                if hasattr(layout, "progress"):  # Blender 4.0 and newer
+                    layout.progress(factor=factor, text=text)
+                else:
+                    layout.label(text=f"{text} ({factor:.0%})")
             column = layout.column(align=True)
             for label, value in results_rows(info):
                 split = column.split(factor=0.5)

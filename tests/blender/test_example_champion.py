@@ -39,3 +39,10 @@ def test_a_missing_example_is_refused_and_changes_nothing(monkeypatch, tmp_path)
     with pytest.raises(RuntimeError, match="Cannot read the example champion"):
         bpy.ops.flap.load_example_champion()
     assert list(bpy.data.objects) == [] and list(bpy.data.texts) == []
+
+
+def test_the_results_panel_says_the_example_is_a_champion_without_its_run(extension_module):
+    session = importlib.import_module(f"{extension_module}.operators.evolve_session")
+    bpy.ops.flap.load_example_champion()
+    summary = session.summary(bpy.context)
+    assert (summary["state"], summary["generation"], summary["generations"]) == ("champion", 0, 0)

@@ -17,7 +17,8 @@ bpy.app.timers, as the UI runs its event loop:
    heartbeat timer of the scenario's own and a redraw counter on the viewport; orbit the
    viewport meanwhile; photograph the run (evolving.png); press Esc (simulated key events:
    Blender runs with --enable-event-simulate) and time how soon the run stops;
-5. bake the champion, play the animation, photograph the flight (baked.png);
+5. bake the champion, play the animation, photograph the flight (baked.png); then Load
+   Example Champion in an emptied scene and photograph its flight path (example.png);
 6. write what was seen to OUT_DIR/observations.json and quit.
 
 Any error is recorded in the observations (never only printed), and Blender still quits.
@@ -420,11 +421,38 @@ def step_photograph_baked():
     photograph("baked.png")
 
 
+EXAMPLE_FRAME = 200  # mid-flight of the example champion
+
+
+def step_example_champion():
+    """Load Example Champion in a new empty scene: real flight, a motion path to show it."""
+    note("load example champion")
+    window, area, main, _sidebar = view3d()
+    for obj in list(bpy.data.objects):
+        bpy.data.objects.remove(obj)
+    with bpy.context.temp_override(window=window, area=area, region=main):
+        observations["example"] = sorted(bpy.ops.flap.load_example_champion())
+        armature = bpy.context.scene.flap.armature
+        scene = bpy.context.scene
+        armature.animation_visualization.motion_path.show_frame_numbers = False
+        bpy.ops.object.paths_calculate(display_type="RANGE", range="SCENE")
+        bpy.ops.flap.add_target()
+        area.spaces.active.show_region_ui = False  # the whole viewport for the flight
+        scene.frame_set(scene.frame_start)
+        bpy.ops.view3d.view_all()  # the creature at its start and the target: the flight between
+        scene.frame_set(EXAMPLE_FRAME)
+        observations["example_at_frame"] = list(armature.matrix_world.translation)
+    area.tag_redraw()
+
+
+def step_photograph_example():
+    photograph("example.png")
+
+
 STEPS = [step_setup, step_open_tab, step_wait_for_draws, step_photograph, step_other_tab,
-         step_photograph_other, step_first_run, step_baseline, step_start_evolve, step_orbit_while_running, step_scroll_to_results,
-         step_photograph_running,
-         step_escape, step_wait_cancelled, step_bake_and_play, step_photograph_playing,
-         step_photograph_baked]
+         step_photograph_other, step_first_run, step_baseline, step_start_evolve, step_orbit_while_running,
+         step_scroll_to_results, step_photograph_running, step_escape, step_wait_cancelled, step_bake_and_play,
+         step_photograph_playing, step_photograph_baked, step_example_champion, step_photograph_example]
 
 
 def run_steps():
@@ -452,7 +480,7 @@ def finish():
 def start():
     OUT.mkdir(parents=True, exist_ok=True)
     for stale in ("observations.json", "sidebar.png", "sidebar.ppm", "sidebar_view_tab.ppm", "evolving.png",
-                  "baked.png"):
+                  "baked.png", "example.png"):
         (OUT / stale).unlink(missing_ok=True)
     preferences = bpy.context.preferences
     preferences.view.show_splash = False  # it would cover the viewport

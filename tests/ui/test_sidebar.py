@@ -186,3 +186,10 @@ def test_the_baked_champion_plays_back_as_flight(session):
     assert observations["play_frame"] > 1
     moved = np.linalg.norm(np.subtract(observations["play_now"], observations["play_start"]))
     assert moved > 0.05  # the rig left its start as the animation played
+
+
+def test_the_example_champion_flies_far_from_its_start(session):
+    observations, _shot, _other = session
+    assert observations["example"] == ["FINISHED"]
+    start = (0.0, 0.0, 20.0)  # the preset's start, in the scene's frame
+    assert np.linalg.norm(np.subtract(observations["example_at_frame"], start)) > 10
