@@ -119,7 +119,10 @@ class FLAP_OT_evolve(ReadsCreature, bpy.types.Operator):
             while run.generation < generations:
                 stats = run.step()
                 print(stats.line(), flush=True)
-                store_record(armature, run_record.pack(run.directory, generations), fresh=fresh)
+                record = run_record.pack(run.directory, generations)
+                if run.generation == generations:
+                    record["ended"] = "finished"
+                store_record(armature, record, fresh=fresh)
                 fresh = False
                 window_manager.progress_update(run.generation)
         finally:

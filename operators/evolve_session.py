@@ -31,6 +31,7 @@ class LiveRun:
         self.generations, self.resumed_at = generations, done
         self.history = []  # every generation of the run, those before a resume included
         self.started = time.monotonic()
+        self.ended = None  # how the run ended, in words, once it has
 
     @property
     def generation(self) -> int:
@@ -50,7 +51,6 @@ class LiveRun:
 
 
 _live: LiveRun | None = None
-_outcome: dict = {}  # the run's Text name -> how its run ended, in words (the panel shows it)
 
 
 def current() -> LiveRun | None:
@@ -76,13 +76,13 @@ def tick() -> float | None:
         return None
     running = live.child.running  # read first: whatever it wrote before it ended is read below
     fresh = live.child.new_generations()
-    if fresh or (not running and live.history):
-        live.history.extend(fresh)
-        _store(live)
+    live.history.extend(fresh)
     if fresh:
         print(f"Flap: {live.armature_name}: generation {live.generation}/{live.generations}, "
               f"best {fresh[-1]['best']:.1f}", flush=True)
     if running:
+        if fresh:
+            _store(live)
         _redraw(plot=bool(fresh))
         return POLL_INTERVAL
     ended = "finished" if live.child.returncode == 0 else live.child.describe_end()
@@ -97,7 +97,6 @@ def cancel() -> LiveRun | None:
         return None
     live.child.cancel()
     live.history.extend(live.child.new_generations())
-    _store(live)
     _end(live, "cancelled")
     return live
 
@@ -116,15 +115,18 @@ def abandon(reason: str) -> None:
 
 
 def _end(live: LiveRun, how: str) -> None:
+    """The run's last state into its Text, with how it ended (the panel says so, also after
+    the file is saved and opened again)."""
     global _live
     live.child.close()
     _live = None
+    live.ended = how
+    if live.history:
+        _store(live)
     if (live.text_name and bpy.data.texts.get(live.text_name) is not None) or not live.history:
         shutil.rmtree(live.child.directory, ignore_errors=True)  # all of it is in the Text now
     else:
         how += f"; its files are in {live.child.directory}"
-    if live.text_name:
-        _outcome[live.text_name] = {"state": how, "elapsed": live.elapsed}
     message = f"Flap: the evolution of '{live.armature_name}' {how} at generation {live.generation}"
     print(message, flush=True)
     # An undo step holding the stored run: undoing a later edit comes back here, not to
@@ -140,6 +142,8 @@ def _store(live: LiveRun) -> None:
         record = run_record.pack(live.child.directory, live.generations)
     except FileNotFoundError:  # the child has not written its first generation yet
         return
+    if live.ended:
+        record["ended"] = live.ended
     text = bpy.data.texts.get(live.text_name) if live.text_name else None
     armature = bpy.data.objects.get(live.armature_name)
     if text is not None:
@@ -225,11 +229,9 @@ def summary(context) -> dict | None:
     if record is None:
         return None
     history = record["history"]
-    outcome = _outcome.get(armature.flap_run.name, {})
     stored = "stored" if "checkpoint.npz" in record["files"] else "champion"  # no run: a loaded champion
     return _summary(armature.name, history, record.get("generations") or len(history), running=False,
-                    state=outcome.get("state", stored),
-                    elapsed=outcome.get("elapsed", sum(row["seconds"] for row in history)), eta=None)
+                    state=record.get("ended", stored), elapsed=sum(row["seconds"] for row in history), eta=None)
 
 
 def _summary(name, history, generations, *, running, state, elapsed, eta) -> dict:

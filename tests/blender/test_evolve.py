@@ -144,6 +144,8 @@ def test_the_run_survives_save_and_reload(creature, tmp_path):
     bpy.ops.wm.open_mainfile(filepath=str(path))
     armature = bpy.data.objects["FlapCreatureRig"]
     assert _stored(armature) == before
+    bpy.context.scene.flap.armature = armature
+    assert session.summary(bpy.context)["state"] == "finished"  # how it ended is in the file too
 
 
 def test_resume_continues_exactly_where_the_run_stopped(creature):
