@@ -160,7 +160,7 @@ def _verdict(ratio: float, drag: str) -> str:
 
 
 def _genomes(settings, count: int) -> np.ndarray:
-    genes = controller.genome_length(settings.flight.hidden_units, settings.flight.controller)
+    genes = controller.genes(settings.flight)
     spread = settings.evolution.initial_range
     return np.random.default_rng(SEED).uniform(-spread, spread, (count, genes))
 

@@ -53,17 +53,27 @@ def output_count(variant: str = "paper") -> int:
     return OUTPUT_COUNTS[variant]
 
 
-def genome_length(hidden: int, variant: str = "paper") -> int:
+def genome_length(hidden: int, variant: str = "paper", inputs: int = INPUTS) -> int:
     """Genes of a network with `hidden` units for the controller `variant`."""
     outputs = output_count(variant)
-    return INPUTS * hidden + 2 * hidden + hidden * outputs + 2 * outputs
+    return inputs * hidden + 2 * hidden + hidden * outputs + 2 * outputs
+
+
+def input_count(flight) -> int:
+    """The network's inputs under these FlightSettings: the study's nine, and roll if asked."""
+    return INPUTS + int(flight.roll_input)
+
+
+def genes(flight) -> int:
+    """Genes of a genome for these FlightSettings."""
+    return genome_length(flight.hidden_units, flight.controller, input_count(flight))
 
 
 @dataclass(frozen=True)
 class Network:
     """The networks of a batch of creatures, unpacked from their genomes."""
 
-    input_weights: np.ndarray  # (n, 9, hidden)
+    input_weights: np.ndarray  # (n, inputs, hidden)
     hidden_thresholds: np.ndarray  # (n, hidden)
     hidden_gains: np.ndarray  # (n, hidden)
     output_weights: np.ndarray  # (n, hidden, outputs)
@@ -71,24 +81,25 @@ class Network:
     output_gains: np.ndarray  # (n, outputs)
 
     @classmethod
-    def from_genomes(cls, genomes: np.ndarray, hidden: int, variant: str = "paper") -> "Network":
+    def from_genomes(cls, genomes: np.ndarray, hidden: int, variant: str = "paper",
+                     inputs: int = INPUTS) -> "Network":
         """The layout of the module's docstring, with the variant's number of outputs."""
         genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
-        outputs, wanted = output_count(variant), genome_length(hidden, variant)
+        outputs, wanted = output_count(variant), genome_length(hidden, variant, inputs)
         if genomes.shape[1] != wanted:
             raise ValueError(f"A genome for {hidden} hidden units has {wanted} genes, not {genomes.shape[1]} "
                              f"(controller '{variant}')")
-        sizes = (INPUTS * hidden, hidden, hidden, hidden * outputs, outputs, outputs)
+        sizes = (inputs * hidden, hidden, hidden, hidden * outputs, outputs, outputs)
         parts = np.split(genomes, np.cumsum(sizes)[:-1], axis=1)
         count = len(genomes)
-        return cls(parts[0].reshape(count, INPUTS, hidden).copy(), parts[1].copy(), parts[2].copy(),
+        return cls(parts[0].reshape(count, inputs, hidden).copy(), parts[1].copy(), parts[2].copy(),
                    parts[3].reshape(count, hidden, outputs).copy(), parts[4].copy(), parts[5].copy())
 
     def take(self, rows: np.ndarray) -> "Network":
         return Network(*(getattr(self, name)[rows] for name in self.__dataclass_fields__))
 
     def outputs(self, inputs: np.ndarray) -> np.ndarray:
-        """(n, 9) inputs -> (n, outputs) outputs in 0..1."""
+        """(n, inputs) inputs -> (n, outputs) outputs in 0..1."""
         hidden = _sigmoid(self.hidden_gains, (inputs[:, :, None] * self.input_weights).sum(axis=1)
                           - self.hidden_thresholds)
         return _sigmoid(self.output_gains, (hidden[:, :, None] * self.output_weights).sum(axis=1)

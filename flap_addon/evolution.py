@@ -79,7 +79,7 @@ class EvolutionRun:
     def __init__(self, directory, spec: CreatureSpec, settings: Settings, seed: int, threads: int = 0):
         self.directory = Path(directory)
         self.spec, self.settings, self.seed = spec, settings, seed
-        genes = controller.genome_length(settings.flight.hidden_units, settings.flight.controller)
+        genes = controller.genes(settings.flight)
         self.ga = RealCodedGA(settings.evolution, genes, seed)
         self.history: list[GenerationStats] = []
         self.champion: dict | None = None

@@ -40,6 +40,9 @@ class FlightSettings:
     # wingbeat oscillator whose frequency the network sets every step and whose shape
     # (amplitudes, offsets, feather lead per wing) it sets once per beat (controller.py).
     controller: str = "paper"
+    # A tenth network input: the torso's roll (radians, 0 upright). The study's nine inputs
+    # include pitch and heading but no roll, so its controllers cannot sense being upside down.
+    roll_input: bool = False
 
     def validate(self) -> None:
         require_positive(self, "control_step", "duration", "flap_amplitude", "feather_amplitude")

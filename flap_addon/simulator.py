@@ -116,7 +116,8 @@ class FlightSimulator:
         count = len(genomes)
         if count > self.capacity:
             raise ValueError(f"{count} genomes for a batch of {self.capacity}")
-        network = controller.Network.from_genomes(genomes, flight.hidden_units, flight.controller)
+        network = controller.Network.from_genomes(genomes, flight.hidden_units, flight.controller,
+                                                  controller.input_count(flight))
         wings = controller.wing_controller(flight, count)
         ids = np.arange(count)
         self.air.reset(ids, None if starts is None else np.asarray(starts, float).reshape(count, 6))
@@ -168,7 +169,8 @@ class FlightSimulator:
                           None if recorder is None else recorder.poses(self.spec, flight.timestep))
 
     def _inputs(self, rows: np.ndarray, previous_flaps: np.ndarray):
-        """The network's nine inputs (PAPER.md), angles in radians, distance in start distances."""
+        """The network's nine inputs (PAPER.md), angles in radians, distance in start distances;
+        a tenth, the torso's roll, with FlightSettings.roll_input."""
         head_axes = self._xmat[rows, self._head].reshape(-1, 3, 3)  # columns: forward, left, up
         to_target = self._target - self._xipos[rows, self._head]
         local = (head_axes * to_target[:, :, None]).sum(axis=1)
@@ -179,9 +181,12 @@ class FlightSimulator:
         torso_forward = self._xmat[rows, self._torso][:, 0::3]
         pitch = _atan2(torso_forward[:, 2], np.sqrt(torso_forward[:, 0] ** 2 + torso_forward[:, 1] ** 2))
         heading = _atan2(torso_forward[:, 1], torso_forward[:, 0])
-        inputs = np.column_stack([elevation, azimuth, distance / self._start_distance, flaps,
-                                  flaps - previous_flaps, pitch, heading])
-        return inputs, flaps
+        columns = [elevation, azimuth, distance / self._start_distance, flaps, flaps - previous_flaps, pitch,
+                   heading]
+        if self.flight.roll_input:
+            torso_axes = self._xmat[rows, self._torso]  # row-major: [7], [8] are the left and up axes' z
+            columns.append(_atan2(torso_axes[:, 7], torso_axes[:, 8]))
+        return np.column_stack(columns), flaps
 
     def _record(self, records, time, rows, count, fitness, controls) -> None:
         """Trace rows for every creature of the evaluation (fallen ones keep their last values).

@@ -153,7 +153,7 @@ def stored_champion(armature):
     genome = np.asarray(genome, float)
     from ..flap_addon import controller
 
-    wanted = controller.genome_length(settings.flight.hidden_units, settings.flight.controller)
+    wanted = controller.genes(settings.flight)
     if genome.shape != (wanted,):
         raise SettingError(f"The stored champion's genome has {genome.size} genes, not the {wanted} its "
                            "settings need: was the text edited?")
