@@ -43,10 +43,16 @@ class FlightSettings:
     # A tenth network input: the torso's roll (radians, 0 upright). The study's nine inputs
     # include pitch and heading but no roll, so its controllers cannot sense being upside down.
     roll_input: bool = False
+    # Degrees: the evaluation also ends, as at the floor, when the torso's up axis leans
+    # further than this from vertical (0: never). The study had no such rule, and its
+    # champions tumble; a creature that flips over has failed, as a bird would.
+    tilt_limit: float = 0.0
 
     def validate(self) -> None:
         require_positive(self, "control_step", "duration", "flap_amplitude", "feather_amplitude")
-        require_non_negative(self, "gravity", "air_density", "drag_coefficient", "drag_merge_angle")
+        require_non_negative(self, "gravity", "air_density", "drag_coefficient", "drag_merge_angle", "tilt_limit")
+        if self.tilt_limit >= 180:
+            raise SettingError(f"Setting 'tilt_limit' must be below 180 degrees, not {self.tilt_limit}")
         require_whole(self, "substeps", "hidden_units")
         if self.drag_merge_angle >= 90:
             raise SettingError(f"Setting 'drag_merge_angle' must be below 90 degrees, not {self.drag_merge_angle}")

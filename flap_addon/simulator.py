@@ -98,6 +98,7 @@ class FlightSimulator:
         self._angle_columns = np.array([model.jnt_qposadr[model.joint(WINGS[name]).id]
                                         for name in controller.TARGET_NAMES])
         self._target = np.asarray(flight.target, float)
+        self._upright = math.cos(math.radians(flight.tilt_limit))  # least z of the torso's up axis
         self._start_distance = max(float(np.linalg.norm(self._target - np.asarray(flight.start, float))), 1e-9)
         air = self.air
         self._qpos, self._ctrl, self._xipos, self._xmat = air.qpos, air.ctrl, air.xipos, air.xmat
@@ -150,6 +151,8 @@ class FlightSimulator:
             forward = self._xmat[rows, self._head][:, 0::3]
             facing = (forward * to_target).sum(axis=1) / np.maximum(distance, 1e-12)
             landed = head[:, 2] <= flight.floor
+            if flight.tilt_limit > 0:  # tipped over: as good as on the floor
+                landed |= self._xmat[rows, self._torso][:, 8] < self._upright
             flying = ~bad & ~(landed & early_stop)
             gain = 900.0 / (1.0 + distance * distance) + np.sign(facing) * facing * facing
             fitness[rows] += np.where(flying, gain, 0.0)

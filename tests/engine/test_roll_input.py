@@ -23,3 +23,23 @@ def test_the_roll_input_adds_one_input_and_reads_the_torsos_roll():
     roll = np.vectorize(math.atan2)(left_z, up_z)
     assert np.allclose(trace["inputs"][1:, :, 9], roll, atol=1e-12)
     assert np.abs(roll).max() > 0.01  # random flapping does roll it
+
+
+def test_a_tilt_limit_ends_the_flight_of_a_creature_that_tips_over():
+    from flap_addon.errors import SettingError
+    import pytest
+
+    flight = SETTINGS.flight
+    genomes = np.random.default_rng(5).uniform(-3, 3, (6, controller.genes(flight)))
+    free = FlightSimulator(builtin_creature(SETTINGS), flight, capacity=6, threads=1).evaluate(genomes, trace=True)
+    limited_settings = SETTINGS.replace("flight", tilt_limit=60.0)
+    limited = FlightSimulator(builtin_creature(SETTINGS), limited_settings.flight, capacity=6,
+                              threads=1).evaluate(genomes)
+    w, x, y, z = np.moveaxis(free.trace["orientation"], -1, 0)
+    up_z = 1 - 2 * (x * x + y * y)
+    tipped = (up_z < math.cos(math.radians(60.0))).any(axis=0)
+    assert tipped.any() and not tipped.all()  # the rule matters for some of them
+    assert np.array_equal(limited.steps < free.steps, tipped)
+    assert (limited.fitness[~tipped] == free.fitness[~tipped]).all()
+    with pytest.raises(SettingError, match="tilt_limit"):
+        SETTINGS.replace("flight", tilt_limit=180.0)
