@@ -73,6 +73,16 @@ class GenerationStats:
                 f"worst {self.worst:10.1f}  {self.seconds:6.2f} s  failures {self.failures}")
 
 
+def history_csv(rows: list[dict]) -> str:
+    """history.csv's text: a header, then a row a generation (floats as repr, so exact)."""
+    text = io.StringIO()
+    writer = csv.writer(text, lineterminator="\n")
+    writer.writerow(HISTORY_COLUMNS)
+    for row in rows:
+        writer.writerow([row[column] for column in HISTORY_COLUMNS])
+    return text.getvalue()
+
+
 class EvolutionRun:
     """One seed's evolution in one directory."""
 
@@ -165,15 +175,8 @@ class EvolutionRun:
             write_atomically(self.directory / "champion.json",
                               lambda stream: stream.write(json.dumps(self.champion_record(), indent=1).encode()))
         # Last: a reader that sees a generation in the history finds the other files there too.
-        write_atomically(self.directory / "history.csv", lambda stream: stream.write(self.history_csv().encode()))
-
-    def history_csv(self) -> str:
-        text = io.StringIO()
-        writer = csv.writer(text, lineterminator="\n")
-        writer.writerow(HISTORY_COLUMNS)
-        for stats in self.history:
-            writer.writerow([getattr(stats, column) for column in HISTORY_COLUMNS])  # floats as repr
-        return text.getvalue()
+        history = history_csv([stats.__dict__ for stats in self.history]).encode()
+        write_atomically(self.directory / "history.csv", lambda stream: stream.write(history))
 
     def champion_record(self) -> dict:
         """champion.json: enough to replay the champion anywhere (floats round-trip exactly)."""

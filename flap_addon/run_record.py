@@ -15,7 +15,7 @@ from pathlib import Path
 
 from .atomic import write_atomically
 from .errors import SettingError
-from .evolution import HISTORY_COLUMNS
+from .evolution import HISTORY_COLUMNS, history_csv
 from .presets import Settings
 from .spec import CreatureSpec
 
@@ -95,12 +95,7 @@ def unpack(record: dict, directory) -> Path:
     if record.get("champion") is not None:
         text = json.dumps(record["champion"], indent=1).encode()
         write_atomically(directory / "champion.json", lambda stream: stream.write(text))
-    text = io.StringIO()
-    writer = csv.writer(text, lineterminator="\n")
-    writer.writerow(HISTORY_COLUMNS)
-    for row in record["history"]:
-        writer.writerow([row[column] for column in HISTORY_COLUMNS])
-    history = text.getvalue().encode()
+    history = history_csv(record["history"]).encode()
     write_atomically(directory / "history.csv", lambda stream: stream.write(history))
     return directory
 

@@ -54,17 +54,16 @@ class FLAP_OT_evolve(ReadsCreature, bpy.types.Operator):
         return self._run(context, "WAIT" if self.mode == "AUTO" else self.mode)
 
     def _run(self, context, mode):
-        from ..flap_addon import run_record
         from ..flap_addon.evolution import EvolutionRun
 
         scratch = Path(tempfile.mkdtemp(prefix="flap-run-"))
         try:
-            armature, generations, done, start = self._prepare(context, scratch, run_record)
+            armature, generations, done, start = self._prepare(context, scratch)
             if mode == "CHILD_PROCESS":
                 return self._start_child(armature, scratch, generations, done, start)
             run = EvolutionRun.resume(scratch, threads=0) if self.resume else \
                 EvolutionRun.start(scratch, start["spec"], start["settings"], start["seed"])
-            return self._evolve_here(context, armature, run, generations, run_record)
+            return self._evolve_here(context, armature, run, generations)
         except FlapError as error:
             self.report({"ERROR"}, str(error))
             shutil.rmtree(scratch, ignore_errors=True)
@@ -73,8 +72,10 @@ class FLAP_OT_evolve(ReadsCreature, bpy.types.Operator):
             shutil.rmtree(scratch, ignore_errors=True)
             raise
 
-    def _prepare(self, context, scratch, run_record):
+    def _prepare(self, context, scratch):
         """The armature, the generations to reach and done, and what a new run starts from."""
+        from ..flap_addon import run_record
+
         settings = context.scene.flap
         generations = settings.generations
         if self.resume:
@@ -110,7 +111,9 @@ class FLAP_OT_evolve(ReadsCreature, bpy.types.Operator):
         self.report({"INFO"}, f"{what} to {generations} generations in the background; Esc cancels")
         return {"FINISHED"}
 
-    def _evolve_here(self, context, armature, run, generations, run_record):
+    def _evolve_here(self, context, armature, run, generations):
+        from ..flap_addon import run_record
+
         window_manager = context.window_manager
         fresh = not self.resume
         print(f"Flap: evolving '{armature.name}' to {generations} generations (seed {run.seed})", flush=True)

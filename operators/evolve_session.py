@@ -223,9 +223,7 @@ def summary(context) -> dict | None:
     try:
         record = _cached_record(armature)
     except FlapError as error:
-        return {"armature": armature.name, "running": False, "state": str(error), "generation": 0,
-                "generations": 0, "best": float("nan"), "mean": float("nan"), "worst": float("nan"),
-                "failures": 0, "elapsed": 0.0, "eta": None, "history": []}
+        return _summary(armature.name, [], 0, running=False, state=str(error), elapsed=0.0, eta=None)
     if record is None:
         return None
     history = record["history"]
