@@ -1,0 +1,123 @@
+"""The GA tuning experiment: what the study leaves open, one change at a time.
+
+    .venv/bin/python tools/ga_tuning.py run --out DIR [--configs NAME ...] [--seeds 1 2 3]
+        [--generations 60] [--threads 1]
+    .venv/bin/python tools/ga_tuning.py table DIR [--markdown OUT]
+
+Every config is the `default` preset (the study's task and creature, drag recomputed every
+substep, one flight per genome, so a run is cheap) with one evolution setting changed.
+`run` evolves each config and seed in DIR/CONFIG-sSEED until its champion itself stays
+airborne for the whole flight and comes within 3 m of the target, or for --generations
+(a run already there is resumed, so an interrupted sweep continues). `table` reads the
+run directories and gives, per config, each seed's generations (and wall seconds) to the
+6,700 milestone and to that reach. Several `run`s with disjoint configs may share DIR.
+
+Re-evaluating elites is no config: evaluation is deterministic (a fixed start, or the
+run's fixed trial starts), so an elite scores the same again and the run is unchanged.
+"""
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from flap_addon import presets  # noqa: E402
+from flap_addon.evolution import EvolutionRun, builtin_creature  # noqa: E402
+from flap_addon.robustness import FITNESS_MILESTONE, REACH  # noqa: E402
+from flap_addon.run_record import read_history  # noqa: E402
+
+BASE = "default"
+# name -> the evolution settings it changes from the base (blx_alpha 0.5, mutation 0.01
+# per gene of sd 0.5, genes uniform in ±3, tournaments of 2, 2 elites).
+CONFIGS = {
+    "base": {},
+    "alpha0.3": {"blx_alpha": 0.3},
+    "mutation-sd1": {"mutation_scale": 1.0},
+    "mutation-p0.05": {"mutation_probability": 0.05},
+    "init5": {"initial_range": 5.0},
+    "tournament4": {"tournament_size": 4},
+}
+
+
+def reached(champion: dict | None) -> bool:
+    """The champion itself stayed up the whole flight and came within REACH of the target."""
+    return champion is not None and champion["airborne"] and champion["closest"] < REACH
+
+
+def evolve(directory: Path, config: str, seed: int, generations: int, threads: int) -> None:
+    if (directory / "checkpoint.npz").exists():
+        run = EvolutionRun.resume(directory, threads)
+    else:
+        settings = presets.settings(BASE).replace("evolution", **CONFIGS[config])
+        run = EvolutionRun.start(directory, builtin_creature(settings), settings, seed, threads)
+    while run.generation < generations and not reached(run.champion):
+        stats = run.step()
+        print(f"{directory.name}: {stats.line()}", flush=True)
+
+
+def first_generation(history: list[dict], condition) -> tuple[int, float] | None:
+    seconds = 0.0
+    for row in history:
+        seconds += row["seconds"]
+        if condition(row):
+            return int(row["generation"]), seconds
+    return None
+
+
+def summary(directory: Path) -> dict:
+    """One run's milestones: the best reaching 6,700, and the champion reaching the target
+    (the last generation, as `run` stops there)."""
+    history = read_history(directory / "history.csv")
+    champion = json.loads((directory / "champion.json").read_text())
+    last = len(history) - 1
+    return {"generations": len(history),
+            "to_milestone": first_generation(history, lambda row: row["best"] >= FITNESS_MILESTONE),
+            "to_reach": first_generation(history, lambda row: row["generation"] == last) if reached(champion)
+            else None}
+
+
+def _cell(milestone) -> str:
+    return "–" if milestone is None else f"{milestone[0]} ({milestone[1] / 60:.1f} min)"
+
+
+def table(directory: Path) -> str:
+    lines = ["| config | changes | seed | generations run | to 6,700 | champion within 3 m |",
+             "|---|---|--:|--:|--:|--:|"]
+    for config, changes in CONFIGS.items():
+        for run in sorted(directory.glob(f"{config}-s*")):
+            result = summary(run)
+            described = ", ".join(f"{key} {value}" for key, value in changes.items()) or "none"
+            lines.append(f"| {config} | {described} | {run.name.rsplit('-s', 1)[1]} | {result['generations']} | "
+                         f"{_cell(result['to_milestone'])} | {_cell(result['to_reach'])} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    run = commands.add_parser("run")
+    run.add_argument("--out", type=Path, required=True)
+    run.add_argument("--configs", nargs="+", choices=sorted(CONFIGS), default=list(CONFIGS))
+    run.add_argument("--seeds", nargs="+", type=int, default=[1, 2, 3])
+    run.add_argument("--generations", type=int, default=60)
+    run.add_argument("--threads", type=int, default=1)
+    tabulate = commands.add_parser("table")
+    tabulate.add_argument("directory", type=Path)
+    tabulate.add_argument("--markdown", type=Path)
+    args = parser.parse_args(argv)
+    if args.command == "run":
+        for config in args.configs:
+            for seed in args.seeds:
+                evolve(args.out / f"{config}-s{seed}", config, seed, args.generations, args.threads)
+    else:
+        text = table(args.directory)
+        if args.markdown:
+            args.markdown.write_text(text)
+        print(text, end="")
+
+
+if __name__ == "__main__":
+    main()
