@@ -79,7 +79,7 @@ def test_flap_run_is_kept_on_objects():
 # run_settings
 
 
-@pytest.mark.parametrize("name", ["default", "paper", "quick"])
+@pytest.mark.parametrize("name", ["default", "paper", "quick", "tuned"])
 def test_untouched_panel_values_give_exactly_the_presets_settings(name):
     """Blender keeps floats in single precision (1.28 reads 1.2799999…): a run from the
     panel equals the command line's run of the same preset all the same."""
