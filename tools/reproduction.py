@@ -2,7 +2,7 @@
 
     .venv/bin/python tools/reproduction.py \\
         --runs paper=/work/runs/paper-s1,/work/runs/paper-s2 limited=/work/runs/exp/a-s1 \\
-        --out docs/figures [--starts 10] [--seed 0] [--seconds 2] [--threads 1]
+        --out docs/figures [--roll NAME=LABEL,LABEL ...] [--starts 10] [--seed 0] [--seconds 2] [--threads 1]
 
 Each `--runs` item is a group, LABEL=DIR[,DIR...] (one run directory per seed, written
 by `python -m flap_addon evolve`). Every run is read from a snapshot of its
@@ -19,8 +19,9 @@ the figures show. Into OUT, per run NAME (LABEL-sSEED):
   target marked, equal axes;
 - NAME.json: the robustness result;
 
-and, with two groups or more, roll.svg: every champion's body roll over its flight, a
-colour per group, titled with the settings the groups differ in; and tables.md: a
+and roll-NAME.svg for each `--roll` item (or, without any, roll.svg over every group when
+there are two or more): the body roll of every champion of those groups over its flight,
+a colour per group, titled with the settings the groups differ in; and tables.md: a
 table per group, a row per run. The measurements are all flap_addon.robustness's; this
 file only draws and writes.
 """
@@ -65,12 +66,16 @@ def main(argv=None) -> int:
     parser.add_argument("--runs", nargs="+", required=True, metavar="LABEL=DIR[,DIR...]",
                         help="a group of run directories (one per seed) under a label")
     parser.add_argument("--out", type=Path, required=True, help="folder for the figures and tables.md")
+    parser.add_argument("--roll", nargs="+", default=[], metavar="NAME=LABEL,LABEL[,...]",
+                        help="a roll figure comparing these groups (roll-NAME.svg)")
     parser.add_argument("--starts", type=int, default=10, help="perturbed starts per drag rule (default 10)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the perturbed starts (default 0)")
     parser.add_argument("--seconds", type=float, default=2.0, help="span of the angle figures, s (default 2)")
     parser.add_argument("--threads", type=int, default=1, help="simulation threads (default 1)")
     args = parser.parse_args(argv)
     groups = [_group(item) for item in args.runs]
+    labels = [label for label, _ in groups]
+    rolls = [_roll(item, labels) for item in args.roll] or ([("", labels)] if len(groups) > 1 else [])
     args.out.mkdir(parents=True, exist_ok=True)
     runs, taken = [], set()
     for label, directories in groups:
@@ -82,11 +87,11 @@ def main(argv=None) -> int:
     for run in runs:
         (args.out / f"{run.name}.json").write_text(run.result.to_json() + "\n", encoding="utf-8")
         written += write_run_figures(run, args.out, args.seconds)
-    if len(groups) > 1:
-        written.append(_write(args.out / "roll.svg", roll_chart(runs, [label for label, _ in groups])))
+    for name, compared in rolls:
+        written.append(_write(args.out / f"roll{'-' if name else ''}{name}.svg", roll_chart(runs, compared)))
     command = " ".join(["tools/reproduction.py", *map(shlex.quote, argv if argv is not None else sys.argv[1:])])
     tables = args.out / "tables.md"
-    tables.write_text(tables_markdown(runs, [label for label, _ in groups], written, command, args.starts),
+    tables.write_text(tables_markdown(runs, labels, written, command, args.starts),
                       encoding="utf-8")
     print(f"Written {len(written)} figures and {tables}")
     return 0
@@ -97,6 +102,14 @@ def _group(item: str) -> tuple[str, list[Path]]:
     if not equals or not label or not directories:
         raise SystemExit(f"--runs takes LABEL=DIR[,DIR...], not '{item}'")
     return label, [Path(d) for d in directories.split(",") if d]
+
+
+def _roll(item: str, labels: list[str]) -> tuple[str, list[str]]:
+    name, equals, compared = item.partition("=")
+    compared = [label for label in compared.split(",") if label]
+    if not equals or not name or _safe(name) != name or len(compared) < 2 or not set(compared) <= set(labels):
+        raise SystemExit(f"--roll takes NAME=LABEL,LABEL[,...] of two or more --runs labels, not '{item}'")
+    return name, compared
 
 
 def read_run(group: str, directory: Path, starts: int, seed: int, threads: int, taken: set) -> Run:

@@ -55,6 +55,24 @@ def test_the_paths_mark_start_and_target_and_roll_names_the_difference(figures):
     assert "creature.motor_force_limit 0.0 / 300.0" in title
 
 
+def test_roll_figures_compare_the_groups_named(figures):
+    out, _ = figures
+    base = out.parent
+    chosen = base / "chosen"
+    done = subprocess.run([sys.executable, str(ROOT / "tools" / "reproduction.py"), "--runs",
+                           f"free={base / 'free'}", f"limited={base / 'limited'}", "--out", str(chosen),
+                           "--roll", "limits=free,limited", "--starts", "1", "--seconds", "1"],
+                          capture_output=True, text=True, cwd=base, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert not (chosen / "roll.svg").exists()
+    title = ET.parse(chosen / "roll-limits.svg").getroot().find(f"{SVG}text").text
+    assert "creature.motor_force_limit 0.0 / 300.0" in title
+    refused = subprocess.run([sys.executable, str(ROOT / "tools" / "reproduction.py"), "--runs",
+                              f"free={base / 'free'}", "--out", str(chosen), "--roll", "x=free,nobody"],
+                             capture_output=True, text=True, cwd=base, timeout=300)
+    assert refused.returncode != 0 and "--roll takes" in refused.stderr
+
+
 def test_the_tables_have_a_row_per_run(figures):
     out, printed = figures
     tables = (out / "tables.md").read_text()
