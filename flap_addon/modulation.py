@@ -7,6 +7,8 @@ start's transient left out):
 
 - the standard deviation of each network output (0..1; the outputs mean different
   things in the two controllers),
+- the mean of each wingbeat parameter (circular for the phases): left against right
+  is the wingbeat's asymmetry, which the study saw in its champion,
 - the standard deviation of each wingbeat parameter in physical units
   (controller.WINGBEAT_NAMES: Hz and radians, the same meaning for both controllers,
   so the two are comparable); for the phases (lags and leads) the circular standard
@@ -39,6 +41,7 @@ PHASES = frozenset(name for name in WINGBEAT_NAMES if name.endswith(("_lag", "_l
 class Modulation:
     steps: int  # control steps measured
     output_std: tuple[float, ...]  # per network output
+    wingbeat_mean: dict[str, float]  # per WINGBEAT_NAMES entry (circular for a phase)
     wingbeat_std: dict[str, float]  # per WINGBEAT_NAMES entry
     flap_difference_std: float  # of left − right flap amplitude, rad
     azimuth_correlation: float  # of left − right flap amplitude with the target azimuth; NaN if either is constant
@@ -75,6 +78,7 @@ def measure(evaluation, control_step: float, creature: int = 0, settle: float = 
     means = np.array([[_mean(name, column[beat == b]) for name, column in zip(names, columns.T)]
                       for b in whole]).reshape(len(whole), len(names))
     return Modulation(len(outputs), tuple(_std(column) for column in outputs.T),
+                      {name: _mean(name, column) for name, column in zip(WINGBEAT_NAMES, wingbeat.T)},
                       {name: _spread(name, column) for name, column in zip(WINGBEAT_NAMES, wingbeat.T)},
                       _std(difference), _correlation(difference, azimuth), len(whole),
                       {name: _spread(name, column) for name, column in zip(WINGBEAT_NAMES, means.T)},

@@ -10,7 +10,8 @@ approach and the run's (any creature flown), then the champion flown again alone
 flap_addon.modulation: the standard deviation of its wingbeat parameters after the
 first second, and the correlation of its left − right flap amplitude with the target
 azimuth, each per control step and per whole wingbeat (beat means). A second table
-gives every wingbeat parameter's standard deviation, per step and per beat.
+gives every wingbeat parameter's standard deviation, per step and per beat, and a third
+its mean (right against left: the wingbeat's asymmetry).
 """
 
 import argparse
@@ -27,7 +28,7 @@ from flap_addon.controller import WINGBEAT_NAMES  # noqa: E402
 from flap_addon.presets import Settings  # noqa: E402
 
 
-def run_row(directory: Path, threads: int) -> tuple[list[str], list[str]]:
+def run_row(directory: Path, threads: int) -> tuple[list[str], list[str], list[str]]:
     with open(directory / "history.csv", newline="", encoding="utf-8") as stream:
         history = list(csv.DictReader(stream))
     airborne = next((row["generation"] for row in history if row["champion_airborne"] == "1"), "never")
@@ -50,7 +51,9 @@ def run_row(directory: Path, threads: int) -> tuple[list[str], list[str]]:
                f"{measured.flap_difference_std:.3g} \\| {measured.beat_flap_difference_std:.3g}",
                f"{_signed(measured.azimuth_correlation)} \\| {_signed(measured.beat_azimuth_correlation)}"]
     detail = [directory.name, settings.flight.controller] + [pair(name) for name in WINGBEAT_NAMES]
-    return summary, detail
+    means = [directory.name, settings.flight.controller] + [f"{measured.wingbeat_mean[name]:.3g}"
+                                                            for name in WINGBEAT_NAMES]
+    return summary, detail, means
 
 
 def _signed(value: float) -> str:
@@ -75,6 +78,8 @@ def main(argv=None) -> int:
                  "corr(L−R amplitude, azimuth)"], [row[0] for row in rows]))
     print()
     print(table(["run", "controller"] + list(WINGBEAT_NAMES), [row[1] for row in rows]))
+    print("\nMeans after the first second (Hz, rad; the phases circular).\n")
+    print(table(["run", "controller"] + list(WINGBEAT_NAMES), [row[2] for row in rows]))
     return 0
 
 

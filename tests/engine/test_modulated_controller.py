@@ -237,6 +237,8 @@ def test_a_fixed_pattern_measures_as_unmodulated(spec):
     measured = modulation.measure(paper, settings.flight.control_step)
     assert measured.steps == 60  # 2 s, the first one left out
     assert max(measured.output_std) == 0 and max(measured.wingbeat_std.values()) == 0
+    assert measured.wingbeat_mean["right_flap_amplitude"] == pytest.approx(4 / 9 * math.pi * 0.9, rel=1e-9)
+    assert measured.wingbeat_mean["left_flap_amplitude"] == pytest.approx(4 / 9 * math.pi * 0.8, rel=1e-9)
     assert measured.flap_difference_std == 0 and math.isnan(measured.azimuth_correlation)
     # o0 = 0.5 rad a step: H goes from 30.5 to 60 rad over the steps measured, beats 4 to 9
     assert measured.beats == 4 and max(measured.beat_std.values()) < 1e-15
@@ -262,6 +264,8 @@ def test_the_measure_by_hand():
     assert first.wingbeat_std["left_feather_lead"] == pytest.approx(
         math.sqrt(-2 * math.log(abs(np.exp(1j * lead).mean()))), rel=1e-12)
     assert first.wingbeat_std["left_feather_amplitude"] == pytest.approx(wingbeat[60:, 0, 8].std(), rel=1e-12)
+    assert first.wingbeat_mean["left_feather_amplitude"] == pytest.approx(wingbeat[60:, 0, 8].mean(), rel=1e-12)
+    assert first.wingbeat_mean["left_feather_lead"] == pytest.approx(np.angle(np.exp(1j * lead).mean()), rel=1e-12)
     difference = wingbeat[60:, 0, 2] - wingbeat[60:, 0, 1]
     assert first.flap_difference_std == pytest.approx(difference.std())
     assert first.azimuth_correlation == pytest.approx(np.corrcoef(difference, inputs[60:, 0, 1])[0, 1], rel=1e-12)
