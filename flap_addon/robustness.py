@@ -17,7 +17,9 @@ the target and whether that came within `REACH` (3 m). The recorded flight under
 own drag rule is also kept (`RecordedFlight`, for figures) and measured: wingbeat frequency,
 body roll and pitch ranges and the share of time upside down (from the torso's pose after
 every physics substep: a light torso under unlimited motors turns tens of degrees in one
-control step, too fast for roll sampled at 60 Hz to be unwrapped), time above the floor.
+control step, too fast for roll sampled at 60 Hz to be unwrapped), time above the floor,
+when the head first came within `REACH` of the target and how often its path turned around
+(the study's champion circled).
 From history.csv come the generations (and wall seconds) to the first best fitness of
 `FITNESS_MILESTONE` (6,700) and to the first generation in which a creature came within
 3 m while the champion stayed airborne (see `milestones`).
@@ -39,6 +41,7 @@ from .spec import CreatureSpec
 from .trials import Trials
 
 REACH = 3.0  # m: "came to the target"
+TURN_CHORD = 1.0  # s: a path's heading is read over chords this long (the head wobbles with each beat)
 FITNESS_MILESTONE = 6700.0  # the study's 10,000 over 30 s, on our 20 s scale (PAPER.md)
 POSITION_JITTER = 0.01  # m, each axis
 VELOCITY_JITTER = 0.1  # m/s, each axis
@@ -102,6 +105,8 @@ class FlightMeasures:
     pitch_range: tuple[float, float]  # degrees, min and max (nose up positive)
     inverted: float  # share of the flight's substeps with the torso's up axis pointing down
     time_above_floor: float  # s until the head first came down to the floor (the duration if never)
+    arrival: float  # s until the head first came within REACH of the target; nan if never
+    turns: float  # whole turns of the path seen from above, positive to the left (path_turns)
 
 
 @dataclass(frozen=True)
@@ -197,7 +202,7 @@ def assess_champion(champion: dict, spec: CreatureSpec, settings: Settings, hist
                                          bool(evaluation.failed[index])))
         if drag == own:
             result.recorded_flight = RecordedFlight.of(evaluation, 0)
-            result.measures = measure(result.recorded_flight, flight.control_step)
+            result.measures = measure(result.recorded_flight, flight.control_step, flight.target)
     result.to_fitness, result.to_reach = milestones(history)
     return result
 
@@ -237,14 +242,32 @@ def wingbeat_frequency(time: np.ndarray, angle: np.ndarray) -> float:
     return (len(crossings) - 1) / (crossings[-1] - crossings[0])
 
 
-def measure(flight: RecordedFlight, control_step: float) -> FlightMeasures:
-    """Wingbeat, roll and pitch ranges, time upside down and above the floor of one flight."""
+def measure(flight: RecordedFlight, control_step: float, target) -> FlightMeasures:
+    """Wingbeat, roll and pitch ranges, time upside down and above the floor, arrival at
+    `target` and turns of one flight."""
     roll, pitch = flight.roll, flight.pitch
     _, x, y, _ = flight.body_orientation.T
     up_z = 1.0 - 2.0 * (x * x + y * y)  # the torso's z axis, world z component
+    near = np.flatnonzero(np.linalg.norm(flight.head - np.asarray(target, float), axis=1) < REACH)
     return FlightMeasures(wingbeat_frequency(flight.time, flight.angles[:, 0]),
                           (float(roll.min()), float(roll.max())), (float(pitch.min()), float(pitch.max())),
-                          float(np.mean(up_z < 0.0)), len(flight.time) * control_step)
+                          float(np.mean(up_z < 0.0)), len(flight.time) * control_step,
+                          float(flight.time[near[0]]) if len(near) else math.nan,
+                          path_turns(flight.time, flight.head))
+
+
+def path_turns(time: np.ndarray, head: np.ndarray, chord: float = TURN_CHORD) -> float:
+    """Whole turns of a path seen from above, positive to the left (anticlockwise): the
+    unwrapped change of the heading of its successive `chord`-second chords, over 360°.
+    Chords of a creature hovering in place point anywhere: read it as rough. 0 under two chords."""
+    if len(time) < 2:
+        return 0.0
+    stride = max(1, int(round(chord / float(time[1] - time[0]))))
+    chords = np.diff(np.asarray(head, float)[::stride, :2], axis=0)
+    if len(chords) < 2:
+        return 0.0
+    heading = np.unwrap(np.arctan2(chords[:, 1], chords[:, 0]))
+    return float((heading[-1] - heading[0]) / (2 * math.pi))
 
 
 def milestones(history: list[dict], fitness: float = FITNESS_MILESTONE,
@@ -293,7 +316,10 @@ def describe(result: Robustness) -> str:
         m = result.measures
         lines.append(f"recorded flight: wingbeat {m.wingbeat_hz:.2f} Hz, roll {m.roll_range[0]:.0f} to "
                      f"{m.roll_range[1]:.0f} deg, pitch {m.pitch_range[0]:.0f} to {m.pitch_range[1]:.0f} deg, "
-                     f"upside down {m.inverted:.0%} of the time, {m.time_above_floor:.2f} s above the floor")
+                     f"upside down {m.inverted:.0%} of the time, {m.time_above_floor:.2f} s above the floor, "
+                     f"within {REACH:g} m of the target "
+                     + ("never" if math.isnan(m.arrival) else f"from {m.arrival:.1f} s")
+                     + f", {m.turns:+.1f} turns (+: left)")
     lines.append(f"to best fitness {FITNESS_MILESTONE:,.0f}: {format_milestone(result.to_fitness)}; "
                  f"to a creature within {REACH:g} m, champion airborne: {format_milestone(result.to_reach)}")
     return "\n".join(lines)

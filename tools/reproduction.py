@@ -218,6 +218,9 @@ def tables_markdown(runs: list[Run], groups: list[str], figures: list[Path], com
              "(unwrapped, so whole turns add 360 each; ill defined near pitch ±90, read it as turns, roughly) "
              "and *pitch*: the torso's min to max over the recorded flight, degrees, every physics substep; "
              "*inverted*: the share of that flight with the torso's up axis pointing down.",
+             f"- *arrives*: when the recorded flight's head first came within {reach} of the target (s); "
+             "*turns*: whole turns of its path seen from above, + to the left (the heading of 1 s chords; "
+             "rough while hovering).",
              f"- *to {robustness.FITNESS_MILESTONE:,.0f}*: the first generation (numbered from 0) whose best "
              "fitness reached it, with the wall time of the generations up to it.",
              f"- *to d < {reach}*: the first generation in which a creature flown came within {reach} while the "
@@ -226,9 +229,9 @@ def tables_markdown(runs: list[Run], groups: list[str], figures: list[Path], com
         lines += [f"## {group}", "",
                   "| run | seed | generations | wall time | best fitness | airborne | closest (m) | "
                   + " | ".join(f"robust, {drag}" for drag in DRAG_RULES)
-                  + " | wingbeat (Hz) | roll (deg) | pitch (deg) | inverted "
+                  + " | wingbeat (Hz) | roll (deg) | pitch (deg) | inverted | arrives | turns "
                   f"| to {robustness.FITNESS_MILESTONE:,.0f} | to d < {reach} |",
-                  "|---|--:|--:|--:|--:|:-:|--:|" + "--:|" * len(DRAG_RULES) + "--:|--:|--:|--:|--:|--:|"]
+                  "|---|--:|--:|--:|--:|:-:|--:|" + "--:|" * len(DRAG_RULES) + "--:|" * 8]
         lines += [_row(run) for run in runs if run.group == group]
         lines.append("")
     lines += ["## Figures", ""] + [f"- [{path.name}]({path.name})" for path in figures] + [""]
@@ -247,6 +250,7 @@ def _row(run: Run) -> str:
              f"{result.recorded_fitness:,.0f}", "yes" if recorded.airborne else "no", f"{recorded.closest:.2f}",
              *robust, f"{m.wingbeat_hz:.2f}", f"{m.roll_range[0]:.0f} to {m.roll_range[1]:.0f}",
              f"{m.pitch_range[0]:.0f} to {m.pitch_range[1]:.0f}", f"{m.inverted:.0%}",
+             "never" if np.isnan(m.arrival) else f"{m.arrival:.1f} s", f"{m.turns:+.1f}",
              _milestone(result.to_fitness), _milestone(result.to_reach)]
     return "| " + " | ".join(str(cell) for cell in cells) + " |"
 

@@ -80,7 +80,7 @@ def test_the_tables_have_a_row_per_run(figures):
     rows = [line for line in tables.splitlines() if line.startswith(("| free-s3 |", "| limited-s3 |"))]
     assert len(rows) == 2
     cells = rows[0].split("|")[1:-1]
-    assert len(cells) == 15 and cells[2].strip() == "2"  # generations
+    assert len(cells) == 17 and cells[2].strip() == "2"  # generations
     assert cells[7].strip() in {f"{k}/2*" for k in range(3)}  # robust under substep drag, the run's own
     assert (out / "free-s3.json").is_file() and "reproduced exactly" in printed
 

@@ -96,13 +96,15 @@ def test_the_result_is_plain_json(assessed):
     values = json.loads(assessed.to_json())
     assert len(values["flights"]) == 8 and values["robust"]["held"][1] == 3
     assert values["flights"][0]["reached"] == assessed.flights[0].reached
-    assert set(values["measures"]) == {"wingbeat_hz", "roll_range", "pitch_range", "inverted", "time_above_floor"}
+    assert set(values["measures"]) == {"wingbeat_hz", "roll_range", "pitch_range", "inverted", "time_above_floor",
+                                       "arrival", "turns"}
 
 
 def test_not_finite_numbers_become_null():
     flight = robustness.Flight("recorded", "held", [0.0] * 6, -math.inf, False, math.inf, True)
     result = robustness.Robustness("r", 1, 0, 0.0, 0, 1.0, False, 1, "mean", "held", 0, [flight],
-                                   robustness.FlightMeasures(math.nan, (0.0, 1.0), (0.0, 1.0), 0.0, 0.5))
+                                   robustness.FlightMeasures(math.nan, (0.0, 1.0), (0.0, 1.0), 0.0, 0.5,
+                                                             math.nan, 0.0))
     values = json.loads(result.to_json())
     assert values["flights"][0]["fitness"] is None and values["flights"][0]["closest"] is None
     assert values["measures"]["wingbeat_hz"] is None and values["to_fitness"] is None
@@ -138,9 +140,10 @@ def test_roll_is_unwrapped_through_a_whole_turn():
     time = np.arange(1, 51) / 60.0
     flight = robustness.RecordedFlight(time, np.zeros((50, 3)), np.zeros((50, 4)), np.zeros((50, 4)),
                                        np.arange(200) / 240.0, quaternions, roll, pitch)
-    measures = robustness.measure(flight, 1 / 60)
+    measures = robustness.measure(flight, 1 / 60, target=(40.0, 40.0, 40.0))
     assert measures.roll_range == pytest.approx((0.0, 540.0))
     assert measures.time_above_floor == pytest.approx(50 / 60)
+    assert math.isnan(measures.arrival) and measures.turns == 0.0  # it stayed at the origin
     assert measures.inverted == pytest.approx(0.5, abs=0.01)  # from 1/4 to 3/4 of a turn, and past 5/4
 
 
@@ -169,3 +172,19 @@ def test_the_recorded_flight_has_the_torso_every_substep(run_directory, assessed
     roll, pitch = robustness.roll_pitch(replayed.trace["orientation"][:steps, 0])
     assert np.allclose(np.mod(flight.roll[4::4] - roll + 180, 360) - 180, 0.0, atol=1e-9)
     assert np.allclose(flight.pitch[4::4], pitch, atol=1e-9)
+
+
+def test_a_path_circling_left_twice_then_arriving():
+    time = np.arange(1, 1201) / 60.0  # 20 s: two anticlockwise circles of 10 s, radius 5 m
+    angle = 2 * np.pi * time / 10.0
+    head = np.column_stack([5 * np.sin(angle), 5 - 5 * np.cos(angle), np.full(1200, 20.0)])
+    head[:, 0] += 0.05 * np.sin(2 * np.pi * 9 * time)  # a wingbeat's wobble
+    # 19 chords of 1 s, 36° apart: 18 changes of heading, 1.8 turns
+    assert robustness.path_turns(time, head) == pytest.approx(1.8, abs=0.01)
+    assert robustness.path_turns(time, head[:, [1, 0, 2]]) == pytest.approx(-1.8, abs=0.01)  # mirrored: right
+    still = np.zeros((1200, 4))
+    flight = robustness.RecordedFlight(time, head, still, still, time, np.tile([1.0, 0, 0, 0], (1200, 1)),
+                                       np.zeros(1200), np.zeros(1200))
+    measures = robustness.measure(flight, 1 / 60, target=(0.0, 10.0, 20.0))  # the far side of the circle
+    # 10·cos(θ/2) m from it at angle θ: within 3 m past θ = 2·acos(0.3), at 10 s · θ / 2π
+    assert measures.arrival == pytest.approx(10 * 2 * np.arccos(0.3) / (2 * np.pi), abs=0.05)
