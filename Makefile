@@ -5,7 +5,7 @@ PYTHON ?= python3.11
 VENV := .venv
 STAMP := $(VENV)/.stamp
 
-.PHONY: test demo venv bench extension
+.PHONY: test demo venv bench extension reproduction
 
 test: $(STAMP)
 	$(VENV)/bin/python -m pytest
@@ -15,6 +15,24 @@ demo: $(STAMP)
 
 bench: $(STAMP)
 	$(VENV)/bin/python -m flap_addon bench
+
+# docs/reproduction.md's figures and tables (docs/figures), from the runs kept in docs/runs
+# (each run's champion.json, creature.npz and history.csv, as `evolve` wrote them).
+RUNS := docs/runs
+dirs = $(foreach seed,$(2),$(RUNS)/$(1)-s$(seed))
+runs = $(subst $(space),$(comma),$(call dirs,$(1),$(2)))
+comma := ,
+space := $(subst ,, )
+reproduction: $(STAMP)
+	$(VENV)/bin/python tools/reproduction.py --out docs/figures \
+		--runs paper=$(call runs,paper,1 2 3) tuned=$(call runs,tuned,1 2 3) \
+		default=$(call runs,default,3 4) limit300=$(RUNS)/limit300-s4 limit600=$(RUNS)/limit600-s4 \
+		roll-input=$(RUNS)/roll-input-s3 upright90=$(call runs,upright90,3 4) \
+		--roll limits=default,limit300,limit600 upright=default,roll-input,upright90 paper-tuned=paper,tuned
+	$(VENV)/bin/python tools/modulation_report.py $(call dirs,controller-paper,1 2 3) \
+		$(call dirs,controller-modulated,1 2 3) $(call dirs,paper,1 2 3) $(call dirs,tuned,1 2 3) \
+		> docs/figures/modulation.md
+	$(VENV)/bin/python tools/ga_tuning.py table $(RUNS)/tuning --markdown docs/figures/tuning.md
 
 # The extension zips, one per platform, with mujoco-core bundled (downloaded by pip into
 # build/wheels on first use): build/extension/flap-<version>-<platform>.zip.

@@ -12,6 +12,7 @@ from .errors import SettingError
 from .presets import Settings
 from .simulator import Evaluation, FlightSimulator
 from .spec import CreatureSpec
+from .trials import flight_count
 
 ANGLE_COLUMNS = tuple(f"target_{name}" for name in controller.TARGET_NAMES) + controller.TARGET_NAMES
 TRACE_COLUMNS = ("time", "head_x", "head_y", "head_z", "com_x", "com_y", "com_z", "body_qw", "body_qx",
@@ -68,7 +69,13 @@ def _euler(quaternions: np.ndarray):
 def describe(champion: dict, evaluation: Evaluation) -> str:
     fitness = float(evaluation.fitness[0])
     recorded = champion["fitness"]
-    same = "the same as recorded" if fitness == recorded else f"recorded {recorded!r}"
+    settings = Settings.from_dict(champion["settings"])
+    flights = flight_count(settings)
+    if flights > 1:  # the record scores all its run's trial flights, not this one alone
+        same = (f"from its plain start alone; its recorded {recorded!r} is the "
+                f"{settings.evolution.trial_fitness} of {flights} training flights")
+    else:
+        same = "the same as recorded" if fitness == recorded else f"recorded {recorded!r}"
     state = "failed" if evaluation.failed[0] else (
         "airborne the whole flight" if evaluation.airborne[0] else "fell to the floor")
     return (f"fitness {fitness!r} ({same}); {state} after {int(evaluation.steps[0])} steps; "

@@ -38,7 +38,7 @@ from .replay import _euler, load_champion
 from .run_record import read_history
 from .simulator import Evaluation, FlightSimulator
 from .spec import CreatureSpec
-from .trials import Trials
+from .trials import flight_count, reproduces
 
 REACH = 3.0  # m: "came to the target"
 TURN_CHORD = 1.0  # s: a path's heading is read over chords this long (the head wobbles with each beat)
@@ -178,17 +178,16 @@ def assess_champion(champion: dict, spec: CreatureSpec, settings: Settings, hist
                     name: str = "") -> Robustness:
     """`assess` for a champion record (champion.json's form), its creature and settings."""
     seed_of_run = int(champion.get("seed", 0))
-    trained = Trials(spec, settings, seed_of_run, capacity=1, threads=threads)
     perturbed = perturbed_starts(starts, seed, position_jitter, velocity_jitter)
     own = settings.flight.drag
     result = Robustness(run=name, seed=seed_of_run, generations=len(history),
                         wall_seconds=float(sum(row["seconds"] for row in history)),
                         champion_generation=int(champion["generation"]),
                         recorded_fitness=float(champion["fitness"]), reproduced=False,
-                        training_starts=len(trained.starts) * len(trained.drags),
+                        training_starts=flight_count(settings),
                         trial_fitness=settings.evolution.trial_fitness, drag=own, perturbation_seed=seed)
     genome = np.asarray(champion["genome"], float)
-    result.reproduced = bool(trained.evaluate(genome[None]).fitness[0] == result.recorded_fitness)
+    result.reproduced = reproduces(champion, spec, settings, threads)
     for drag in (own, *(rule for rule in DRAG_RULES if rule != own)):
         flight = settings.replace("flight", drag=drag).flight
         simulator = FlightSimulator(spec, flight, capacity=1 + len(perturbed), threads=threads)

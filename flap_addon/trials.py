@@ -70,3 +70,15 @@ class Trials:
         starts = None if count == 1 else np.tile(self.starts, (len(flown) // count, 1))
         evaluations = [simulator.evaluate(flown, starts=starts) for simulator in self.simulators]
         return TrialsEvaluation.of(evaluations, count, self.rule)
+
+
+def reproduces(champion: dict, spec: CreatureSpec, settings: Settings, threads: int = 1) -> bool:
+    """Whether a champion record (champion.json's form) scores exactly its recorded fitness
+    over the trials its run scored it by (for a run of one flight: that flight)."""
+    trials = Trials(spec, settings, int(champion.get("seed", 0)), capacity=1, threads=threads)
+    return bool(trials.evaluate(np.asarray(champion["genome"], float)[None]).fitness[0] == champion["fitness"])
+
+
+def flight_count(settings: Settings) -> int:
+    """How many flights its run scores a genome by."""
+    return settings.evolution.start_trials * max(1, len(settings.evolution.trial_drags))

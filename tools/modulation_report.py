@@ -6,7 +6,8 @@ For each finished run directory (written by `python -m flap_addon evolve`): the
 champion's fitness and generation, the first generation whose champion stayed
 airborne the whole flight (history.csv's champion_airborne), the champion's closest
 approach and the run's (any creature flown), then the champion flown again alone
-(flap_addon.replay, which must give the recorded fitness) and measured by
+(flap_addon.replay; its run's own trials must give the recorded fitness again, which for
+a run scored over several flights is their mean or min) and measured by
 flap_addon.modulation: the standard deviation of its wingbeat parameters after the
 first second, and the correlation of its left − right flap amplitude with the target
 azimuth, each per control step and per whole wingbeat (beat means). A second table
@@ -23,7 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from flap_addon import modulation, replay  # noqa: E402  (needs the root on sys.path)
+from flap_addon import modulation, replay, trials  # noqa: E402  (needs the root on sys.path)
 from flap_addon.controller import WINGBEAT_NAMES  # noqa: E402
 from flap_addon.presets import Settings  # noqa: E402
 
@@ -35,9 +36,8 @@ def run_row(directory: Path, threads: int) -> tuple[list[str], list[str], list[s
     run_closest = min(float(row["closest"]) for row in history)
     record, flown = replay.replay(directory, threads=threads)
     settings = Settings.from_dict(record["settings"])
-    if float(flown.fitness[0]) != record["fitness"]:
-        raise SystemExit(f"{directory}: the champion replays to {float(flown.fitness[0])!r}, "
-                         f"not its recorded {record['fitness']!r}")
+    if not trials.reproduces(record, replay.load_champion(directory)[1], settings, threads):
+        raise SystemExit(f"{directory}: the champion does not score its recorded {record['fitness']!r} again")
     measured = modulation.measure(flown, settings.flight.control_step)
     w, b = measured.wingbeat_std, measured.beat_std
 

@@ -10,7 +10,7 @@ import pytest
 from flap_addon import cli, presets, robustness
 from flap_addon.evolution import EvolutionRun, builtin_creature
 from flap_addon.trials import trial_starts
-from flap_addon.replay import replay
+from flap_addon.replay import describe, replay
 
 # Small and short: 8 creatures flying 2 s each, drag recomputed every substep.
 SMALL = presets.settings("quick").replace("evolution", population=8).replace("flight", duration=2.0)
@@ -53,6 +53,9 @@ def test_a_run_trained_on_several_starts_is_reproduced_by_their_aggregate(tmp_pa
     assert result.reproduced and result.recorded().fitness >= result.recorded_fitness
     assert result.training_starts == 2 and "min of 2 starts, reproduced exactly" in robustness.describe(result)
     assert [f.condition for f in result.flights] == ["recorded", "recorded"]
+    champion, flown = replay(directory)
+    assert "from its plain start alone; its recorded " in describe(champion, flown)
+    assert f"{champion['fitness']!r} is the min of 2 training flights" in describe(champion, flown)
 
 
 def test_the_other_drag_rule_is_flown_too(run_directory, assessed):
