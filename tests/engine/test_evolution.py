@@ -88,6 +88,20 @@ def test_same_seed_same_run_on_one_or_two_threads(tmp_path, spec):
     assert history_rows(tmp_path / "other")[1] != history_rows(tmp_path / "one")[1]
 
 
+def test_re_evaluating_the_elites_changes_nothing_but_the_cost(tmp_path, spec):
+    """Evaluation is deterministic: an elite flown again scores what it scored (the GA
+    tuning experiment of docs/reproduction.md leaves this setting out for that reason)."""
+    kept = evolve(tmp_path / "kept", spec, 3)
+    again = evolve(tmp_path / "again", spec, 3, settings=SMALL.replace("evolution", reevaluate_elites=True))
+    def scores(directory):  # airborne and closest count the creatures flown: the elites too, flown again
+        with open(directory / "history.csv", newline="") as stream:
+            return [(row["best"], row["mean"], row["worst"], row["champion_airborne"]) for row in csv.DictReader(stream)]
+
+    assert scores(tmp_path / "kept") == scores(tmp_path / "again")
+    assert kept.champion["fitness"] == again.champion["fitness"]
+    assert np.array_equal(kept.ga.population, again.ga.population)
+
+
 def test_resume_gives_the_unbroken_run(tmp_path, spec):
     evolve(tmp_path / "unbroken", spec, 3)
     evolve(tmp_path / "broken", spec, 1)
