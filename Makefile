@@ -25,9 +25,12 @@ comma := ,
 space := $(subst ,, )
 reproduction: $(STAMP)
 	$(VENV)/bin/python tools/reproduction.py --out docs/figures \
-		--runs paper=$(call runs,paper,1 2 3) tuned=$(call runs,tuned,1 2 3) \
-		default=$(call runs,default,3 4) limit300=$(RUNS)/limit300-s4 limit600=$(RUNS)/limit600-s4 \
-		roll-input=$(RUNS)/roll-input-s3 upright90=$(call runs,upright90,3 4) \
+		--runs paper=$(call runs,paper,1 2 3) tuned=$(call runs,tuned,1 2 3) default=$(call runs,default,1 2 3 4 5) \
+		limit300=$(RUNS)/limit300-s4 limit600=$(RUNS)/limit600-s4 roll-input=$(call runs,roll-input,3 4) \
+		upright90=$(call runs,upright90,3 4) upright90-drags2=$(call runs,upright90-drags2,1 2 3) \
+		trials3-mean=$(RUNS)/trials3-mean-s1 trials3-min=$(RUNS)/trials3-min-s1 \
+		trials3-mean-limit300=$(RUNS)/trials3-mean-limit300-s1 drags2-starts2-mean=$(call runs,drags2-starts2-mean,1 2 3) \
+		--figures paper,tuned,drags2-starts2-mean,upright90 \
 		--roll limits=default,limit300,limit600 upright=default,roll-input,upright90 paper-tuned=paper,tuned
 	$(VENV)/bin/python tools/modulation_report.py $(call dirs,controller-paper,1 2 3) \
 		$(call dirs,controller-modulated,1 2 3) $(call dirs,paper,1 2 3) $(call dirs,tuned,1 2 3) \

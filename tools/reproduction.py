@@ -2,13 +2,15 @@
 
     .venv/bin/python tools/reproduction.py \\
         --runs paper=/work/runs/paper-s1,/work/runs/paper-s2 limited=/work/runs/exp/a-s1 \\
-        --out docs/figures [--roll NAME=LABEL,LABEL ...] [--starts 10] [--seed 0] [--seconds 2] [--threads 1]
+        --out docs/figures [--roll NAME=LABEL,LABEL ...] [--figures LABEL,...] [--starts 10] [--seed 0]
+        [--seconds 2] [--threads 1]
 
 Each `--runs` item is a group, LABEL=DIR[,DIR...] (one run directory per seed, written
 by `python -m flap_addon evolve`). Every run is read from a snapshot of its
 champion.json, creature.npz and history.csv (a run still evolving replaces them each
 generation) and its champion assessed by `flap_addon.robustness`, whose recorded flight
-the figures show. Into OUT, per run NAME (LABEL-sSEED):
+the figures show. Into OUT, per run NAME (LABEL-sSEED) of the groups --figures names
+(default: all):
 
 - NAME-fitness.svg: best, mean and worst fitness per generation (the study's Fig. 2),
   log y when every value is positive, else linear (the title says which), with the
@@ -68,6 +70,8 @@ def main(argv=None) -> int:
     parser.add_argument("--out", type=Path, required=True, help="folder for the figures and tables.md")
     parser.add_argument("--roll", nargs="+", default=[], metavar="NAME=LABEL,LABEL[,...]",
                         help="a roll figure comparing these groups (roll-NAME.svg)")
+    parser.add_argument("--figures", type=lambda text: [label for label in text.split(",") if label],
+                        metavar="LABEL,...", help="the groups whose runs get figures of their own (default: all)")
     parser.add_argument("--starts", type=int, default=10, help="perturbed starts per drag rule (default 10)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the perturbed starts (default 0)")
     parser.add_argument("--seconds", type=float, default=2.0, help="span of the angle figures, s (default 2)")
@@ -76,6 +80,9 @@ def main(argv=None) -> int:
     groups = [_group(item) for item in args.runs]
     labels = [label for label, _ in groups]
     rolls = [_roll(item, labels) for item in args.roll] or ([("", labels)] if len(groups) > 1 else [])
+    drawn = labels if args.figures is None else args.figures
+    if not set(drawn) <= set(labels):
+        raise SystemExit(f"--figures names groups that --runs does not: {', '.join(sorted(set(drawn) - set(labels)))}")
     args.out.mkdir(parents=True, exist_ok=True)
     runs, taken = [], set()
     for label, directories in groups:
@@ -86,7 +93,8 @@ def main(argv=None) -> int:
     written = []
     for run in runs:
         (args.out / f"{run.name}.json").write_text(run.result.to_json() + "\n", encoding="utf-8")
-        written += write_run_figures(run, args.out, args.seconds)
+        if run.group in drawn:
+            written += write_run_figures(run, args.out, args.seconds)
     for name, compared in rolls:
         written.append(_write(args.out / f"roll{'-' if name else ''}{name}.svg", roll_chart(runs, compared)))
     command = " ".join(["tools/reproduction.py", *map(shlex.quote, argv if argv is not None else sys.argv[1:])])

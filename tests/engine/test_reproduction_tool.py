@@ -61,10 +61,13 @@ def test_roll_figures_compare_the_groups_named(figures):
     chosen = base / "chosen"
     done = subprocess.run([sys.executable, str(ROOT / "tools" / "reproduction.py"), "--runs",
                            f"free={base / 'free'}", f"limited={base / 'limited'}", "--out", str(chosen),
-                           "--roll", "limits=free,limited", "--starts", "1", "--seconds", "1"],
+                           "--roll", "limits=free,limited", "--figures", "limited", "--starts", "1", "--seconds", "1"],
                           capture_output=True, text=True, cwd=base, timeout=300)
     assert done.returncode == 0, done.stderr
     assert not (chosen / "roll.svg").exists()
+    assert {path.name for path in chosen.glob("*-s3-*.svg")} == {
+        f"limited-s3-{kind}.svg" for kind in ("feathering", "fitness", "flapping", "path-side", "path-top")}
+    assert (chosen / "free-s3.json").is_file() and "| free-s3 |" in (chosen / "tables.md").read_text()
     title = ET.parse(chosen / "roll-limits.svg").getroot().find(f"{SVG}text").text
     assert "creature.motor_force_limit 0.0 / 300.0" in title
     refused = subprocess.run([sys.executable, str(ROOT / "tools" / "reproduction.py"), "--runs",
