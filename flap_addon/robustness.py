@@ -128,7 +128,7 @@ class Robustness:
     champion_generation: int
     recorded_fitness: float  # champion.json's
     reproduced: bool  # the run's own start(s) and drag gave exactly recorded_fitness
-    training_starts: int  # starts the run scored each genome over (1: the plain start alone)
+    training_flights: int  # flights the run scored each genome by (trial starts × drag rules; 1: the study's)
     trial_fitness: str  # how it combined them ("mean" or "min")
     drag: str  # the run's own drag rule
     perturbation_seed: int
@@ -184,7 +184,7 @@ def assess_champion(champion: dict, spec: CreatureSpec, settings: Settings, hist
                         wall_seconds=float(sum(row["seconds"] for row in history)),
                         champion_generation=int(champion["generation"]),
                         recorded_fitness=float(champion["fitness"]), reproduced=False,
-                        training_starts=flight_count(settings),
+                        training_flights=flight_count(settings),
                         trial_fitness=settings.evolution.trial_fitness, drag=own, perturbation_seed=seed)
     genome = np.asarray(champion["genome"], float)
     result.reproduced = reproduces(champion, spec, settings, threads)
@@ -293,7 +293,7 @@ def milestones(history: list[dict], fitness: float = FITNESS_MILESTONE,
 def describe(result: Robustness) -> str:
     """A short readable table of `result`: a row per drag rule and start kind (for the
     perturbed starts, counts of n and the medians of fitness and closest approach)."""
-    trained = "" if result.training_starts == 1 else f"{result.trial_fitness} of {result.training_starts} starts, "
+    trained = "" if result.training_flights == 1 else f"{result.trial_fitness} of {result.training_flights} flights, "
     lines = [f"{result.run}: seed {result.seed}, {result.generations} generations "
              f"({result.wall_seconds / 60:.1f} min), champion of generation {result.champion_generation}, "
              f"fitness {result.recorded_fitness:.1f} ({trained}"

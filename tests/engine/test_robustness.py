@@ -51,7 +51,7 @@ def test_a_run_trained_on_several_starts_is_reproduced_by_their_aggregate(tmp_pa
     directory = evolved(tmp_path, spec, settings, generations=1)
     result = robustness.assess(directory, starts=0)
     assert result.reproduced and result.recorded().fitness >= result.recorded_fitness
-    assert result.training_starts == 2 and "min of 2 starts, reproduced exactly" in robustness.describe(result)
+    assert result.training_flights == 2 and "min of 2 flights, reproduced exactly" in robustness.describe(result)
     assert [f.condition for f in result.flights] == ["recorded", "recorded"]
     champion, flown = replay(directory)
     assert "from its plain start alone; its recorded " in describe(champion, flown)
