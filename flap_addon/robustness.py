@@ -98,7 +98,7 @@ class RecordedFlight:
 class FlightMeasures:
     """The shape of one flight, from its trace (the rows flown above the floor)."""
 
-    wingbeat_hz: float  # right wing's flapping cycles per second; nan if it did not cycle twice
+    wingbeat_hz: float  # flapping cycles per second of the wing that swings more; nan if it did not cycle twice
     # Degrees, min and max; unwrapped, so whole turns add 360 each. Near pitch ±90 roll is ill
     # defined (a small turn can swing it by up to 180 in one substep): read it as turns, roughly.
     roll_range: tuple[float, float]
@@ -248,7 +248,8 @@ def measure(flight: RecordedFlight, control_step: float, target) -> FlightMeasur
     _, x, y, _ = flight.body_orientation.T
     up_z = 1.0 - 2.0 * (x * x + y * y)  # the torso's z axis, world z component
     near = np.flatnonzero(np.linalg.norm(flight.head - np.asarray(target, float), axis=1) < REACH)
-    return FlightMeasures(wingbeat_frequency(flight.time, flight.angles[:, 0]),
+    flapping = flight.angles[:, int(np.argmax(flight.angles[:, :2].std(axis=0)))]  # a wing may all but rest
+    return FlightMeasures(wingbeat_frequency(flight.time, flapping),
                           (float(roll.min()), float(roll.max())), (float(pitch.min()), float(pitch.max())),
                           float(np.mean(up_z < 0.0)), len(flight.time) * control_step,
                           float(flight.time[near[0]]) if len(near) else math.nan,

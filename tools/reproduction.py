@@ -44,6 +44,7 @@ sys.path.insert(0, str(ROOT))
 
 from flap_addon import robustness, run_record  # noqa: E402  (needs the root on sys.path)
 from flap_addon.flight import DRAG_RULES  # noqa: E402
+from flap_addon.presets import Settings  # noqa: E402
 from tools.svg_plot import COLOURS, Chart  # noqa: E402
 
 RUN_FILES = ("champion.json", "creature.npz", "history.csv")
@@ -128,7 +129,8 @@ def read_run(group: str, directory: Path, starts: int, seed: int, threads: int, 
                 shutil.copy2(directory / name, snapshot)
         result = robustness.assess(snapshot, starts=starts, seed=seed, threads=threads)
         history = run_record.read_history(Path(snapshot) / "history.csv")
-        settings = json.loads((Path(snapshot) / "champion.json").read_text(encoding="utf-8"))["settings"]
+        recorded = json.loads((Path(snapshot) / "champion.json").read_text(encoding="utf-8"))["settings"]
+        settings = Settings.from_dict(recorded).to_dict()  # a key added since the run holds its default
     result.run = str(directory)
     name = f"{group}-s{result.seed}"
     while name in taken:
@@ -222,7 +224,7 @@ def tables_markdown(runs: list[Run], groups: list[str], figures: list[Path], com
              f"how many stayed airborne the whole flight and came within {reach} of the target, under "
              "each drag rule; * marks the run's own rule.",
              "- *airborne*, *closest*: the champion's recorded flight (its own start and drag rule).",
-             "- *wingbeat*: upward mean crossings of the right flapping angle per second; *roll* "
+             "- *wingbeat*: upward mean crossings per second of the flapping angle of the wing that swings more; *roll* "
              "(unwrapped, so whole turns add 360 each; ill defined near pitch ±90, read it as turns, roughly) "
              "and *pitch*: the torso's min to max over the recorded flight, degrees, every physics substep; "
              "*inverted*: the share of that flight with the torso's up axis pointing down.",

@@ -191,3 +191,14 @@ def test_a_path_circling_left_twice_then_arriving():
     measures = robustness.measure(flight, 1 / 60, target=(0.0, 10.0, 20.0))  # the far side of the circle
     # 10·cos(θ/2) m from it at angle θ: within 3 m past θ = 2·acos(0.3), at 10 s · θ / 2π
     assert measures.arrival == pytest.approx(10 * 2 * np.arccos(0.3) / (2 * np.pi), abs=0.05)
+
+
+def test_the_wingbeat_is_read_off_the_wing_that_flaps():
+    """A champion may all but rest one wing: its servo's ripple is no wingbeat."""
+    time = np.arange(1, 601) / 60.0
+    angles = np.zeros((600, 4))
+    angles[:, 0] = 0.05 * np.sin(2 * np.pi * 14 * time)  # the right wing trembles
+    angles[:, 1] = 1.2 * np.sin(2 * np.pi * 7.5 * time)  # the left one beats
+    flight = robustness.RecordedFlight(time, np.zeros((600, 3)), angles, angles, time,
+                                       np.tile([1.0, 0, 0, 0], (600, 1)), np.zeros(600), np.zeros(600))
+    assert robustness.measure(flight, 1 / 60, target=(40.0, 40.0, 40.0)).wingbeat_hz == pytest.approx(7.5, rel=2e-3)
