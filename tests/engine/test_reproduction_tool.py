@@ -84,7 +84,7 @@ def test_the_tables_have_a_row_per_run(figures):
     assert len(rows) == 2
     cells = rows[0].split("|")[1:-1]
     assert len(cells) == 17 and cells[2].strip() == "2"  # generations
-    assert cells[7].strip() in {f"{k}/2*" for k in range(3)}  # robust under substep drag, the run's own
+    assert cells[7].strip() in {f"{k}/2* ({up} up)" for up in range(3) for k in range(up + 1)}  # substep: its own
     assert (out / "free-s3.json").is_file() and "reproduced exactly" in printed
 
 
