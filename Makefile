@@ -32,7 +32,7 @@ reproduction: $(STAMP)
 		trials3-mean-limit300=$(RUNS)/trials3-mean-limit300-s1 drags2-starts2-mean=$(call runs,drags2-starts2-mean,1 2 3) \
 		alpha0.3-starts2=$(call runs,alpha0.3-starts2,1 2 3) \
 		--figures paper,tuned,drags2-starts2-mean,alpha0.3-starts2,upright90 \
-		--roll limits=default,limit300,limit600 upright=default,roll-input,upright90 paper-tuned=paper,tuned
+		--roll limits=default,limit300,limit600 upright=default,roll-input,upright90
 	$(VENV)/bin/python tools/modulation_report.py $(call dirs,controller-paper,1 2 3) \
 		$(call dirs,controller-modulated,1 2 3) $(call dirs,paper,1 2 3) $(call dirs,tuned,1 2 3) \
 		> docs/figures/modulation.md
