@@ -24,10 +24,18 @@ def load_champion(directory) -> tuple[dict, CreatureSpec]:
     path = directory / "champion.json"
     if not path.is_file():
         raise SettingError(f"No champion in '{directory}' (no champion.json): run evolve first")
-    champion = json.loads(path.read_text(encoding="utf-8"))
-    if champion.get("format") != "flap-champion":
+    return read_champion(path), CreatureSpec.load(directory / "creature.npz")
+
+
+def read_champion(path, what: str = "the champion file") -> dict:
+    """A champion file (champion.json's form), or a SettingError naming it as `what`."""
+    try:
+        champion = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as error:
+        raise SettingError(f"Cannot read {what} '{path}': {error}") from error
+    if not isinstance(champion, dict) or champion.get("format") != "flap-champion":
         raise SettingError(f"'{path}' is not a Flap champion file")
-    return champion, CreatureSpec.load(directory / "creature.npz")
+    return champion
 
 
 def replay(directory, drag: str | None = None, drag_coefficient: float | None = None,

@@ -281,14 +281,15 @@ def milestones(history: list[dict], fitness: float = FITNESS_MILESTONE,
     and the creature that came near may differ. None when never met (or, for the second,
     when the history has no champion_airborne column).
     """
+    return (first_milestone(history, lambda row: row["best"] >= fitness),
+            first_milestone(history, lambda row: row["closest"] < reach and row.get("champion_airborne", 0) == 1))
+
+
+def first_milestone(history: list[dict], condition) -> Milestone | None:
+    """The first row of a history that meets `condition`, with the wall time up to it."""
     seconds = np.cumsum([row["seconds"] for row in history])
-
-    def first(condition) -> Milestone | None:
-        index = next((i for i, row in enumerate(history) if condition(row)), None)
-        return None if index is None else Milestone(int(history[index]["generation"]), float(seconds[index]))
-
-    return (first(lambda row: row["best"] >= fitness),
-            first(lambda row: row["closest"] < reach and row.get("champion_airborne", 0) == 1))
+    index = next((i for i, row in enumerate(history) if condition(row)), None)
+    return None if index is None else Milestone(int(history[index]["generation"]), float(seconds[index]))
 
 
 def describe(result: Robustness) -> str:

@@ -5,11 +5,9 @@ one `flap.add_creature` makes). It is stored on that creature as a run of its ow
 champion only: it bakes, it does not resume) and baked at once.
 """
 
-import json
-
 import bpy
 
-from ..flap_addon.errors import FlapError, SettingError
+from ..flap_addon.errors import FlapError
 from .scene_rig import find_armature
 
 EXAMPLE = "example"
@@ -21,14 +19,8 @@ def example_path(name: str = EXAMPLE):
 
 
 def load_example(name: str = EXAMPLE) -> dict:
-    path = example_path(name)
-    try:
-        champion = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as error:
-        raise SettingError(f"Cannot read the example champion '{path}': {error}") from error
-    if champion.get("format") != "flap-champion":
-        raise SettingError(f"'{path}' is not a Flap champion file")
-    return champion
+    from ..flap_addon.replay import read_champion
+    return read_champion(example_path(name), "the example champion")
 
 
 class FLAP_OT_load_example_champion(bpy.types.Operator):

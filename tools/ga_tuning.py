@@ -26,7 +26,7 @@ sys.path.insert(0, str(ROOT))
 
 from flap_addon import presets  # noqa: E402
 from flap_addon.evolution import EvolutionRun, builtin_creature  # noqa: E402
-from flap_addon.robustness import FITNESS_MILESTONE, REACH  # noqa: E402
+from flap_addon.robustness import FITNESS_MILESTONE, REACH, first_milestone  # noqa: E402
 from flap_addon.run_record import read_history  # noqa: E402
 
 BASE = "default"
@@ -58,15 +58,6 @@ def evolve(directory: Path, config: str, seed: int, generations: int, threads: i
         print(f"{directory.name}: {stats.line()}", flush=True)
 
 
-def first_generation(history: list[dict], condition) -> tuple[int, float] | None:
-    seconds = 0.0
-    for row in history:
-        seconds += row["seconds"]
-        if condition(row):
-            return int(row["generation"]), seconds
-    return None
-
-
 def summary(directory: Path) -> dict:
     """One run's milestones: the best reaching 6,700, and the champion reaching the target
     (the last generation, as `run` stops there)."""
@@ -74,13 +65,13 @@ def summary(directory: Path) -> dict:
     champion = json.loads((directory / "champion.json").read_text())
     last = len(history) - 1
     return {"generations": len(history),
-            "to_milestone": first_generation(history, lambda row: row["best"] >= FITNESS_MILESTONE),
-            "to_reach": first_generation(history, lambda row: row["generation"] == last) if reached(champion)
+            "to_milestone": first_milestone(history, lambda row: row["best"] >= FITNESS_MILESTONE),
+            "to_reach": first_milestone(history, lambda row: row["generation"] == last) if reached(champion)
             else None}
 
 
 def _cell(milestone) -> str:
-    return "–" if milestone is None else f"{milestone[0]} ({milestone[1] / 60:.1f} min)"
+    return "–" if milestone is None else f"{milestone.generation} ({milestone.seconds / 60:.1f} min)"
 
 
 def table(directory: Path) -> str:

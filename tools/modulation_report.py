@@ -16,7 +16,6 @@ its mean (right against left: the wingbeat's asymmetry).
 """
 
 import argparse
-import csv
 import math
 import sys
 from pathlib import Path
@@ -24,16 +23,15 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from flap_addon import modulation, replay, trials  # noqa: E402  (needs the root on sys.path)
+from flap_addon import modulation, replay, run_record, trials  # noqa: E402  (needs the root on sys.path)
 from flap_addon.controller import WINGBEAT_NAMES  # noqa: E402
 from flap_addon.presets import Settings  # noqa: E402
 
 
 def run_row(directory: Path, threads: int) -> tuple[list[str], list[str], list[str]]:
-    with open(directory / "history.csv", newline="", encoding="utf-8") as stream:
-        history = list(csv.DictReader(stream))
-    airborne = next((row["generation"] for row in history if row["champion_airborne"] == "1"), "never")
-    run_closest = min(float(row["closest"]) for row in history)
+    history = run_record.read_history(directory / "history.csv")
+    airborne = next((str(row["generation"]) for row in history if row["champion_airborne"] == 1), "never")
+    run_closest = min(row["closest"] for row in history)
     record, flown = replay.replay(directory, threads=threads)
     settings = Settings.from_dict(record["settings"])
     if not trials.reproduces(record, replay.load_champion(directory)[1], settings, threads):
