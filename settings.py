@@ -75,11 +75,11 @@ def preset_file(name: str) -> Path:
     raise SettingError(f"Setting 'preset': no preset '{name}'; presets are: {', '.join(known)}")
 
 
-_loaded: dict = {}  # path -> ((mtime, size), Settings): panels ask on every redraw
+_loaded: dict = {}  # path -> ((mtime, size), RunSettings): panels ask on every redraw
 
 
 def preset_settings(name: str):
-    """The preset's `flap_addon.presets.Settings`, validated; a SettingError naming the file if bad."""
+    """The preset's `flap_addon.presets.RunSettings`, validated; a SettingError naming the file if bad."""
     from .flap_addon.errors import SettingError
     from .flap_addon.presets import settings as read_settings
     path = preset_file(name)
@@ -209,7 +209,7 @@ class FlapSettings(bpy.types.PropertyGroup):
         return {role: getattr(self, prop) for role, prop, _label in ROLE_OVERRIDES if getattr(self, prop)}
 
     def run_settings(self, context, *, use_target_object: bool = True):
-        """The `flap_addon.presets.Settings` of a run: the chosen preset with the panel's values
+        """The `flap_addon.presets.RunSettings` of a run: the chosen preset with the panel's values
         applied, flying to the target object's world location if one is set (else the preset's
         target). Validated: a SettingError names the setting at fault."""
         chosen = preset_settings(self.preset)

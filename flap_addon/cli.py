@@ -7,10 +7,10 @@ import threading
 from pathlib import Path
 
 from . import presets
+from .creature.spec import CreatureSpec
 from .errors import FlapError, SettingError
-from .evolution import EvolutionRun, builtin_creature
-from .flight import DRAG_RULES
-from .spec import CreatureSpec
+from .evolution.run import EvolutionRun, builtin_creature
+from .flight.task import DRAG_RULES
 
 
 def main(argv=None) -> int:
@@ -63,7 +63,7 @@ def main(argv=None) -> int:
             return _replay(args)
         if args.command == "robustness":
             return _robustness(args)
-        from .bench import run_bench
+        from .study.bench import run_bench
         run_bench(quick=args.quick)
         return 0
     except FlapError as error:
@@ -109,7 +109,7 @@ def _exit_at_end_of_input() -> None:
 
 
 def _replay(args) -> int:
-    from .replay import describe, replay, write_trace
+    from .study.replay import describe, replay, write_trace
     champion, evaluation = replay(args.run, drag=args.drag, drag_coefficient=args.cd)
     write_trace(evaluation, args.out)
     print(f"Replayed {args.run}: {describe(champion, evaluation)}; trace in {args.out}")
@@ -117,7 +117,7 @@ def _replay(args) -> int:
 
 
 def _robustness(args) -> int:
-    from .robustness import assess, describe
+    from .study.robustness import assess, describe
     if args.starts < 0:
         raise SettingError("--starts must be 0 or more")
     result = assess(args.run, starts=args.starts, seed=args.seed, threads=args.threads)

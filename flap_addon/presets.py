@@ -1,7 +1,7 @@
 """Named settings in `presets/*.json`, shared by the command line and the Blender panel.
 
 A preset has three sections, each a settings class of its own: "creature"
-(BuildSettings: how the rig becomes bodies and servos), "flight" (FlightSettings:
+(CreatureSettings: how the rig becomes bodies and servos), "flight" (FlightSettings:
 physics and task) and "evolution" (EvolutionSettings: the genetic algorithm).
 A missing key keeps its default; an unknown one is refused by name.
 """
@@ -10,20 +10,20 @@ import json
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
-from .build import BuildSettings
+from .creature.build import CreatureSettings
 from .errors import SettingError
-from .flight import FlightSettings
-from .ga import EvolutionSettings
+from .evolution.ga import EvolutionSettings
+from .flight.task import FlightSettings
 
 PRESETS_DIR = Path(__file__).resolve().parent.parent / "presets"
-_SECTIONS = {"creature": BuildSettings, "flight": FlightSettings, "evolution": EvolutionSettings}
+_SECTIONS = {"creature": CreatureSettings, "flight": FlightSettings, "evolution": EvolutionSettings}
 
 
 @dataclass(frozen=True)
-class Settings:
+class RunSettings:
     """Everything a run needs besides the creature and the seed."""
 
-    creature: BuildSettings = field(default_factory=BuildSettings)
+    creature: CreatureSettings = field(default_factory=CreatureSettings)
     flight: FlightSettings = field(default_factory=FlightSettings)
     evolution: EvolutionSettings = field(default_factory=EvolutionSettings)
 
@@ -31,16 +31,16 @@ class Settings:
         return {name: asdict(getattr(self, name)) for name in _SECTIONS}
 
     @classmethod
-    def from_dict(cls, values: dict) -> "Settings":
+    def from_dict(cls, values: dict) -> "RunSettings":
         unknown = sorted(set(values) - set(_SECTIONS) - {"description"})
         if unknown:
             raise SettingError(f"Unknown preset section(s): {', '.join(unknown)}")
         return cls(**{name: _section(name, kind, values.get(name, {})) for name, kind in _SECTIONS.items()})
 
-    def replace(self, section: str, **changes) -> "Settings":
+    def replace(self, section: str, **changes) -> "RunSettings":
         """A copy with some settings of one section changed (validated)."""
         merged = {**asdict(getattr(self, section)), **changes}
-        return Settings(**{**{name: getattr(self, name) for name in _SECTIONS},
+        return RunSettings(**{**{name: getattr(self, name) for name in _SECTIONS},
                            section: _section(section, _SECTIONS[section], merged)})
 
 
@@ -71,10 +71,10 @@ def load(name: str) -> dict:
         raise SettingError(f"Preset '{name}' ({path}) is not valid JSON: {error}") from error
 
 
-def settings(name: str) -> Settings:
-    return Settings.from_dict(load(name))
+def settings(name: str) -> RunSettings:
+    return RunSettings.from_dict(load(name))
 
 
-def build_settings(preset: dict) -> BuildSettings:
-    """The preset's "creature" section as BuildSettings."""
-    return _section("creature", BuildSettings, preset.get("creature", {}))
+def build_settings(preset: dict) -> CreatureSettings:
+    """The preset's "creature" section as CreatureSettings."""
+    return _section("creature", CreatureSettings, preset.get("creature", {}))

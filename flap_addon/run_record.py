@@ -7,23 +7,21 @@ the original directory would, on any machine. No pickle anywhere.
 """
 
 import base64
-import csv
 import io
 import json
 import math
 from pathlib import Path
 
 from .atomic import write_atomically
+from .creature.spec import CreatureSpec
 from .errors import SettingError
-from .evolution import HISTORY_COLUMNS, history_csv
-from .presets import Settings
-from .spec import CreatureSpec
+from .evolution.history import history_csv, read_history
+from .presets import RunSettings
 
 RECORD_FORMAT = "flap-run"
 RECORD_VERSION = 1
 BINARY_FILES = ("creature.npz", "checkpoint.npz")
 _LINE = 76  # base64 characters a line: the Text Editor shows the record as short lines
-_COUNTS = {"generation", "failures", "airborne", "champion_airborne"}
 
 
 def pack(directory, generations: int | None = None) -> dict:
@@ -49,17 +47,6 @@ def from_champion(champion: dict, spec: CreatureSpec) -> dict:
 def _lines(data: bytes) -> list[str]:
     encoded = base64.b64encode(data).decode("ascii")
     return [encoded[at:at + _LINE] for at in range(0, len(encoded), _LINE)]
-
-
-def read_history(path) -> list[dict]:
-    """history.csv as rows of numbers (floats as written: repr, so exact)."""
-    path = Path(path)
-    if not path.is_file():
-        return []
-    with open(path, newline="", encoding="utf-8") as stream:
-        rows = list(csv.DictReader(stream))
-    return [{column: (int if column in _COUNTS else float)(row[column]) for column in HISTORY_COLUMNS}
-            for row in rows]
 
 
 def dumps(record: dict) -> str:
@@ -106,7 +93,7 @@ def creature(record: dict) -> CreatureSpec:
                                                          validate=True)))
 
 
-def champion(record: dict) -> tuple[Settings, list[float], dict]:
+def champion(record: dict) -> tuple[RunSettings, list[float], dict]:
     """(settings, genome, the champion's record) of the best genome so far."""
     best = record.get("champion")
     if best is None:
@@ -114,4 +101,4 @@ def champion(record: dict) -> tuple[Settings, list[float], dict]:
     genome = best["genome"]
     if not all(math.isfinite(x) for x in genome):
         raise SettingError("The stored champion's genome is not finite: was the text edited?")
-    return Settings.from_dict(best["settings"]), genome, best
+    return RunSettings.from_dict(best["settings"]), genome, best

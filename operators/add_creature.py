@@ -15,7 +15,7 @@ class FLAP_OT_add_creature(bpy.types.Operator):
         return context.mode == "OBJECT"
 
     def execute(self, context):
-        from ..flap_addon.paper_creature import NAME, paper_asset
+        from ..flap_addon.creature.paper_creature import NAME, paper_asset
 
         asset = paper_asset()
         collection = context.collection

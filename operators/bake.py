@@ -2,7 +2,7 @@
 
 The flight is simulated again under the champion's own settings on the creature as it
 was evolved (both from the run stored in the .blend), sampled at the scene's frame rate
-from its start frame (flap_addon.bake_motion), and keyed: the armature object (location
+from its start frame (flap_addon.animation.bake), and keyed: the armature object (location
 and rotation every frame, scale once), the root bones of wings, head and tail (rotation
 every frame, location and scale once) and the creature's other bones at rest (once).
 The armature's previous action is kept unchanged and reachable: a fake user and a muted
@@ -95,7 +95,7 @@ def bake(context, preview: bool = False) -> Baked:
 def _fly(context, armature, settings, genome, spec):
     """The flight flown again and sampled at the scene's frame rate, and the channels to key:
     [(data path, group, values (frames, n) or one key (n,))]."""
-    from ..flap_addon.bake_motion import bake_motion, root_bones
+    from ..flap_addon.animation.bake import bake_motion, root_bones
 
     missing = [bone for body in spec.bodies for bone in body.bones if bone not in armature.pose.bones]
     if missing:
@@ -151,7 +151,7 @@ def stored_champion(armature):
     except (ValueError, TypeError, KeyError) as error:  # bad base64 (binascii.Error), missing arrays
         raise SettingError(f"The stored run's creature cannot be read ({error}): was the text edited?") from error
     genome = np.asarray(genome, float)
-    from ..flap_addon import controller
+    from ..flap_addon.flight import controller
 
     wanted = controller.genes(settings.flight)
     if genome.shape != (wanted,):
@@ -213,7 +213,7 @@ def _rotation_channels(mode: str, quaternions: np.ndarray):
     continuous from frame to frame (quaternion signs, Euler turns, axis-angle signs)."""
     from mathutils import Quaternion
 
-    from ..flap_addon.bake_motion import continuous
+    from ..flap_addon.animation.bake import continuous
 
     quaternions = continuous(quaternions)
     if mode == "QUATERNION":

@@ -54,7 +54,7 @@ class FLAP_OT_evolve(ReadsCreature, bpy.types.Operator):
         return self._run(context, "WAIT" if self.mode == "AUTO" else self.mode)
 
     def _run(self, context, mode):
-        from ..flap_addon.evolution import EvolutionRun
+        from ..flap_addon.evolution.run import EvolutionRun
 
         scratch = Path(tempfile.mkdtemp(prefix="flap-run-"))
         try:
@@ -95,7 +95,8 @@ class FLAP_OT_evolve(ReadsCreature, bpy.types.Operator):
 
     def _start_child(self, armature, scratch, generations, done, start):
         import json
-        from ..flap_addon.child_run import ChildRun
+
+        from ..flap_addon.evolution.child_run import ChildRun
 
         arguments = {"resume": True} if start is None else {
             "seed": start["seed"], "creature_file": start["spec"].save(scratch / "creature.npz"),

@@ -1,6 +1,6 @@
 """The evolution going on in this Blender (at most one), and what the panel shows of it.
 
-Interactive runs are a child process (`flap_addon.child_run`): its interpreter
+Interactive runs are a child process (`flap_addon.evolution.child_run`): its interpreter
 never competes with Blender's UI for the GIL, and a crash in it is reported here,
 not suffered. A `bpy.app.timers` callback (`tick`) reads the run directory the child
 writes, and after every generation copies the whole run into the armature's Text

@@ -19,7 +19,7 @@ def example_path(name: str = EXAMPLE):
 
 
 def load_example(name: str = EXAMPLE) -> dict:
-    from ..flap_addon.replay import read_champion
+    from ..flap_addon.study.replay import read_champion
     return read_champion(example_path(name), "the example champion")
 
 
@@ -36,8 +36,8 @@ class FLAP_OT_load_example_champion(bpy.types.Operator):
 
     def execute(self, context):
         from ..flap_addon import run_record
-        from ..flap_addon.evolution import builtin_creature
-        from ..flap_addon.presets import Settings
+        from ..flap_addon.evolution.run import builtin_creature
+        from ..flap_addon.presets import RunSettings
         from .bake import bake
         from .run_storage import store_record
 
@@ -52,7 +52,7 @@ class FLAP_OT_load_example_champion(bpy.types.Operator):
             armature = find_armature(context)
             # The creature exactly as evolved: the one read back from Blender's float32
             # vertices differs in the last digits, and flight is chaotic enough to notice.
-            spec = builtin_creature(Settings.from_dict(champion["settings"]))
+            spec = builtin_creature(RunSettings.from_dict(champion["settings"]))
             store_record(armature, run_record.from_champion(champion, spec), fresh=True)
             baked = bake(context)
         except FlapError as error:

@@ -21,7 +21,7 @@ class FLAP_OT_export_mjcf(ReadsCreature, bpy.types.Operator, ExportHelper):
 
     def execute(self, context):
         try:
-            from ..flap_addon.model import export_model
+            from ..flap_addon.flight.mujoco_model import export_model
         except ImportError as error:
             self.report({"ERROR"}, f"Export MuJoCo Model needs the mujoco module in Blender's Python: {error}")
             return {"CANCELLED"}

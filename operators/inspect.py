@@ -14,7 +14,7 @@ class FLAP_OT_inspect(ReadsCreature, bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        from ..flap_addon.report import summary_lines
+        from ..flap_addon.creature.inspection import summary_lines
 
         try:
             armature, spec = creature_from_scene(context)

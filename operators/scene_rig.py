@@ -138,11 +138,11 @@ def _read_mesh(obj, depsgraph, bone_index):
 
 def creature_from_scene(context):
     """(armature, CreatureSpec) for the scene's creature with the panel's settings and overrides."""
-    from ..flap_addon.build import BuildSettings, build_creature
+    from ..flap_addon.creature.build import CreatureSettings, build_creature
 
     settings = context.scene.flap
     armature = find_armature(context)
     rig = read_rig(context, armature)
-    build = BuildSettings(density=settings.density, shell_thickness=settings.shell_thickness,
+    build = CreatureSettings(density=settings.density, shell_thickness=settings.shell_thickness,
                           motor_force_limit=settings.motor_force_limit)
     return armature, build_creature(rig, build, settings.overrides())

@@ -25,12 +25,11 @@ def main():
         print(f"tests/run.py: no pytest in {pytest_dir} (set FLAP_BLENDER_PYTEST)", file=sys.stderr)
         return 4
     sys.path.insert(0, str(pytest_dir))
-    import pytest
-
     # Child processes that tests start with sys.executable (the engine's command line) are
     # a plain Python: they get pytest and the MuJoCo that Blender unpacked from Flap's
     # wheel (its extensions' site-packages) by PYTHONPATH, as Blender's Python has them.
     import bpy
+    import pytest
 
     wheels = Path(bpy.utils.user_resource("EXTENSIONS"), ".local", "lib",
                   "python{}.{}".format(*sys.version_info[:2]), "site-packages")

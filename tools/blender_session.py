@@ -10,8 +10,8 @@ import os
 import tempfile
 from pathlib import Path
 
-import bpy
 import addon_utils  # after bpy: importing bpy puts Blender's modules on sys.path
+import bpy
 
 REPO_MODULE = "flap_dev"
 MODULE = f"bl_ext.{REPO_MODULE}.flap"

@@ -14,11 +14,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tools.blender_session import enable_extension  # noqa: E402  (needs the root on sys.path)
-
 import bpy  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
+
+from tools.blender_session import enable_extension  # noqa: E402  (needs the root on sys.path)
 
 OUT = ROOT / "out" / "demo"
 GENERATIONS = 60

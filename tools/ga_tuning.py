@@ -25,9 +25,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from flap_addon import presets  # noqa: E402
-from flap_addon.evolution import EvolutionRun, builtin_creature  # noqa: E402
-from flap_addon.robustness import FITNESS_MILESTONE, REACH, first_milestone  # noqa: E402
-from flap_addon.run_record import read_history  # noqa: E402
+from flap_addon.evolution.history import read_history  # noqa: E402
+from flap_addon.evolution.run import EvolutionRun, builtin_creature  # noqa: E402
+from flap_addon.study.robustness import FITNESS_MILESTONE, REACH, first_milestone  # noqa: E402
 
 BASE = "default"
 # name -> the evolution settings it changes from the base (blx_alpha 0.5, mutation 0.01

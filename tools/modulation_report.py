@@ -6,9 +6,9 @@ For each finished run directory (written by `python -m flap_addon evolve`): the
 champion's fitness and generation, the first generation whose champion stayed
 airborne the whole flight (history.csv's champion_airborne), the champion's closest
 approach and the run's (any creature flown), then the champion flown again alone
-(flap_addon.replay; its run's own trials must give the recorded fitness again, which for
+(flap_addon.study.replay; its run's own trials must give the recorded fitness again, which for
 a run scored over several flights is their mean or min) and measured by
-flap_addon.modulation: the standard deviation of its wingbeat parameters after the
+flap_addon.study.modulation: the standard deviation of its wingbeat parameters after the
 first second, and the correlation of its left − right flap amplitude with the target
 azimuth, each per control step and per whole wingbeat (beat means). A second table
 gives every wingbeat parameter's standard deviation, per step and per beat, and a third
@@ -23,17 +23,19 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from flap_addon import modulation, replay, run_record, trials  # noqa: E402  (needs the root on sys.path)
-from flap_addon.controller import WINGBEAT_NAMES  # noqa: E402
-from flap_addon.presets import Settings  # noqa: E402
+from flap_addon.evolution import trials  # noqa: E402  (needs the root on sys.path)
+from flap_addon.evolution.history import read_history  # noqa: E402
+from flap_addon.flight.controller import WINGBEAT_NAMES  # noqa: E402
+from flap_addon.presets import RunSettings  # noqa: E402
+from flap_addon.study import modulation, replay  # noqa: E402
 
 
 def run_row(directory: Path, threads: int) -> tuple[list[str], list[str], list[str]]:
-    history = run_record.read_history(directory / "history.csv")
+    history = read_history(directory / "history.csv")
     airborne = next((str(row["generation"]) for row in history if row["champion_airborne"] == 1), "never")
     run_closest = min(row["closest"] for row in history)
     record, flown = replay.replay(directory, threads=threads)
-    settings = Settings.from_dict(record["settings"])
+    settings = RunSettings.from_dict(record["settings"])
     if not trials.reproduces(record, replay.load_champion(directory)[1], settings, threads):
         raise SystemExit(f"{directory}: the champion does not score its recorded {record['fitness']!r} again")
     measured = modulation.measure(flown, settings.flight.control_step)

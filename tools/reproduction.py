@@ -8,7 +8,7 @@
 Each `--runs` item is a group, LABEL=DIR[,DIR...] (one run directory per seed, written
 by `python -m flap_addon evolve`). Every run is read from a snapshot of its
 champion.json, creature.npz and history.csv (a run still evolving replaces them each
-generation) and its champion assessed by `flap_addon.robustness`, whose recorded flight
+generation) and its champion assessed by `flap_addon.study.robustness`, whose recorded flight
 the figures show. Into OUT, per run NAME (LABEL-sSEED) of the groups --figures names
 (default: all):
 
@@ -24,7 +24,7 @@ the figures show. Into OUT, per run NAME (LABEL-sSEED) of the groups --figures n
 and roll-NAME.svg for each `--roll` item (or, without any, roll.svg over every group when
 there are two or more): the body roll of every champion of those groups over its flight,
 a colour per group, titled with the settings the groups differ in; and tables.md: a
-table per group, a row per run. The measurements are all flap_addon.robustness's; this
+table per group, a row per run. The measurements are all flap_addon.study.robustness's; this
 file only draws and writes.
 """
 
@@ -42,9 +42,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from flap_addon import robustness, run_record  # noqa: E402  (needs the root on sys.path)
-from flap_addon.flight import DRAG_RULES  # noqa: E402
-from flap_addon.presets import Settings  # noqa: E402
+from flap_addon.evolution.history import read_history  # noqa: E402  (needs the root on sys.path)
+from flap_addon.flight.task import DRAG_RULES  # noqa: E402
+from flap_addon.presets import RunSettings  # noqa: E402
+from flap_addon.study import robustness  # noqa: E402
 from tools.svg_plot import COLOURS, Chart  # noqa: E402
 
 RUN_FILES = ("champion.json", "creature.npz", "history.csv")
@@ -128,9 +129,9 @@ def read_run(group: str, directory: Path, starts: int, seed: int, threads: int, 
             if (directory / name).is_file():
                 shutil.copy2(directory / name, snapshot)
         result = robustness.assess(snapshot, starts=starts, seed=seed, threads=threads)
-        history = run_record.read_history(Path(snapshot) / "history.csv")
+        history = read_history(Path(snapshot) / "history.csv")
         recorded = json.loads((Path(snapshot) / "champion.json").read_text(encoding="utf-8"))["settings"]
-        settings = Settings.from_dict(recorded).to_dict()  # a key added since the run holds its default
+        settings = RunSettings.from_dict(recorded).to_dict()  # a key added since the run holds its default
     result.run = str(directory)
     name = f"{group}-s{result.seed}"
     while name in taken:

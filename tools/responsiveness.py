@@ -6,7 +6,7 @@ Blender's UI runs Python on its main thread; a timer there (what keeps the panel
 the viewport alive) must keep firing while the creature evolves. This plays that
 main thread: a 10 ms timer loop that records how late each tick comes, while the
 default preset evolves (a) in a worker thread of this process, (b) in a child process
-(`flap_addon.child_run`, what Flap uses). Then crash isolation: a fatal error in
+(`flap_addon.evolution.child_run`, what Flap uses). Then crash isolation: a fatal error in
 (a) takes the whole process (Blender) with it; in (b) only the child.
 """
 
@@ -22,8 +22,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from flap_addon import presets  # noqa: E402
-from flap_addon.child_run import ChildRun  # noqa: E402
-from flap_addon.evolution import EvolutionRun, builtin_creature  # noqa: E402
+from flap_addon.evolution.child_run import ChildRun  # noqa: E402
+from flap_addon.evolution.run import EvolutionRun, builtin_creature  # noqa: E402
 
 TICK = 0.010  # s: the main thread's timer
 CALLBACKS = 15  # Python entries of one redraw (panel draws, header, overlay): each takes the GIL anew

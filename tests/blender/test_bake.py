@@ -26,10 +26,10 @@ def modules(extension_module):
     bake = module(f"{extension_module}.operators.bake")
     run_storage = module(f"{extension_module}.operators.run_storage")
     scene_rig = module(f"{extension_module}.operators.scene_rig")
-    evolution = module(f"{extension_module}.flap_addon.evolution")
+    evolution = module(f"{extension_module}.flap_addon.evolution.run")
     presets = module(f"{extension_module}.flap_addon.presets")
     run_record = module(f"{extension_module}.flap_addon.run_record")
-    simulator = module(f"{extension_module}.flap_addon.simulator")
+    simulator = module(f"{extension_module}.flap_addon.flight.simulator")
 
 
 def creature():

@@ -7,8 +7,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from flap_addon.build import build_creature
-from flap_addon.paper_creature import paper_rig
+from flap_addon.creature.build import build_creature
+from flap_addon.creature.paper_creature import paper_rig
 
 
 @pytest.fixture

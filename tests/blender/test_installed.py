@@ -30,7 +30,7 @@ def installed(extension_module):
 
 def test_mujoco_is_the_bundled_wheel(installed, capsys):
     package, manifest = installed
-    mujoco = importlib.import_module(f"{INSTALLED_MODULE}.flap_addon.model").mujoco
+    mujoco = importlib.import_module(f"{INSTALLED_MODULE}.flap_addon.flight.mujoco_model").mujoco
     site_packages = Path(bpy.utils.user_resource("EXTENSIONS"), ".local", "lib",
                          "python{}.{}".format(*sys.version_info[:2]), "site-packages")
     assert Path(mujoco.__file__).is_relative_to(site_packages)

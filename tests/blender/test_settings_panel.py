@@ -28,7 +28,7 @@ def modules(extension_module):
     presets_menu = importlib.import_module(f"{extension_module}.panels.presets_menu")
     run_record = importlib.import_module(f"{extension_module}.flap_addon.run_record")
     run_storage = importlib.import_module(f"{extension_module}.operators.run_storage")
-    evolution = importlib.import_module(f"{extension_module}.flap_addon.evolution")
+    evolution = importlib.import_module(f"{extension_module}.flap_addon.evolution.run")
     scene_rig = importlib.import_module(f"{extension_module}.operators.scene_rig")
 
 

@@ -1,4 +1,4 @@
-"""Pose recording and the baked rig motion (flap_addon.bake_motion), on real MuJoCo, no bpy.
+"""Pose recording and the baked rig motion (flap_addon.animation.bake), on real MuJoCo, no bpy.
 
 The recorded poses must not change a flight by a bit; frames on the 240 Hz substep grid
 must be the recorded poses themselves; and the rig motion must put every body where the
@@ -11,10 +11,12 @@ import math
 import numpy as np
 import pytest
 
-from flap_addon import bake_motion as bm
-from flap_addon import controller, presets
-from flap_addon.evolution import builtin_creature
-from flap_addon.simulator import FlightSimulator, Poses
+from flap_addon import presets
+from flap_addon.animation import bake as bm
+from flap_addon.animation import quaternions
+from flap_addon.evolution.run import builtin_creature
+from flap_addon.flight import controller
+from flap_addon.flight.simulator import FlightSimulator, Poses
 
 SETTINGS = presets.settings("quick").replace("flight", duration=1.5)
 GRID_RATES = (24, 30, 48, 60, 120)
@@ -123,7 +125,7 @@ def rig_points(spec, motion_armature, bones, rest, armature_world, frame, body, 
     if body != "body":
         bone = bm.root_bones(spec)[body]
         basis = np.eye(4)
-        basis[:3, :3] = bm.quaternion_matrix(bones[bone][frame])
+        basis[:3, :3] = quaternions.quaternion_matrix(bones[bone][frame])
         y = rest[bone] @ basis @ np.linalg.inv(rest[bone]) @ y
     return (motion_armature[frame] @ y)[:3].T
 
@@ -144,7 +146,7 @@ def test_the_rig_motion_puts_every_body_where_the_simulation_had_it(spec, flown,
     for frame in range(0, len(positions), 7):
         for body in names:
             i = names.index(body)
-            expected = points @ bm.quaternion_matrix(orientations[frame, i]).T + positions[frame, i]
+            expected = points @ quaternions.quaternion_matrix(orientations[frame, i]).T + positions[frame, i]
             got = rig_points(spec, armature, bones, rest, armature_world, frame, body, points)
             np.testing.assert_allclose(got, expected, rtol=0, atol=1e-9)
     for q in bones.values():
@@ -177,10 +179,10 @@ def test_identity_rig_motion_is_the_simulated_poses(spec, flown):
     positions, orientations = bm.sample_poses(flown.poses, 0, 24)
     armature, bones = bm.rig_motion(spec, positions, orientations, spec.creature_to_world, rest)
     np.testing.assert_allclose(armature[:, :3, 3], positions[:, 0], atol=1e-12)  # the torso's pose
-    np.testing.assert_allclose(armature[:, :3, :3], bm.quaternion_matrix(orientations[:, 0]), atol=1e-12)
+    np.testing.assert_allclose(armature[:, :3, :3], quaternions.quaternion_matrix(orientations[:, 0]), atol=1e-12)
     names = [b.name for b in spec.bodies]
     wing = bones[bm.root_bones(spec)["wing_left"]]
-    relative = bm.multiply(bm.conjugate(orientations[:, 0]), orientations[:, names.index("wing_left")])
+    relative = quaternions.multiply(quaternions.conjugate(orientations[:, 0]), orientations[:, names.index("wing_left")])
     np.testing.assert_allclose(np.abs((wing * relative).sum(-1)), 1.0, atol=1e-12)
     assert np.degrees(2 * np.arccos(np.clip(np.abs(wing[:, 0]), 0, 1))).max() > 10  # the wing flapped
 
@@ -230,16 +232,16 @@ def test_anything_not_finite_is_refused(spec, flown):
 
 def test_quaternion_helpers_against_plain_references():
     rng = np.random.default_rng(0)
-    q = bm.normalized(rng.normal(size=(200, 4)))
+    q = quaternions.normalized(rng.normal(size=(200, 4)))
     q = np.concatenate([q, [[0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1], [1, 0, 0, 0]]])  # half turns too
-    matrices = bm.quaternion_matrix(q)
+    matrices = quaternions.quaternion_matrix(q)
     for quaternion, matrix in zip(q, matrices):
         axis_angle = 2 * math.atan2(np.linalg.norm(quaternion[1:]), quaternion[0])
         axis = quaternion[1:] / max(np.linalg.norm(quaternion[1:]), 1e-300)
         np.testing.assert_allclose(matrix, rotation(axis, axis_angle) if axis_angle else np.eye(3), atol=1e-12)
-        back = bm.matrix_quaternion(matrix)
+        back = quaternions.matrix_quaternion(matrix)
         np.testing.assert_allclose(back * np.sign(back @ quaternion), quaternion, atol=1e-12)
-    np.testing.assert_allclose(bm.quaternion_matrix(bm.multiply(q[:-1], q[1:])), matrices[:-1] @ matrices[1:],
+    np.testing.assert_allclose(quaternions.quaternion_matrix(quaternions.multiply(q[:-1], q[1:])), matrices[:-1] @ matrices[1:],
                                atol=1e-12)
     flipped = q[:10] * np.array([1, -1] * 5)[:, None]
-    assert (np.einsum("ij,ij->i", bm.continuous(flipped)[1:], bm.continuous(flipped)[:-1]) >= 0).all()
+    assert (np.einsum("ij,ij->i", quaternions.continuous(flipped)[1:], quaternions.continuous(flipped)[:-1]) >= 0).all()

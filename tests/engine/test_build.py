@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from flap_addon.build import BuildSettings, build_creature
+from flap_addon.creature.build import CreatureSettings, build_creature
+from flap_addon.creature.paper_creature import paper_rig
 from flap_addon.errors import MeshError, SettingError
-from flap_addon.paper_creature import paper_rig
 from flap_addon.rig import SkinnedMesh
 
 DENSITY = 100.0
@@ -97,13 +97,13 @@ def test_servo_gains_from_the_wing_inertia(paper):
     assert servos["wing_left_flap"].kp == pytest.approx(about_joint[0, 0] * omega**2, rel=1e-12)
     assert servos["wing_left_flap"].kv == pytest.approx(2 * 0.5 * about_joint[0, 0] * omega, rel=1e-12)
     # DESIGN.md: kp ≈ 3000 (flap) and 100 (feather) followed targets well; damping is
-    # ours (0.5 of critical: see BuildSettings.servo_damping_ratio)
+    # ours (0.5 of critical: see CreatureSettings.servo_damping_ratio)
     assert servos["wing_left_flap"].kp == pytest.approx(3000, rel=0.1)
     assert servos["wing_left_feather"].kp == pytest.approx(100, rel=0.1)
     assert all(s.force_limit == 0 for s in paper.servos)
     joints = {j.name: j for j in paper.joints}
     assert joints["wing_left_flap"].armature == pytest.approx(0.3 * about_joint[0, 0], rel=1e-12)
-    limited = build_creature(paper_rig(), BuildSettings(motor_force_limit=150.0))
+    limited = build_creature(paper_rig(), CreatureSettings(motor_force_limit=150.0))
     assert all(s.force_limit == 150.0 for s in limited.servos)
 
 
@@ -184,7 +184,7 @@ def test_open_sheet_wings_are_shells():
     upper_faces = np.all(np.isin(mesh.triangles, top), axis=1)
     others = ~np.any(np.isin(mesh.triangles, wing_vertices), axis=1)
     spec = build_creature(with_mesh(rig, triangles=mesh.triangles[others | upper_faces]),
-                          BuildSettings(shell_thickness=0.002))
+                          CreatureSettings(shell_thickness=0.002))
     wing = spec.body("wing_left")
     assert wing.mass_model == "shell"
     assert wing.mass == pytest.approx(DENSITY * 0.002 * 1.135 * 0.40, rel=1e-9)
@@ -193,7 +193,7 @@ def test_open_sheet_wings_are_shells():
 
 
 def test_dense_meshes_warn():
-    spec = build_creature(paper_rig(), BuildSettings(dense_mesh_triangles=100))
+    spec = build_creature(paper_rig(), CreatureSettings(dense_mesh_triangles=100))
     assert any("488 drag triangles: drag will be slow" in w for w in spec.warnings)
 
 
@@ -201,7 +201,7 @@ def test_dense_meshes_warn():
                                             ("motor_force_limit", float("nan")), ("flap_range", float("inf"))])
 def test_bad_settings_are_named(setting, value):
     with pytest.raises(SettingError, match=f"Setting '{setting}'"):
-        build_creature(paper_rig(), BuildSettings(**{setting: value}))
+        build_creature(paper_rig(), CreatureSettings(**{setting: value}))
 
 
 def test_corners_split_per_face_still_make_solids(paper):

@@ -6,8 +6,8 @@ import time
 import pytest
 
 from flap_addon import presets
-from flap_addon.child_run import ChildRun
-from flap_addon.run_record import read_history
+from flap_addon.evolution.child_run import ChildRun
+from flap_addon.evolution.history import read_history
 
 QUICK = presets.PRESETS_DIR / "quick.json"
 

@@ -5,10 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from flap_addon import controller, presets
-from flap_addon.evolution import builtin_creature
-from flap_addon.flight import FlightSettings
-from flap_addon.simulator import FlightSimulator
+from flap_addon import presets
+from flap_addon.evolution.run import builtin_creature
+from flap_addon.flight import controller
+from flap_addon.flight.simulator import FlightSimulator
+from flap_addon.flight.task import FlightSettings
 
 A1, A2 = 4 * math.pi / 9, 2 * math.pi / 9
 

@@ -12,13 +12,13 @@ import mujoco
 import numpy as np
 import pytest
 
-from flap_addon.aero_batch import AeroBatch
-from flap_addon.build import build_creature
-from flap_addon.drag import BLOCK_ROWS, DragSurfaces, NumpyDrag, reference_wrenches
-from flap_addon.flight import FlightSettings
-from flap_addon.model import ROOT_JOINT
-from flap_addon.paper_creature import paper_rig
-from flap_addon.spec import BodySpec, CreatureSpec, DragSurface
+from flap_addon.creature.build import build_creature
+from flap_addon.creature.paper_creature import paper_rig
+from flap_addon.creature.spec import BodySpec, CreatureSpec, DragSurface
+from flap_addon.flight.aero_batch import AeroBatch
+from flap_addon.flight.drag import BLOCK_ROWS, DragSurfaces, NumpyDrag, reference_wrenches
+from flap_addon.flight.mujoco_model import ROOT_JOINT
+from flap_addon.flight.task import FlightSettings
 
 RHO, CD = 1.28, 1.1  # the study's air and drag coefficient
 HALF_RHO_CD = 0.5 * RHO * CD

@@ -6,15 +6,15 @@ import math
 import numpy as np
 import pytest
 
-from flap_addon.aero_batch import AeroBatch
-from flap_addon.bench import subdivide, subdivide_body, wrench_errors
-from flap_addon.build import build_creature
-from flap_addon.drag import DragSurfaces, NumpyDrag
-from flap_addon.drag_panels import merge_panels, merged_surfaces, panel_labels
+from flap_addon.creature.build import build_creature
+from flap_addon.creature.paper_creature import paper_rig
+from flap_addon.creature.spec import BodySpec, DragSurface
 from flap_addon.errors import SettingError
-from flap_addon.flight import FlightSettings
-from flap_addon.paper_creature import paper_rig
-from flap_addon.spec import BodySpec, DragSurface
+from flap_addon.flight.aero_batch import AeroBatch
+from flap_addon.flight.drag import DragSurfaces, NumpyDrag
+from flap_addon.flight.drag_merge import merge_panels, merged_surfaces, panel_labels
+from flap_addon.flight.task import FlightSettings
+from flap_addon.study.bench import subdivide, subdivide_body, wrench_errors
 
 # Worst body's RMS error vs exact per-triangle drag (paper creature, 16× subdivided, 5°);
 # measured 0.4% and 1.9%. The 488-triangle creature itself is 0.5% and up to 66% off it.

@@ -12,11 +12,14 @@ import mujoco
 import numpy as np
 import pytest
 
-from flap_addon import cli, evolution, presets, replay
-from flap_addon.aero_batch import RECENT_MUJOCO_WARNINGS
+from flap_addon import cli, presets
 from flap_addon.errors import SettingError
-from flap_addon.evolution import HISTORY_COLUMNS, EvolutionRun, builtin_creature
-from flap_addon.simulator import FlightSimulator
+from flap_addon.evolution import run as evolution
+from flap_addon.evolution.history import HISTORY_COLUMNS
+from flap_addon.evolution.run import EvolutionRun, builtin_creature
+from flap_addon.flight.aero_batch import RECENT_MUJOCO_WARNINGS
+from flap_addon.flight.simulator import FlightSimulator
+from flap_addon.study import replay
 
 ROOT = Path(__file__).resolve().parents[2]
 # Small and short: 8 creatures flying 2 s each.
@@ -382,7 +385,7 @@ def test_command_line_evolve_and_replay(tmp_path, capsys):
         assert float(row["seconds"]) > 0
     record = champion(out)
     assert len(record["genome"]) == 418 and record["fitness"] == max(float(r["best"]) for r in table)
-    assert presets.Settings.from_dict(record["settings"]) == presets.settings("quick")
+    assert presets.RunSettings.from_dict(record["settings"]) == presets.settings("quick")
     assert record["seed"] == 3
     assert record["versions"] == {"flap": "0.1.0", "mujoco": mujoco.__version__, "numpy": np.__version__}
     header, _ = checkpoint(out)

@@ -5,11 +5,11 @@ import json
 
 import numpy as np
 
-from flap_addon import robustness
-from flap_addon.evolution import builtin_creature
-from flap_addon.presets import PRESETS_DIR, Settings
-from flap_addon.simulator import FlightSimulator
-from flap_addon.trials import reproduces
+from flap_addon.evolution.run import builtin_creature
+from flap_addon.evolution.trials import reproduces
+from flap_addon.flight.simulator import FlightSimulator
+from flap_addon.presets import PRESETS_DIR, RunSettings
+from flap_addon.study import robustness
 
 EXAMPLE = PRESETS_DIR / "champions" / "example.json"
 STARTS = np.concatenate([np.zeros((1, 6)), robustness.perturbed_starts(10, seed=0)])  # its own and 10 perturbed
@@ -17,7 +17,7 @@ STARTS = np.concatenate([np.zeros((1, 6)), robustness.perturbed_starts(10, seed=
 
 def shipped():
     champion = json.loads(EXAMPLE.read_text(encoding="utf-8"))
-    return champion, Settings.from_dict(champion["settings"])
+    return champion, RunSettings.from_dict(champion["settings"])
 
 
 def fly(champion, settings, drag):

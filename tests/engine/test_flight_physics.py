@@ -14,12 +14,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from flap_addon import controller
-from flap_addon.aero_batch import AeroBatch
-from flap_addon.build import BuildSettings, build_creature
-from flap_addon.flight import FlightSettings
-from flap_addon.paper_creature import paper_rig
-from flap_addon.simulator import WINGS, FlightSimulator
+from flap_addon.creature.build import CreatureSettings, build_creature
+from flap_addon.creature.paper_creature import paper_rig
+from flap_addon.flight import controller
+from flap_addon.flight.aero_batch import AeroBatch
+from flap_addon.flight.simulator import WINGS, FlightSimulator
+from flap_addon.flight.task import FlightSettings
 
 G = 9.8
 HIGH = (0.0, 0.0, 1000.0)  # start far above anything, so nothing ends a flight early
@@ -171,7 +171,7 @@ def test_force_limited_servos_stay_stable_when_saturated(limit):
     anything. A numerical spin-up (DESIGN.md: limits without armature) breaks both and ends
     in a MuJoCo reset. Measured: torso up to 89 rad/s (100 N·m) and 160 rad/s (300 N·m), at
     most 1.22× the fastest wing joint; with servo_armature=0 all 8 reset at both limits."""
-    spec = build_creature(paper_rig(), BuildSettings(motor_force_limit=limit))
+    spec = build_creature(paper_rig(), CreatureSettings(motor_force_limit=limit))
     assert all(servo.force_limit == limit for servo in spec.servos)
     flight = FlightSettings()
     spin, joints, warnings = fly_bang_bang(spec, flight, 20.0)
@@ -187,7 +187,7 @@ def test_force_limited_servos_stay_stable_when_saturated(limit):
 def test_force_limited_servos_survive_random_genomes(limit):
     """The evolution's own controllers, genes U(±3) (DESIGN.md: the initialisation that takes
     off), flown the whole 20 s: none fails."""
-    spec = build_creature(paper_rig(), BuildSettings(motor_force_limit=limit))
+    spec = build_creature(paper_rig(), CreatureSettings(motor_force_limit=limit))
     simulator = FlightSimulator(spec, FlightSettings(start=HIGH, floor=-1e9), 8, threads=1)
     genomes = np.random.default_rng(81).uniform(-3, 3, (8, controller.genome_length(20)))
     evaluation = simulator.evaluate(genomes, early_stop=False)
@@ -200,6 +200,6 @@ def test_force_limited_servos_stay_stable_with_drag_off():
     """Without air nothing damps the creature: under implicitfast 3 of these 8 blew up
     within 10 s (its angular momentum, which no internal force can change, grew until
     MuJoCo reset the state); under RK4 none does."""
-    spec = build_creature(paper_rig(), BuildSettings(motor_force_limit=100.0))
+    spec = build_creature(paper_rig(), CreatureSettings(motor_force_limit=100.0))
     _, _, warnings = fly_bang_bang(spec, FlightSettings(air_density=0.0), 10.0)
     assert not np.any(warnings)

@@ -8,7 +8,7 @@ import pytest
 
 from flap_addon import presets
 from flap_addon.errors import SettingError
-from flap_addon.ga import FAILED, EvolutionSettings, RealCodedGA, blend_crossover, gaussian_mutation
+from flap_addon.evolution.ga import FAILED, EvolutionSettings, RealCodedGA, blend_crossover, gaussian_mutation
 
 
 def within(value, expected, sigma, k=5.0):
@@ -219,4 +219,4 @@ def test_bad_settings_are_named(name, value):
     with pytest.raises(SettingError, match=f"Setting '{name}' must be"):
         RealCodedGA(EvolutionSettings(**{name: value}), genes=10, seed=0)
     with pytest.raises(SettingError, match=f"Setting '{name}' must be"):
-        presets.Settings().replace("evolution", **{name: value})
+        presets.RunSettings().replace("evolution", **{name: value})

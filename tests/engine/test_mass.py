@@ -10,7 +10,7 @@ import time
 import numpy as np
 import pytest
 
-from flap_addon.mass import (
+from flap_addon.creature.mass_properties import (
     MassProperties,
     closed_triangles,
     combine,

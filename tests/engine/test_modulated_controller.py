@@ -8,11 +8,13 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from flap_addon import controller, modulation, presets, replay
+from flap_addon import presets
 from flap_addon.errors import SettingError
-from flap_addon.evolution import EvolutionRun, builtin_creature
-from flap_addon.flight import CONTROLLERS, FlightSettings
-from flap_addon.simulator import FlightSimulator
+from flap_addon.evolution.run import EvolutionRun, builtin_creature
+from flap_addon.flight import controller
+from flap_addon.flight.simulator import FlightSimulator
+from flap_addon.flight.task import CONTROLLERS, FlightSettings
+from flap_addon.study import modulation, replay
 
 A1, A2 = 4 * math.pi / 9, 2 * math.pi / 9
 QUICK = presets.settings("quick")  # 5 s flights, per-substep drag
@@ -97,7 +99,7 @@ def test_a_preset_file_chooses_the_controller_and_unknown_ones_are_named(tmp_pat
     settings = presets.settings(str(path))
     assert settings.flight.controller == "modulated"
     assert settings.flight == FlightSettings(controller="modulated")
-    assert presets.Settings.from_dict(settings.to_dict()) == settings  # as champion.json stores it
+    assert presets.RunSettings.from_dict(settings.to_dict()) == settings  # as champion.json stores it
     path.write_text(json.dumps({"flight": {"controller": "cpg"}}))
     with pytest.raises(SettingError, match="Setting 'controller' must be one of paper, modulated, not 'cpg'"):
         presets.settings(str(path))

@@ -6,13 +6,13 @@ from dataclasses import asdict
 import pytest
 
 from flap_addon import presets
-from flap_addon.build import BuildSettings
+from flap_addon.creature.build import CreatureSettings
 from flap_addon.errors import SettingError
 
 
 def test_the_paper_preset_is_the_studys_build():
     paper = presets.build_settings(presets.load("paper"))
-    assert paper == BuildSettings()  # the defaults are the study's values
+    assert paper == CreatureSettings()  # the defaults are the study's values
     assert (paper.density, paper.motor_force_limit) == (100.0, 0.0)
     assert "paper" in presets.available()
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from flap_addon import presets
-from flap_addon.evolution import EvolutionRun, builtin_creature
+from flap_addon.evolution.run import EvolutionRun, builtin_creature
 from tools.svg_plot import Chart
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -7,10 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from flap_addon import cli, presets, robustness
-from flap_addon.evolution import EvolutionRun, builtin_creature
-from flap_addon.trials import trial_starts
-from flap_addon.replay import describe, replay
+from flap_addon import cli, presets
+from flap_addon.evolution.run import EvolutionRun, builtin_creature
+from flap_addon.evolution.trials import trial_starts
+from flap_addon.study import robustness
+from flap_addon.study.replay import describe, replay
 
 # Small and short: 8 creatures flying 2 s each, drag recomputed every substep.
 SMALL = presets.settings("quick").replace("evolution", population=8).replace("flight", duration=2.0)
@@ -104,7 +105,7 @@ def test_the_result_is_plain_json(assessed):
 
 
 def test_not_finite_numbers_become_null():
-    flight = robustness.Flight("recorded", "held", [0.0] * 6, -math.inf, False, math.inf, True)
+    flight = robustness.AssessedFlight("recorded", "held", [0.0] * 6, -math.inf, False, math.inf, True)
     result = robustness.Robustness("r", 1, 0, 0.0, 0, 1.0, False, 1, "mean", "held", 0, [flight],
                                    robustness.FlightMeasures(math.nan, (0.0, 1.0), (0.0, 1.0), 0.0, 0.5,
                                                              math.nan, 0.0))

@@ -5,10 +5,10 @@ import dataclasses
 import numpy as np
 import pytest
 
+from flap_addon.creature.paper_creature import paper_rig
+from flap_addon.creature.roles import detect_roles, name_tokens, role_word, side_word
 from flap_addon.errors import RigError
-from flap_addon.paper_creature import paper_rig
 from flap_addon.rig import Bone
-from flap_addon.roles import detect_roles, name_tokens, role_word, side_word
 
 
 @pytest.mark.parametrize("name, tokens", [

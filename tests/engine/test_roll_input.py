@@ -4,9 +4,10 @@ import math
 
 import numpy as np
 
-from flap_addon import controller, presets
-from flap_addon.evolution import builtin_creature
-from flap_addon.simulator import FlightSimulator
+from flap_addon import presets
+from flap_addon.evolution.run import builtin_creature
+from flap_addon.flight import controller
+from flap_addon.flight.simulator import FlightSimulator
 
 SETTINGS = presets.settings("quick").replace("flight", duration=1.0, roll_input=True)
 
@@ -26,8 +27,9 @@ def test_the_roll_input_adds_one_input_and_reads_the_torsos_roll():
 
 
 def test_a_tilt_limit_ends_the_flight_of_a_creature_that_tips_over():
-    from flap_addon.errors import SettingError
     import pytest
+
+    from flap_addon.errors import SettingError
 
     flight = SETTINGS.flight
     genomes = np.random.default_rng(5).uniform(-3, 3, (6, controller.genes(flight)))

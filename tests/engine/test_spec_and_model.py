@@ -6,11 +6,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from flap_addon.build import build_creature
+from flap_addon.creature.build import build_creature
+from flap_addon.creature.paper_creature import paper_rig
+from flap_addon.creature.spec import CreatureSpec
 from flap_addon.errors import SpecError
-from flap_addon.model import build_mjspec, compile_model, export_model
-from flap_addon.paper_creature import paper_rig
-from flap_addon.spec import CreatureSpec
+from flap_addon.flight.mujoco_model import build_mjspec, compile_model, export_model
 
 
 @pytest.fixture(scope="module")

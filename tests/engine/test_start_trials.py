@@ -5,9 +5,9 @@ import pytest
 
 from flap_addon import presets
 from flap_addon.errors import SettingError
-from flap_addon.evolution import EvolutionRun, builtin_creature
-from flap_addon.trials import trial_starts
-from flap_addon.simulator import FlightSimulator
+from flap_addon.evolution.run import EvolutionRun, builtin_creature
+from flap_addon.evolution.trials import trial_starts
+from flap_addon.flight.simulator import FlightSimulator
 
 SMALL = presets.settings("quick").replace("evolution", population=6).replace("flight", duration=1.0)
 
@@ -18,7 +18,7 @@ def spec():
 
 
 def genomes(count, seed=4):
-    from flap_addon import controller
+    from flap_addon.flight import controller
     return np.random.default_rng(seed).uniform(-3, 3, (count, controller.genome_length(20)))
 
 

@@ -19,15 +19,16 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from . import controller, presets
-from .aero_batch import VELOCITY_STAGE
-from .build import build_creature
-from .drag import DragSurfaces, NumpyDrag
-from .drag_panels import merged_surfaces
-from .mass import area_vectors
-from .paper_creature import paper_rig
-from .simulator import FlightSimulator
-from .spec import BodySpec, CreatureSpec, DragSurface
+from .. import presets
+from ..creature.build import build_creature
+from ..creature.mass_properties import area_vectors
+from ..creature.paper_creature import paper_rig
+from ..creature.spec import BodySpec, CreatureSpec, DragSurface
+from ..flight import controller
+from ..flight.aero_batch import VELOCITY_STAGE
+from ..flight.drag import DragSurfaces, NumpyDrag
+from ..flight.drag_merge import merged_surfaces
+from ..flight.simulator import FlightSimulator
 
 POPULATION = 40
 TARGETS = {"held": 2.0, "substep": 3.0}  # generation ÷ bare physics

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .rig import Bone, Rig, SkinnedMesh
+from ..rig import Bone, Rig, SkinnedMesh
 
 NAME = "FlapCreature"
 SPAN = 2.4

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .flight import CONTROLLERS
+from .task import CONTROLLERS
 
 INPUTS = 9
 OUTPUTS = 9  # the paper controller's

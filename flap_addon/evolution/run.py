@@ -8,33 +8,29 @@ from its last finished generation and produces the history an unbroken run
 would have produced (the `seconds` column aside, which is wall time).
 """
 
-import csv
 import functools
-import io
 import json
 import time
 import tomllib
-from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from . import controller
-from .atomic import write_atomically
-from .build import build_creature
-from .errors import SettingError
+from ..atomic import write_atomically
+from ..creature.build import build_creature
+from ..creature.paper_creature import paper_rig
+from ..creature.spec import CreatureSpec
+from ..errors import SettingError
+from ..flight import controller
+from ..presets import RunSettings
 from .ga import RealCodedGA
-from .paper_creature import paper_rig
-from .presets import Settings
-from .spec import CreatureSpec
+from .history import GenerationStats, history_csv
 from .trials import Trials
 
 CHECKPOINT_FORMAT = "flap-checkpoint"
 CHECKPOINT_VERSION = 1
-HISTORY_COLUMNS = ("generation", "best", "mean", "worst", "seconds", "failures", "airborne", "closest",
-                   "champion_airborne")
-_MANIFEST = Path(__file__).resolve().parent.parent / "blender_manifest.toml"
+_MANIFEST = Path(__file__).resolve().parents[2] / "blender_manifest.toml"
 
 
 def versions() -> dict:
@@ -51,42 +47,15 @@ def _versions() -> tuple:
     return (("flap", flap), ("mujoco", mujoco.__version__), ("numpy", np.__version__))
 
 
-def builtin_creature(settings: Settings) -> CreatureSpec:
+def builtin_creature(settings: RunSettings) -> CreatureSpec:
     """The paper creature, from the same geometry as `flap.add_creature`."""
     return build_creature(paper_rig(), settings.creature)
-
-
-@dataclass(frozen=True)
-class GenerationStats:
-    generation: int
-    best: float
-    mean: float
-    worst: float
-    seconds: float
-    failures: int
-    airborne: int  # creatures flown this generation that stayed up the whole duration
-    closest: float  # smallest head-to-target distance of any creature flown this generation, m
-    champion_airborne: int  # 1 once the best so far stays up the whole duration
-
-    def line(self) -> str:
-        return (f"generation {self.generation:5d}  best {self.best:10.1f}  mean {self.mean:10.1f}  "
-                f"worst {self.worst:10.1f}  {self.seconds:6.2f} s  failures {self.failures}")
-
-
-def history_csv(rows: list[dict]) -> str:
-    """history.csv's text: a header, then a row a generation (floats as repr, so exact)."""
-    text = io.StringIO()
-    writer = csv.writer(text, lineterminator="\n")
-    writer.writerow(HISTORY_COLUMNS)
-    for row in rows:
-        writer.writerow([row[column] for column in HISTORY_COLUMNS])
-    return text.getvalue()
 
 
 class EvolutionRun:
     """One seed's evolution in one directory."""
 
-    def __init__(self, directory, spec: CreatureSpec, settings: Settings, seed: int, threads: int = 0):
+    def __init__(self, directory, spec: CreatureSpec, settings: RunSettings, seed: int, threads: int = 0):
         self.directory = Path(directory)
         self.spec, self.settings, self.seed = spec, settings, seed
         genes = controller.genes(settings.flight)
@@ -96,7 +65,7 @@ class EvolutionRun:
         self.trials = Trials(spec, settings, seed, settings.evolution.population, threads)
 
     @classmethod
-    def start(cls, directory, spec: CreatureSpec, settings: Settings, seed: int, threads: int = 0):
+    def start(cls, directory, spec: CreatureSpec, settings: RunSettings, seed: int, threads: int = 0):
         directory = Path(directory)
         if (directory / "checkpoint.npz").exists():
             raise SettingError(f"'{directory}' already holds a run: pass --resume to continue it, "
@@ -117,7 +86,7 @@ class EvolutionRun:
             champion_genome = data["champion_genome"] if "champion_genome" in data.files else None
         if header.get("format") != CHECKPOINT_FORMAT or header.get("version") != CHECKPOINT_VERSION:
             raise SettingError(f"'{path}' is not a Flap checkpoint of version {CHECKPOINT_VERSION}")
-        settings = Settings.from_dict(header["settings"])
+        settings = RunSettings.from_dict(header["settings"])
         run = cls(directory, CreatureSpec.load(directory / "creature.npz"), settings, header["seed"], threads)
         run.ga = RealCodedGA.from_state(settings.evolution, {**header["ga"], "population": population,
                                                              "fitness": fitness})

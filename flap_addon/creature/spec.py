@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import write_atomically
-from .errors import SpecError
+from ..atomic import write_atomically
+from ..errors import SpecError
 
 SPEC_VERSION = 1
 SPEC_FORMAT = "flap-creature"

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .spec import BodySpec
+from ..creature.spec import BodySpec
 
 BLOCK_ROWS = 8  # creatures per matrix product: fixes the summation order
 

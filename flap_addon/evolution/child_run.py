@@ -16,9 +16,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from .run_record import read_history
+from .history import read_history
 
-ENGINE_ROOT = Path(__file__).resolve().parent.parent  # holds flap_addon/
+ENGINE_ROOT = Path(__file__).resolve().parents[2]  # holds flap_addon/
 LOG = "worker.log"
 
 

@@ -7,12 +7,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import controller
-from .errors import SettingError
-from .presets import Settings
-from .simulator import Evaluation, FlightSimulator
-from .spec import CreatureSpec
-from .trials import flight_count
+from ..creature.spec import CreatureSpec
+from ..errors import SettingError
+from ..evolution.trials import flight_count
+from ..flight import controller
+from ..flight.simulator import Evaluation, FlightSimulator
+from ..presets import RunSettings
 
 ANGLE_COLUMNS = tuple(f"target_{name}" for name in controller.TARGET_NAMES) + controller.TARGET_NAMES
 TRACE_COLUMNS = ("time", "head_x", "head_y", "head_z", "com_x", "com_y", "com_z", "body_qw", "body_qx",
@@ -42,7 +42,7 @@ def replay(directory, drag: str | None = None, drag_coefficient: float | None = 
            threads: int = 1) -> tuple[dict, Evaluation]:
     """Fly the champion alone under its own settings, or with the drag rule or Cd changed."""
     champion, spec = load_champion(directory)
-    settings = Settings.from_dict(champion["settings"])
+    settings = RunSettings.from_dict(champion["settings"])
     changes = {key: value for key, value in (("drag", drag), ("drag_coefficient", drag_coefficient))
                if value is not None}
     if changes:
@@ -77,7 +77,7 @@ def _euler(quaternions: np.ndarray):
 def describe(champion: dict, evaluation: Evaluation) -> str:
     fitness = float(evaluation.fitness[0])
     recorded = champion["fitness"]
-    settings = Settings.from_dict(champion["settings"])
+    settings = RunSettings.from_dict(champion["settings"])
     flights = flight_count(settings)
     if flights > 1:  # the record scores all its run's trial flights, not this one alone
         same = (f"from its plain start alone; its recorded {recorded!r} is the "

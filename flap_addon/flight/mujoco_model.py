@@ -12,7 +12,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from .spec import CreatureSpec
+from ..creature.spec import CreatureSpec
 
 ROOT_JOINT = "root"
 GRAVITY = 9.8

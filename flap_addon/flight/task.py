@@ -7,7 +7,7 @@ preset file can change it.
 import math
 from dataclasses import dataclass
 
-from .errors import SettingError, require_non_negative, require_positive, require_whole
+from ..errors import SettingError, require_non_negative, require_positive, require_whole
 
 DRAG_RULES = ("substep", "held")
 INTEGRATORS = ("rk4", "implicitfast", "implicit", "euler")

@@ -32,13 +32,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .flight import DRAG_RULES
-from .presets import Settings
+from ..creature.spec import CreatureSpec
+from ..evolution.history import read_history
+from ..evolution.trials import flight_count, reproduces
+from ..flight.simulator import Evaluation, FlightSimulator
+from ..flight.task import DRAG_RULES
+from ..presets import RunSettings
 from .replay import _euler, load_champion
-from .run_record import read_history
-from .simulator import Evaluation, FlightSimulator
-from .spec import CreatureSpec
-from .trials import flight_count, reproduces
 
 REACH = 3.0  # m: "came to the target"
 TURN_CHORD = 1.0  # s: a path's heading is read over chords this long (the head wobbles with each beat)
@@ -49,7 +49,7 @@ _STREAM = 0x524F42  # "ROB": this module's perturbations, apart from trial_start
 
 
 @dataclass(frozen=True)
-class Flight:
+class AssessedFlight:
     """One flight of the champion."""
 
     condition: str  # "recorded" (the run's plain start) or "perturbed"
@@ -132,16 +132,16 @@ class Robustness:
     trial_fitness: str  # how it combined them ("mean" or "min")
     drag: str  # the run's own drag rule
     perturbation_seed: int
-    flights: list[Flight] = field(default_factory=list)
+    flights: list[AssessedFlight] = field(default_factory=list)
     measures: FlightMeasures | None = None  # of the recorded flight under the run's drag
     to_fitness: Milestone | None = None  # best fitness >= FITNESS_MILESTONE first
     to_reach: Milestone | None = None  # a creature within REACH m while the champion stays up
     recorded_flight: RecordedFlight | None = field(default=None, repr=False, compare=False)  # not serialised
 
-    def flight(self, condition: str, drag: str) -> list[Flight]:
+    def flight(self, condition: str, drag: str) -> list[AssessedFlight]:
         return [f for f in self.flights if f.condition == condition and f.drag == drag]
 
-    def recorded(self, drag: str | None = None) -> Flight:
+    def recorded(self, drag: str | None = None) -> AssessedFlight:
         return self.flight("recorded", drag or self.drag)[0]
 
     def robust_count(self, drag: str) -> tuple[int, int]:
@@ -168,11 +168,11 @@ def assess(directory, starts: int = 10, seed: int = 0, threads: int = 1,
     directory = Path(directory)
     champion, spec = load_champion(directory)
     history = read_history(directory / "history.csv")
-    return assess_champion(champion, spec, Settings.from_dict(champion["settings"]), history, starts, seed,
+    return assess_champion(champion, spec, RunSettings.from_dict(champion["settings"]), history, starts, seed,
                            threads, position_jitter, velocity_jitter, name=str(directory))
 
 
-def assess_champion(champion: dict, spec: CreatureSpec, settings: Settings, history: list[dict] = (),
+def assess_champion(champion: dict, spec: CreatureSpec, settings: RunSettings, history: list[dict] = (),
                     starts: int = 10, seed: int = 0, threads: int = 1,
                     position_jitter: float = POSITION_JITTER, velocity_jitter: float = VELOCITY_JITTER,
                     name: str = "") -> Robustness:
@@ -195,7 +195,7 @@ def assess_champion(champion: dict, spec: CreatureSpec, settings: Settings, hist
         evaluation = simulator.evaluate(np.repeat(genome[None], len(flown), axis=0), trace=drag == own,
                                         poses=drag == own, starts=flown)
         for index in range(len(flown)):
-            result.flights.append(Flight("recorded" if index == 0 else "perturbed", drag,
+            result.flights.append(AssessedFlight("recorded" if index == 0 else "perturbed", drag,
                                          flown[index].tolist(), float(evaluation.fitness[index]),
                                          bool(evaluation.airborne[index]), float(evaluation.closest[index]),
                                          bool(evaluation.failed[index])))

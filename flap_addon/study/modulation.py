@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .controller import WINGBEAT_NAMES
+from ..flight.controller import WINGBEAT_NAMES
 
 SETTLE = 1.0  # s left out at the start
 AZIMUTH = 1  # the target azimuth's column among the network inputs (controller.INPUT_NAMES)

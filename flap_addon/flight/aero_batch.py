@@ -12,11 +12,11 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
+from ..creature.spec import CreatureSpec
 from .drag import DragSurfaces, NumpyDrag
-from .drag_panels import merged_surfaces
-from .flight import FlightSettings
-from .model import build_mjspec
-from .spec import CreatureSpec
+from .drag_merge import merged_surfaces
+from .mujoco_model import build_mjspec
+from .task import FlightSettings
 
 VELOCITY_STAGE = int(mujoco.mjtStage.mjSTAGE_VEL)
 # MuJoCo's own messages about unstable simulations, newest last. Each one is also

@@ -18,8 +18,8 @@ import math
 
 import numpy as np
 
-from .errors import SettingError
-from .spec import BodySpec, DragSurface
+from ..creature.spec import BodySpec, DragSurface
+from ..errors import SettingError
 
 # Grid cell edge as a fraction of the body's bounding-box diagonal: about ten panels
 # along a wing's span. On the paper creature subdivided to 49k triangles, its 930 5°

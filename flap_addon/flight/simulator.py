@@ -13,12 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..creature.spec import CreatureSpec
+from ..evolution.ga import FAILED
 from . import controller
 from .aero_batch import AeroBatch
 from .drag import NumpyDrag
-from .flight import FlightSettings
-from .ga import FAILED
-from .spec import CreatureSpec
+from .task import FlightSettings
 
 WINGS = {"right_flap": "wing_right_flap", "left_flap": "wing_left_flap",
          "right_feather": "wing_right_feather", "left_feather": "wing_left_feather"}

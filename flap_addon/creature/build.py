@@ -12,15 +12,15 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from . import mass as mass_properties
-from .errors import MeshError, RigError, require_non_negative, require_positive
-from .rig import Rig
+from ..errors import MeshError, RigError, require_non_negative, require_positive
+from ..rig import Rig
+from . import mass_properties
 from .roles import ROLE_LABELS, ROLES, RoleAssignment, detect_roles
 from .spec import BodySpec, CreatureSpec, DragSurface, JointSpec, ServoSpec
 
 
 @dataclass(frozen=True)
-class BuildSettings:
+class CreatureSettings:
     """How a rig becomes bodies, joints and servos. Defaults follow the study."""
 
     density: float = 100.0  # kg/m³, balsa
@@ -59,7 +59,7 @@ class _Piece:
     closed: np.ndarray
 
 
-def build_creature(rig: Rig, settings: BuildSettings = BuildSettings(),
+def build_creature(rig: Rig, settings: CreatureSettings = CreatureSettings(),
                    overrides: dict[str, str] | None = None) -> CreatureSpec:
     settings.validate()
     if not rig.meshes:
@@ -168,7 +168,7 @@ def _split_meshes(rig: Rig, roles: RoleAssignment, warnings: list[str]) -> tuple
     return pieces, degenerate
 
 
-def _mass(pieces: list[_Piece], settings: BuildSettings) -> mass_properties.MassProperties:
+def _mass(pieces: list[_Piece], settings: CreatureSettings) -> mass_properties.MassProperties:
     parts = []
     for piece in pieces:
         if np.any(piece.closed):
@@ -247,7 +247,7 @@ def _moment_about_axis(body: BodySpec, axis: np.ndarray) -> float:
     return float(axis @ about_origin @ axis)
 
 
-def _joints(bodies, settings: BuildSettings):
+def _joints(bodies, settings: CreatureSettings):
     joints, servos = [], []
     right = np.array([0.0, -1.0, 0.0])
     for body in bodies:

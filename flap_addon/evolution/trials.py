@@ -12,10 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..creature.spec import CreatureSpec
+from ..flight.simulator import Evaluation, FlightSimulator
+from ..presets import RunSettings
 from .ga import FAILED
-from .presets import Settings
-from .simulator import Evaluation, FlightSimulator
-from .spec import CreatureSpec
 
 _STREAM = 0x5747  # the trial starts' own stream of the seed: the GA's numbers are untouched
 
@@ -56,7 +56,7 @@ class TrialsEvaluation:
 class Trials:
     """Scores up to `capacity` genomes at a time as the run's settings say."""
 
-    def __init__(self, spec: CreatureSpec, settings: Settings, seed: int, capacity: int, threads: int = 0):
+    def __init__(self, spec: CreatureSpec, settings: RunSettings, seed: int, capacity: int, threads: int = 0):
         evolution = settings.evolution
         self.starts = trial_starts(evolution, seed)
         self.drags = evolution.trial_drags or (settings.flight.drag,)
@@ -72,13 +72,13 @@ class Trials:
         return TrialsEvaluation.of(evaluations, count, self.rule)
 
 
-def reproduces(champion: dict, spec: CreatureSpec, settings: Settings, threads: int = 1) -> bool:
+def reproduces(champion: dict, spec: CreatureSpec, settings: RunSettings, threads: int = 1) -> bool:
     """Whether a champion record (champion.json's form) scores exactly its recorded fitness
     over the trials its run scored it by (for a run of one flight: that flight)."""
     trials = Trials(spec, settings, int(champion.get("seed", 0)), capacity=1, threads=threads)
     return bool(trials.evaluate(np.asarray(champion["genome"], float)[None]).fitness[0] == champion["fitness"])
 
 
-def flight_count(settings: Settings) -> int:
+def flight_count(settings: RunSettings) -> int:
     """How many flights its run scores a genome by."""
     return settings.evolution.start_trials * max(1, len(settings.evolution.trial_drags))

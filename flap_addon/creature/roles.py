@@ -11,9 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import RigError
-from .mass import area_vectors
-from .rig import Rig
+from ..errors import RigError
+from ..rig import Rig
+from .mass_properties import area_vectors
 
 ROLES = ("body", "head", "tail", "wing_left", "wing_right")
 ROLE_LABELS = {

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import SettingError, require_non_negative, require_positive, require_whole
+from ..errors import SettingError, require_non_negative, require_positive, require_whole
 
 FAILED = -math.inf
 TRIAL_FITNESS = ("mean", "min")
