@@ -95,7 +95,7 @@ def _evolve(args) -> int:
         print(run.step().line(), flush=True)
     champion = run.champion
     if champion is not None:
-        print(f"Champion: fitness {champion['fitness']:.1f} from generation {champion['generation']}; "
+        print(f"Champion: fitness {champion.fitness:.1f} from generation {champion.generation}; "
               f"{args.out / 'champion.json'}", flush=True)
     return 0
 

@@ -7,9 +7,12 @@ A missing key keeps its default; an unknown one is refused by name.
 """
 
 import json
+import re
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
+from typing import Any
 
+from .atomic import write_atomically
 from .creature.build import CreatureSettings
 from .errors import SettingError
 from .evolution.ga import EvolutionSettings
@@ -55,26 +58,110 @@ def _section(name: str, kind, values: dict):
     return settings
 
 
-def available() -> list[str]:
-    return sorted(path.stem for path in PRESETS_DIR.glob("*.json"))
+class PresetLibrary:
+    """Where presets are found: Flap's own folder, then the user's (the Blender side passes
+    Blender's user presets folder; the command line has none). A name ending in .json is a
+    path to a settings file of the same form, wherever it is."""
 
+    def __init__(self, user_folder: Path | None = None):
+        self.user_folder = user_folder
+        self.folders = (PRESETS_DIR,) + ((user_folder,) if user_folder is not None else ())
 
-def load(name: str) -> dict:
-    """A preset by name (one of presets/), or a settings file by its path (ending in .json)."""
-    path = Path(name) if name.endswith(".json") else PRESETS_DIR / f"{name}.json"
-    if not path.is_file():
-        raise SettingError(f"No preset '{name}'; presets are: {', '.join(available())}, or a path to a "
+    def names(self) -> list[str]:
+        """Every preset's name, Flap's and the user's, sorted."""
+        return sorted({path.stem for folder in self.folders if folder.is_dir() for path in folder.glob("*.json")})
+
+    def find(self, name: str) -> Path:
+        """The file of a preset: Flap's own by name, else the user's by name, else a path to a .json."""
+        if name.endswith(".json"):
+            path = Path(name)
+            if path.is_file():
+                return path
+            raise SettingError(f"No preset file '{path}'")
+        if name and not any(separator in name for separator in "/\\"):  # a name, not a path
+            for folder in self.folders:
+                if (folder / f"{name}.json").is_file():
+                    return folder / f"{name}.json"
+        raise SettingError(f"No preset '{name}'; presets are: {', '.join(self.names())}, or a path to a "
                            ".json settings file")
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as error:
-        raise SettingError(f"Preset '{name}' ({path}) is not valid JSON: {error}") from error
+
+    def load(self, name: str) -> dict[str, Any]:
+        """A preset's JSON document."""
+        path = self.find(name)
+        try:
+            document = json.loads(path.read_text(encoding="utf-8"))
+        except json.JSONDecodeError as error:
+            raise SettingError(f"Preset '{name}' ({path}) is not valid JSON: {error}") from error
+        if not isinstance(document, dict):
+            raise SettingError(f"Preset '{name}' ({path}) is not a JSON object of settings sections")
+        return document
+
+    def settings(self, name: str) -> RunSettings:
+        """A preset's settings, validated (a SettingError names the file and the setting); read
+        again only when the file changed (the panels ask on every redraw)."""
+        path = self.find(name)
+        stat = path.stat()
+        stamp = (stat.st_mtime_ns, stat.st_size)
+        cached = _read.get(path)
+        if cached is None or cached[0] != stamp:
+            document = self.load(str(path) if name.endswith(".json") else name)
+            try:
+                cached = (stamp, RunSettings.from_dict(document))
+            except SettingError as error:
+                raise SettingError(f"Preset '{name}' ({path}): {error}") from error
+            _read[path] = cached
+        return cached[1]
+
+    def name_for(self, path: Path) -> str:
+        """How to name a preset file: its name if that name finds this very file, else its path."""
+        path = Path(path).resolve()
+        if path.suffix == ".json":
+            try:
+                if self.find(path.stem).resolve() == path:
+                    return path.stem
+            except SettingError:
+                pass
+        return str(path)
+
+    def check_new_name(self, name: str) -> str:
+        """A name for a user's preset, stripped, or a SettingError saying what is wrong with it."""
+        name = name.strip()
+        if not USER_PRESET_NAME.fullmatch(name) or name.endswith(".json"):
+            raise SettingError(f"'{name}' cannot name a preset: use 1 to 64 letters, digits, spaces, '_', '-' "
+                               "or '.', starting with a letter or digit, without '.json'")
+        if name.lower() in {path.stem.lower() for path in PRESETS_DIR.glob("*.json")}:
+            raise SettingError(f"'{name}' is one of Flap's own presets, which are never overwritten: "
+                               "choose another name")
+        return name
+
+    def save(self, name: str, settings: RunSettings, description: str) -> Path:
+        """Write settings as the user's preset `name` (checked), atomically."""
+        name = self.check_new_name(name)
+        if self.user_folder is None:
+            raise SettingError("There is no user presets folder to keep presets in")
+        self.user_folder.mkdir(parents=True, exist_ok=True)
+        document = json.dumps({"description": description, **settings.to_dict()}, indent=2).encode("utf-8")
+        return write_atomically(self.user_folder / f"{name}.json", lambda stream: stream.write(document + b"\n"))
+
+
+USER_PRESET_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9 _.-]{0,63}")
+_read: dict[Path, tuple[tuple[int, int], RunSettings]] = {}  # path -> (file stamp, its settings)
+
+
+def available() -> list[str]:
+    """Flap's own presets."""
+    return PresetLibrary().names()
+
+
+def load(name: str) -> dict[str, Any]:
+    """One of Flap's presets by name, or a settings file by its path (ending in .json)."""
+    return PresetLibrary().load(name)
 
 
 def settings(name: str) -> RunSettings:
     return RunSettings.from_dict(load(name))
 
 
-def build_settings(preset: dict) -> CreatureSettings:
+def build_settings(preset: dict[str, Any]) -> CreatureSettings:
     """The preset's "creature" section as CreatureSettings."""
     return _section("creature", CreatureSettings, preset.get("creature", {}))

@@ -1,13 +1,34 @@
-"""The scene as plain arrays: an armature's bones and the meshes skinned to it.
+"""The rig: the seam from the scene into the engine.
 
-This is what the Blender side reads (rest pose, world space) and what the
-built-in paper creature produces, so that role detection and body building run
-without Blender.
+The scene as plain arrays, an armature's bones and the meshes skinned to it: what
+the Blender side reads (rest pose, world space) and what the built-in paper
+creature produces, so that role detection and body building run without Blender.
+Beside them, what the engine makes of a rig for the Blender side: the creature
+(`creature`), the inspection's lines, the MuJoCo export, and the paper creature's
+asset for `flap.add_creature`. With `flap_addon.run_record` (the engine into the
+.blend), this is all of the engine the glue uses; see the README's architecture section.
 """
 
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:  # the engine behind the seam, imported when used
+    from .creature.build import CreatureSettings
+    from .creature.paper_creature import CreatureAsset
+    from .creature.spec import CreatureSpec
+
+# The creature's five bodies, each made of the bones given that role.
+ROLES = ("body", "head", "tail", "wing_left", "wing_right")
+ROLE_LABELS = {
+    "body": "Body",
+    "head": "Head",
+    "tail": "Tail",
+    "wing_left": "Left wing",
+    "wing_right": "Right wing",
+}
 
 
 @dataclass(frozen=True)
@@ -52,3 +73,33 @@ class Rig:
 
     def bone_index(self) -> dict[str, int]:
         return {bone.name: i for i, bone in enumerate(self.bones)}
+
+
+def creature(rig: Rig, settings: "CreatureSettings", overrides: dict[str, str] | None = None) -> "CreatureSpec":
+    """The creature a rig makes: bodies, joints, servos and drag triangles (`overrides`: role ->
+    the bone whose chain makes it, beside detection); a RigError or MeshError names what is at fault."""
+    from .creature.build import build_creature
+
+    return build_creature(rig, settings, overrides)
+
+
+def inspection(spec: "CreatureSpec") -> list[str]:
+    """What was found in the rig, as lines a person reads: a headline, then the details."""
+    from .creature.inspection import summary_lines
+
+    return summary_lines(spec)
+
+
+def export_mjcf(spec: "CreatureSpec", xml_path: Path) -> dict[str, Path]:
+    """`<name>.xml` (MJCF), `<name>.drag.npz` and `<name>.creature.npz`, for MuJoCo's own viewer
+    and the command line (needs the mujoco module)."""
+    from .flight.mujoco_model import export_model
+
+    return export_model(spec, xml_path)
+
+
+def paper_asset() -> "CreatureAsset":
+    """The study's creature as mesh, bones and vertex groups, for `flap.add_creature`."""
+    from .creature.paper_creature import paper_asset as asset
+
+    return asset()

@@ -1,22 +1,43 @@
-"""A whole evolution run as one JSON document, to keep inside a .blend file.
+"""The stored run: the seam from the engine to the .blend file.
 
-The run directory's files (creature, checkpoint, history, champion) go into one
-record: the champion and history as plain JSON, the two binary files as base64
-lines. Written back into a directory, the record resumes and replays exactly as
-the original directory would, on any machine. No pickle anywhere.
+A whole evolution run as one JSON document: the run directory's files (creature,
+checkpoint, history, champion) in one record, the champion and history as plain
+JSON, the two binary files as base64 lines. Written back into a directory, the
+record resumes and replays exactly as the original directory would, on any
+machine. No pickle anywhere.
+
+The Blender side keeps records and asks them for what it shows and keys: the
+champion, the creature it was evolved on, the baked flight (`RunRecord.bake`). It
+evolves through `EvolutionHere` (in this process, a record after every generation)
+or `evolve_in_child` (a child process it follows). With `flap_addon.rig` (the scene
+into the engine), this is all of the engine the glue uses; see the README's
+architecture section.
 """
 
 import base64
+import binascii
 import io
 import json
-import math
+from collections.abc import Iterator
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
+from .animation.quaternions import continuous
 from .atomic import write_atomically
 from .creature.spec import CreatureSpec
 from .errors import SettingError
+from .evolution.champion import EXAMPLE, Champion
 from .evolution.history import history_csv, read_history
 from .presets import RunSettings
+
+if TYPE_CHECKING:  # the simulation (mujoco) is imported only by what flies
+    from .animation.bake import BakedMotion
+    from .evolution.child_run import ChildRun
+
+__all__ = ["RunRecord", "NewRun", "EvolutionHere", "evolve_in_child", "continuous"]
 
 RECORD_FORMAT = "flap-run"
 RECORD_VERSION = 1
@@ -24,24 +45,132 @@ BINARY_FILES = ("creature.npz", "checkpoint.npz")
 _LINE = 76  # base64 characters a line: the Text Editor shows the record as short lines
 
 
-def pack(directory, generations: int | None = None) -> dict:
-    """The record of the run in `directory` (`generations`: the total the run aims at)."""
-    directory = Path(directory)
-    champion_path = directory / "champion.json"
-    champion = json.loads(champion_path.read_text(encoding="utf-8")) if champion_path.is_file() else None
-    history = read_history(directory / "history.csv")
-    files = {name: _lines((directory / name).read_bytes()) for name in BINARY_FILES}
-    return {"format": RECORD_FORMAT, "version": RECORD_VERSION,
-            "generation": len(history), "generations": generations, "champion": champion,
-            "history": history, "files": files}
+@dataclass(frozen=True)
+class RunRecord:
+    """A run as stored: its history, its champion (as champion.json holds it, None before
+    the first generation ends) and its files; `generations` is the total the run aims at
+    (None for a champion without its run) and `ended` how it ended, once it has."""
 
+    generation: int
+    generations: int | None
+    champion_document: dict[str, Any] | None
+    history: list[dict[str, Any]]
+    files: dict[str, list[str]]
+    ended: str | None = None
+    where: str = field(default="the stored run", compare=False)  # named in refusals
 
-def from_champion(champion: dict, spec: CreatureSpec) -> dict:
-    """A record holding only a champion (no history, no checkpoint): one to bake, not resume."""
-    buffer = io.BytesIO()
-    spec.write(buffer)
-    return {"format": RECORD_FORMAT, "version": RECORD_VERSION, "generation": 0, "generations": None,
-            "champion": champion, "history": [], "files": {"creature.npz": _lines(buffer.getvalue())}}
+    @classmethod
+    def pack(cls, directory: Path | str, generations: int | None = None, ended: str | None = None) -> "RunRecord":
+        """The record of the run in `directory` (FileNotFoundError before its first generation)."""
+        directory = Path(directory)
+        champion_path = directory / "champion.json"
+        champion = json.loads(champion_path.read_text(encoding="utf-8")) if champion_path.is_file() else None
+        history = read_history(directory / "history.csv")
+        files = {name: _lines((directory / name).read_bytes()) for name in BINARY_FILES}
+        return cls(len(history), generations, champion, history, files, ended)
+
+    @classmethod
+    def from_champion(cls, champion: Champion, spec: CreatureSpec) -> "RunRecord":
+        """A record holding only a champion (no history, no checkpoint): one to bake, not resume."""
+        buffer = io.BytesIO()
+        spec.write(buffer)
+        return cls(0, None, champion.document, [], {"creature.npz": _lines(buffer.getvalue())})
+
+    @classmethod
+    def example(cls, name: str = EXAMPLE) -> "RunRecord":
+        """A champion shipped with Flap on the built-in creature it was evolved on (as the engine
+        builds it: the one read back from Blender's float32 vertices differs in the last digits,
+        and flight is chaotic enough to notice)."""
+        from .evolution.run import builtin_creature
+
+        champion = Champion.example(name)
+        return cls.from_champion(champion, builtin_creature(champion.settings))
+
+    @classmethod
+    def loads(cls, text: str, where: str = "the stored run") -> "RunRecord":
+        """A record from its JSON text, refused by name if it is not one this Flap reads."""
+        try:
+            record = json.loads(text)
+        except json.JSONDecodeError as error:
+            raise SettingError(f"{where} is not valid JSON ({error}): was the text edited?") from error
+        if not isinstance(record, dict) or record.get("format") != RECORD_FORMAT:
+            raise SettingError(f"{where} is not a Flap run record")
+        if record.get("version") != RECORD_VERSION:
+            raise SettingError(f"{where} has record version {record.get('version')}; this Flap reads "
+                               f"version {RECORD_VERSION}")
+        files = record.get("files")
+        if not isinstance(files, dict) or "creature.npz" not in files:
+            raise SettingError(f"{where} lacks its creature (creature.npz)")
+        try:
+            return cls(int(record["generation"]), record["generations"], record["champion"],
+                       list(record["history"]), files, record.get("ended"), where)
+        except (KeyError, TypeError, ValueError) as error:
+            raise SettingError(f"{where} lacks part of a run record ({error!r}): was the text edited?") from error
+
+    def dumps(self) -> str:
+        document: dict[str, Any] = {"format": RECORD_FORMAT, "version": RECORD_VERSION,
+                                    "generation": self.generation, "generations": self.generations,
+                                    "champion": self.champion_document, "history": self.history,
+                                    "files": self.files}
+        if self.ended is not None:
+            document["ended"] = self.ended
+        return json.dumps(document, indent=1)
+
+    def with_ended(self, how: str) -> "RunRecord":
+        return replace(self, ended=how)
+
+    @property
+    def resumable(self) -> bool:
+        """Whether it holds the run itself (a checkpoint), not only a champion."""
+        return "checkpoint.npz" in self.files
+
+    @property
+    def state(self) -> str:
+        """How the run ended, else "stored" (a run) or "champion" (a champion without its run)."""
+        return self.ended or ("stored" if self.resumable else "champion")
+
+    def unpack(self, directory: Path | str) -> Path:
+        """Write the run's files into `directory`, ready to resume or replay."""
+        if not self.resumable:
+            raise SettingError("The stored run holds a champion only (an example, or one loaded from a file): "
+                               "it can be baked, not resumed; evolve afresh instead")
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        for name in BINARY_FILES:
+            data = self._binary(name)
+            write_atomically(directory / name, lambda stream, data=data: stream.write(data))
+        if self.champion_document is not None:
+            text = json.dumps(self.champion_document, indent=1).encode()
+            write_atomically(directory / "champion.json", lambda stream: stream.write(text))
+        history = history_csv(self.history).encode()
+        write_atomically(directory / "history.csv", lambda stream: stream.write(history))
+        return directory
+
+    def creature(self) -> CreatureSpec:
+        """The creature the run evolved (as it was then, whatever became of the rig since)."""
+        return CreatureSpec.load(io.BytesIO(self._binary("creature.npz")))
+
+    def champion(self) -> Champion:
+        """The best genome so far, checked (format, finite genome of the right length)."""
+        if self.champion_document is None:
+            raise SettingError("The stored run has no champion yet: evolve at least one generation")
+        return Champion.from_document(self.champion_document, self.where)
+
+    def bake(self, fps: float, armature_world: np.ndarray, bone_rest: dict[str, np.ndarray],
+             threads: int = 1) -> "BakedMotion":
+        """The champion flown again on the creature as evolved and sampled at `fps`: the rig's
+        motion (see animation.bake), everything finite."""
+        from .animation.bake import bake_motion
+
+        champion = self.champion()
+        return bake_motion(self.creature(), champion.settings, champion.genome, fps, armature_world, bone_rest,
+                           threads)
+
+    def _binary(self, name: str) -> bytes:
+        try:
+            return base64.b64decode("".join(self.files[name]), validate=True)
+        except (binascii.Error, TypeError, ValueError) as error:
+            raise SettingError(f"{self.where}: its {name} cannot be read ({error}): was the text edited?") from error
 
 
 def _lines(data: bytes) -> list[str]:
@@ -49,56 +178,52 @@ def _lines(data: bytes) -> list[str]:
     return [encoded[at:at + _LINE] for at in range(0, len(encoded), _LINE)]
 
 
-def dumps(record: dict) -> str:
-    return json.dumps(record, indent=1)
+@dataclass(frozen=True)
+class NewRun:
+    """What a new run starts from (a resumed one has all of it in its directory)."""
+
+    spec: CreatureSpec
+    settings: RunSettings
+    seed: int
 
 
-def loads(text: str, where: str = "the stored run") -> dict:
-    """A record from its JSON text, refused by name if it is not one this Flap reads."""
-    try:
-        record = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise SettingError(f"{where} is not valid JSON ({error}): was the text edited?") from error
-    if not isinstance(record, dict) or record.get("format") != RECORD_FORMAT:
-        raise SettingError(f"{where} is not a Flap run record")
-    if record.get("version") != RECORD_VERSION:
-        raise SettingError(f"{where} has record version {record.get('version')}; this Flap reads "
-                           f"version {RECORD_VERSION}")
-    if "creature.npz" not in record.get("files", {}):
-        raise SettingError(f"{where} lacks its creature (creature.npz)")
-    return record
+class EvolutionHere:
+    """An evolution in this process up to `generations` (the run in `directory` resumed when
+    `new` is None): iterating flies one generation a step and yields its line of progress
+    and the run's record after it."""
+
+    def __init__(self, directory: Path, generations: int, new: NewRun | None = None, threads: int = 0):
+        from .evolution.run import EvolutionRun
+
+        self.generations = generations
+        self._run = EvolutionRun.resume(directory, threads) if new is None else \
+            EvolutionRun.start(directory, new.spec, new.settings, new.seed, threads)
+
+    @property
+    def seed(self) -> int:
+        return self._run.seed
+
+    @property
+    def generation(self) -> int:
+        return self._run.generation
+
+    def __iter__(self) -> Iterator[tuple[str, RunRecord]]:
+        run = self._run
+        while run.generation < self.generations:
+            line = run.step().line()
+            ended = "finished" if run.generation == self.generations else None
+            yield line, RunRecord.pack(run.directory, self.generations, ended)
 
 
-def unpack(record: dict, directory) -> Path:
-    """Write the run's files into `directory`, ready for `EvolutionRun.resume` or `replay`."""
-    if "checkpoint.npz" not in record["files"]:
-        raise SettingError("The stored run holds a champion only (an example, or one loaded from a file): "
-                           "it can be baked, not resumed; evolve afresh instead")
-    directory = Path(directory)
+def evolve_in_child(directory: Path, generations: int, new: NewRun | None = None) -> "ChildRun":
+    """Start evolving in a child process (resuming the run in `directory` when `new` is None);
+    the child writes `directory` after every generation, `RunRecord.pack` reads it."""
+    from .evolution.child_run import ChildRun
+
+    if new is None:
+        return ChildRun.start(directory, generations, resume=True)
     directory.mkdir(parents=True, exist_ok=True)
-    for name in BINARY_FILES:
-        data = base64.b64decode("".join(record["files"][name]), validate=True)
-        write_atomically(directory / name, lambda stream, data=data: stream.write(data))
-    if record.get("champion") is not None:
-        text = json.dumps(record["champion"], indent=1).encode()
-        write_atomically(directory / "champion.json", lambda stream: stream.write(text))
-    history = history_csv(record["history"]).encode()
-    write_atomically(directory / "history.csv", lambda stream: stream.write(history))
-    return directory
-
-
-def creature(record: dict) -> CreatureSpec:
-    """The creature the run evolved (as it was then, whatever became of the rig since)."""
-    return CreatureSpec.load(io.BytesIO(base64.b64decode("".join(record["files"]["creature.npz"]),
-                                                         validate=True)))
-
-
-def champion(record: dict) -> tuple[RunSettings, list[float], dict]:
-    """(settings, genome, the champion's record) of the best genome so far."""
-    best = record.get("champion")
-    if best is None:
-        raise SettingError("The stored run has no champion yet: evolve at least one generation")
-    genome = best["genome"]
-    if not all(math.isfinite(x) for x in genome):
-        raise SettingError("The stored champion's genome is not finite: was the text edited?")
-    return RunSettings.from_dict(best["settings"]), genome, best
+    settings_file = directory / "settings.json"
+    settings_file.write_text(json.dumps(new.settings.to_dict()), encoding="utf-8")
+    return ChildRun.start(directory, generations, seed=new.seed, settings_file=settings_file,
+                          creature_file=new.spec.save(directory / "creature.npz"))

@@ -25,6 +25,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from flap_addon import presets  # noqa: E402
+from flap_addon.evolution.champion import Champion  # noqa: E402
 from flap_addon.evolution.history import read_history  # noqa: E402
 from flap_addon.evolution.run import EvolutionRun, builtin_creature  # noqa: E402
 from flap_addon.study.robustness import FITNESS_MILESTONE, REACH, first_milestone  # noqa: E402
@@ -42,9 +43,9 @@ CONFIGS = {
 }
 
 
-def reached(champion: dict | None) -> bool:
+def reached(champion: Champion | None) -> bool:
     """The champion itself stayed up the whole flight and came within REACH of the target."""
-    return champion is not None and champion["airborne"] and champion["closest"] < REACH
+    return champion is not None and champion.airborne and champion.closest < REACH
 
 
 def evolve(directory: Path, config: str, seed: int, generations: int, threads: int) -> None:

@@ -26,7 +26,6 @@ sys.path.insert(0, str(ROOT))
 from flap_addon.evolution import trials  # noqa: E402  (needs the root on sys.path)
 from flap_addon.evolution.history import read_history  # noqa: E402
 from flap_addon.flight.controller import WINGBEAT_NAMES  # noqa: E402
-from flap_addon.presets import RunSettings  # noqa: E402
 from flap_addon.study import modulation, replay  # noqa: E402
 
 
@@ -34,17 +33,17 @@ def run_row(directory: Path, threads: int) -> tuple[list[str], list[str], list[s
     history = read_history(directory / "history.csv")
     airborne = next((str(row["generation"]) for row in history if row["champion_airborne"] == 1), "never")
     run_closest = min(row["closest"] for row in history)
-    record, flown = replay.replay(directory, threads=threads)
-    settings = RunSettings.from_dict(record["settings"])
-    if not trials.reproduces(record, replay.load_champion(directory)[1], settings, threads):
-        raise SystemExit(f"{directory}: the champion does not score its recorded {record['fitness']!r} again")
+    champion, flown = replay.replay(directory, threads=threads)
+    settings = champion.settings
+    if not trials.reproduces(champion, replay.load_champion(directory)[1], threads):
+        raise SystemExit(f"{directory}: the champion does not score its recorded {champion.fitness!r} again")
     measured = modulation.measure(flown, settings.flight.control_step)
     w, b = measured.wingbeat_std, measured.beat_std
 
     def pair(name: str) -> str:  # per step | per beat
         return f"{w[name]:.3g} \\| {b[name]:.3g}"
 
-    summary = [directory.name, settings.flight.controller, f"{record['fitness']:.1f}", str(record["generation"]),
+    summary = [directory.name, settings.flight.controller, f"{champion.fitness:.1f}", str(champion.generation),
                airborne, f"{flown.closest[0]:.2f}", f"{run_closest:.2f}",
                f"{flown.steps[0] * settings.flight.control_step:.1f}", str(measured.beats), pair("frequency"),
                pair("right_flap_amplitude"), pair("left_flap_amplitude"),

@@ -78,12 +78,6 @@ def bake_motion(spec: CreatureSpec, settings: RunSettings, genome, fps: float, a
     return BakedMotion(float(fps), np.arange(len(positions)) / fps, armature, bones, rest, evaluation)
 
 
-def root_bones(spec: CreatureSpec) -> dict[str, str]:
-    """Body -> the root bone of its chain (its joint is that bone's head), the torso aside."""
-    roots = spec.source.get("roots", {})
-    return {body.name: roots.get(body.name, body.bones[0]) for body in spec.bodies if body.name != TORSO}
-
-
 def frame_count(duration: float, fps: float) -> int:
     """Frames at k/fps that fit in [0, duration]."""
     return int(math.floor(duration * fps + _ON_GRID)) + 1
@@ -131,7 +125,7 @@ def rig_motion(spec: CreatureSpec, positions: np.ndarray, orientations: np.ndarr
     creature_in_armature = matrix_quaternion(to_creature[:3, :3].T / scale)  # creature axes -> armature
     relative_torso = conjugate(orientations[:, torso])
     bones = {}
-    for body, bone in root_bones(spec).items():
+    for body, bone in spec.root_bones().items():
         rest = np.asarray(bone_rest[bone], float)
         rest_rotation = rest[:3, :3] / np.linalg.norm(rest[:3, :3], axis=0)
         # armature -> bone rest frame, after creature -> armature
@@ -155,7 +149,7 @@ def armature_to_creature(spec: CreatureSpec, armature_world, bone_rest: dict) ->
     _require_finite("The armature's world matrix", armature_world)
     if not np.linalg.det(armature_world[:3, :3]) > 1e-18:
         raise BakeError("The armature's world matrix is singular or mirrored: apply its scale first")
-    roots = root_bones(spec)
+    roots = spec.root_bones()
     for body, bone in roots.items():
         if bone not in bone_rest:
             raise BakeError(f"No rest matrix for bone '{bone}' (the root of the {body} body)")

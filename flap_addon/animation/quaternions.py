@@ -71,3 +71,13 @@ def matrix_quaternion(m: np.ndarray) -> np.ndarray:
         q[1 + k] = (m[k, i] + m[i, k]) / s
     q = np.array(q)
     return normalized(q if q[0] >= 0 else -q)
+
+
+def roll_pitch_yaw(quaternions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Roll (about forward), pitch (nose up) and yaw, degrees, of orientations (n, 4) of a body
+    whose axes are forward, left, up."""
+    w, x, y, z = quaternions.T
+    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = -np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.degrees(roll), np.degrees(pitch), np.degrees(yaw)

@@ -13,9 +13,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..errors import MeshError, RigError, require_non_negative, require_positive
-from ..rig import Rig
+from ..rig import ROLE_LABELS, ROLES, Rig
 from . import mass_properties
-from .roles import ROLE_LABELS, ROLES, RoleAssignment, detect_roles
+from .roles import RoleAssignment, detect_roles
 from .spec import BodySpec, CreatureSpec, DragSurface, JointSpec, ServoSpec
 
 

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from .roles import ROLE_LABELS
+from ..rig import ROLE_LABELS
 from .spec import CreatureSpec
 
 

@@ -42,6 +42,7 @@ class CreatureAsset:
     quads: np.ndarray  # (F, 4), counter-clockwise seen from outside
     bones: tuple[tuple[str, str | None, tuple, tuple], ...]
     vertex_groups: dict[str, np.ndarray]  # bone name -> vertex indices, weight 1
+    name: str = NAME  # the mesh's; the armature's is name + "Rig"
 
     def triangles(self) -> np.ndarray:
         """Each quad split along its 0-2 diagonal, as Blender's loop triangles do."""

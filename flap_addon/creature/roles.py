@@ -12,17 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import RigError
-from ..rig import Rig
+from ..rig import ROLE_LABELS, ROLES, Rig
 from .mass_properties import area_vectors
-
-ROLES = ("body", "head", "tail", "wing_left", "wing_right")
-ROLE_LABELS = {
-    "body": "Body",
-    "head": "Head",
-    "tail": "Tail",
-    "wing_left": "Left wing",
-    "wing_right": "Right wing",
-}
 
 # Checked in this order: a "wing_root" bone is a wing, a "head_root" a head.
 _ROLE_WORDS = (

@@ -110,6 +110,11 @@ class CreatureSpec:
         lateral = np.concatenate(lateral)
         return float(lateral.max() - lateral.min())
 
+    def root_bones(self) -> dict[str, str]:
+        """Body -> the root bone of its chain (its joint is that bone's head), the torso aside."""
+        roots = self.source.get("roots", {})
+        return {body.name: roots.get(body.name, body.bones[0]) for body in self.bodies if body.name != "body"}
+
     def body_origin(self, body: BodySpec) -> np.ndarray:
         """A body's origin in the creature frame (at rest)."""
         origin = np.zeros(3)

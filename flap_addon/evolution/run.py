@@ -24,12 +24,14 @@ from ..creature.spec import CreatureSpec
 from ..errors import SettingError
 from ..flight import controller
 from ..presets import RunSettings
+from .champion import Champion
 from .ga import RealCodedGA
 from .history import GenerationStats, history_csv
 from .trials import Trials
 
 CHECKPOINT_FORMAT = "flap-checkpoint"
 CHECKPOINT_VERSION = 1
+_CHECKPOINTED = ("fitness", "generation", "airborne", "closest")  # the champion in a checkpoint's header
 _MANIFEST = Path(__file__).resolve().parents[2] / "blender_manifest.toml"
 
 
@@ -61,7 +63,7 @@ class EvolutionRun:
         genes = controller.genes(settings.flight)
         self.ga = RealCodedGA(settings.evolution, genes, seed)
         self.history: list[GenerationStats] = []
-        self.champion: dict | None = None
+        self.champion: Champion | None = None
         self.trials = Trials(spec, settings, seed, settings.evolution.population, threads)
 
     @classmethod
@@ -94,9 +96,8 @@ class EvolutionRun:
             run.history = [GenerationStats(**row) for row in header["history"]]
         except TypeError as error:
             raise SettingError(f"'{path}' has a history this Flap cannot read ({error})") from error
-        run.champion = header["champion"]
-        if run.champion is not None:
-            run.champion["genome"] = champion_genome
+        if header["champion"] is not None:
+            run.champion = run._champion(champion_genome, **header["champion"])
         return run
 
     @property
@@ -112,25 +113,24 @@ class EvolutionRun:
         genomes, fitness = self.ga.tell(evaluation.fitness)
         finite = fitness[np.isfinite(fitness)]
         best = int(np.argmax(fitness))
-        if self.champion is None or fitness[best] > self.champion["fitness"]:
+        if self.champion is None or fitness[best] > self.champion.fitness:
             flown = int(np.searchsorted(evaluated, best))  # a new best was flown just now
-            self.champion = {"genome": genomes[best].copy(), "fitness": float(fitness[best]),
-                             "generation": generation, "airborne": bool(evaluation.airborne[flown]),
-                             "closest": float(evaluation.closest[flown])}
+            self.champion = self._champion(genomes[best], float(fitness[best]), generation,
+                                           bool(evaluation.airborne[flown]), float(evaluation.closest[flown]))
         stats = GenerationStats(
             generation=generation, best=float(fitness[best]),
             mean=float(finite.mean()) if len(finite) else float("nan"),
             worst=float(finite.min()) if len(finite) else float("nan"),
             seconds=time.perf_counter() - began, failures=int(evaluation.failed.sum()),
             airborne=int(evaluation.airborne.sum()), closest=float(evaluation.closest.min()),
-            champion_airborne=int(self.champion["airborne"]))
+            champion_airborne=int(self.champion.airborne))
         self.history.append(stats)
         self.save()
         return stats
 
     def save(self) -> None:
         state = self.ga.state()
-        champion = None if self.champion is None else {k: v for k, v in self.champion.items() if k != "genome"}
+        champion = None if self.champion is None else {key: self.champion.document[key] for key in _CHECKPOINTED}
         header = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, "seed": self.seed,
                   "settings": self.settings.to_dict(), "versions": versions(),
                   "ga": {"generation": state["generation"], "rng": state["rng"]},
@@ -138,20 +138,15 @@ class EvolutionRun:
         arrays = {"header": np.array(json.dumps(header)), "population": state["population"],
                   "fitness": state["fitness"]}
         if self.champion is not None:
-            arrays["champion_genome"] = self.champion["genome"]
+            arrays["champion_genome"] = self.champion.genome
         write_atomically(self.directory / "checkpoint.npz", lambda stream: np.savez(stream, **arrays))
         if self.champion is not None:
-            write_atomically(self.directory / "champion.json",
-                              lambda stream: stream.write(json.dumps(self.champion_record(), indent=1).encode()))
+            self.champion.write(self.directory / "champion.json")
         # Last: a reader that sees a generation in the history finds the other files there too.
         history = history_csv([stats.__dict__ for stats in self.history]).encode()
         write_atomically(self.directory / "history.csv", lambda stream: stream.write(history))
 
-    def champion_record(self) -> dict:
-        """champion.json: enough to replay the champion anywhere (floats round-trip exactly)."""
-        return {"format": "flap-champion", "version": 1, "creature": self.spec.name, "seed": self.seed,
-                "generation": self.champion["generation"], "fitness": self.champion["fitness"],
-                "airborne": self.champion["airborne"], "closest": self.champion["closest"],
-                "genome": [float(x) for x in self.champion["genome"]], "settings": self.settings.to_dict(),
-                "versions": versions()}
-
+    def _champion(self, genome: np.ndarray, fitness: float, generation: int, airborne: bool,
+                  closest: float) -> Champion:
+        return Champion.new(genome, fitness, generation, self.settings, self.seed, creature=self.spec.name,
+                            airborne=airborne, closest=closest, versions=versions())

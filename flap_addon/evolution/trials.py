@@ -15,6 +15,7 @@ import numpy as np
 from ..creature.spec import CreatureSpec
 from ..flight.simulator import Evaluation, FlightSimulator
 from ..presets import RunSettings
+from .champion import Champion
 from .ga import FAILED
 
 _STREAM = 0x5747  # the trial starts' own stream of the seed: the GA's numbers are untouched
@@ -72,11 +73,11 @@ class Trials:
         return TrialsEvaluation.of(evaluations, count, self.rule)
 
 
-def reproduces(champion: dict, spec: CreatureSpec, settings: RunSettings, threads: int = 1) -> bool:
-    """Whether a champion record (champion.json's form) scores exactly its recorded fitness
-    over the trials its run scored it by (for a run of one flight: that flight)."""
-    trials = Trials(spec, settings, int(champion.get("seed", 0)), capacity=1, threads=threads)
-    return bool(trials.evaluate(np.asarray(champion["genome"], float)[None]).fitness[0] == champion["fitness"])
+def reproduces(champion: Champion, spec: CreatureSpec, threads: int = 1) -> bool:
+    """Whether a champion scores exactly its recorded fitness over the trials its run scored
+    it by (for a run of one flight: that flight)."""
+    trials = Trials(spec, champion.settings, champion.seed, capacity=1, threads=threads)
+    return bool(trials.evaluate(champion.genome[None]).fitness[0] == champion.fitness)
 
 
 def flight_count(settings: RunSettings) -> int:

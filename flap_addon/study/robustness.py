@@ -27,18 +27,21 @@ From history.csv come the generations (and wall seconds) to the first best fitne
 
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from ..animation.quaternions import roll_pitch_yaw
 from ..creature.spec import CreatureSpec
+from ..evolution.champion import Champion
 from ..evolution.history import read_history
 from ..evolution.trials import flight_count, reproduces
 from ..flight.simulator import Evaluation, FlightSimulator
 from ..flight.task import DRAG_RULES
-from ..presets import RunSettings
-from .replay import _euler, load_champion
+from .replay import load_champion
 
 REACH = 3.0  # m: "came to the target"
 TURN_CHORD = 1.0  # s: a path's heading is read over chords this long (the head wobbles with each beat)
@@ -168,26 +171,26 @@ def assess(directory, starts: int = 10, seed: int = 0, threads: int = 1,
     directory = Path(directory)
     champion, spec = load_champion(directory)
     history = read_history(directory / "history.csv")
-    return assess_champion(champion, spec, RunSettings.from_dict(champion["settings"]), history, starts, seed,
-                           threads, position_jitter, velocity_jitter, name=str(directory))
+    return assess_champion(champion, spec, history, starts, seed, threads, position_jitter, velocity_jitter,
+                           name=str(directory))
 
 
-def assess_champion(champion: dict, spec: CreatureSpec, settings: RunSettings, history: list[dict] = (),
+def assess_champion(champion: Champion, spec: CreatureSpec, history: Sequence[dict[str, Any]] = (),
                     starts: int = 10, seed: int = 0, threads: int = 1,
                     position_jitter: float = POSITION_JITTER, velocity_jitter: float = VELOCITY_JITTER,
                     name: str = "") -> Robustness:
-    """`assess` for a champion record (champion.json's form), its creature and settings."""
-    seed_of_run = int(champion.get("seed", 0))
+    """`assess` for a champion and its creature (flown under the champion's own settings)."""
+    settings = champion.settings
     perturbed = perturbed_starts(starts, seed, position_jitter, velocity_jitter)
     own = settings.flight.drag
-    result = Robustness(run=name, seed=seed_of_run, generations=len(history),
+    result = Robustness(run=name, seed=champion.seed, generations=len(history),
                         wall_seconds=float(sum(row["seconds"] for row in history)),
-                        champion_generation=int(champion["generation"]),
-                        recorded_fitness=float(champion["fitness"]), reproduced=False,
+                        champion_generation=champion.generation,
+                        recorded_fitness=champion.fitness, reproduced=False,
                         training_flights=flight_count(settings),
                         trial_fitness=settings.evolution.trial_fitness, drag=own, perturbation_seed=seed)
-    genome = np.asarray(champion["genome"], float)
-    result.reproduced = reproduces(champion, spec, settings, threads)
+    genome = champion.genome
+    result.reproduced = reproduces(champion, spec, threads)
     for drag in (own, *(rule for rule in DRAG_RULES if rule != own)):
         flight = settings.replace("flight", drag=drag).flight
         simulator = FlightSimulator(spec, flight, capacity=1 + len(perturbed), threads=threads)
@@ -217,7 +220,7 @@ def perturbed_starts(count: int, seed: int, position_jitter: float = POSITION_JI
 def roll_pitch(quaternions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Roll (unwrapped: continuous through ±180, so samples must be under half a turn apart)
     and pitch, degrees, of a series of torso orientations (w x y z)."""
-    roll, pitch, _ = _euler(np.asarray(quaternions))
+    roll, pitch, _ = roll_pitch_yaw(np.asarray(quaternions))
     return np.degrees(np.unwrap(np.radians(roll))), pitch
 
 

@@ -111,7 +111,7 @@ def rig_for(spec, armature_world, seed=3):
     to_armature = np.linalg.inv(armature_world) @ spec.creature_to_world
     rng = np.random.default_rng(seed)
     rest = {}
-    for body, bone in bm.root_bones(spec).items():
+    for body, bone in spec.root_bones().items():
         head = to_armature @ np.append(spec.body_origin(spec.body(body)), 1.0)
         rest[bone] = transform(rotation(rng.normal(size=3), rng.uniform(0, math.pi)), head[:3])
     return rest
@@ -123,7 +123,7 @@ def rig_points(spec, motion_armature, bones, rest, armature_world, frame, body, 
     at_rest = points + spec.body_origin(spec.body(body))
     y = (to_armature @ np.c_[at_rest, np.ones(len(points))].T)
     if body != "body":
-        bone = bm.root_bones(spec)[body]
+        bone = spec.root_bones()[body]
         basis = np.eye(4)
         basis[:3, :3] = quaternions.quaternion_matrix(bones[bone][frame])
         y = rest[bone] @ basis @ np.linalg.inv(rest[bone]) @ y
@@ -175,13 +175,13 @@ def test_a_moved_armature_is_baked_from_where_the_run_found_it(spec, flown):
 def test_identity_rig_motion_is_the_simulated_poses(spec, flown):
     """Armature at the creature frame and bones along its axes: the keys are the poses themselves."""
     rest = {bone: transform(translation=spec.body_origin(spec.body(body)))
-            for body, bone in bm.root_bones(spec).items()}
+            for body, bone in spec.root_bones().items()}
     positions, orientations = bm.sample_poses(flown.poses, 0, 24)
     armature, bones = bm.rig_motion(spec, positions, orientations, spec.creature_to_world, rest)
     np.testing.assert_allclose(armature[:, :3, 3], positions[:, 0], atol=1e-12)  # the torso's pose
     np.testing.assert_allclose(armature[:, :3, :3], quaternions.quaternion_matrix(orientations[:, 0]), atol=1e-12)
     names = [b.name for b in spec.bodies]
-    wing = bones[bm.root_bones(spec)["wing_left"]]
+    wing = bones[spec.root_bones()["wing_left"]]
     relative = quaternions.multiply(quaternions.conjugate(orientations[:, 0]), orientations[:, names.index("wing_left")])
     np.testing.assert_allclose(np.abs((wing * relative).sum(-1)), 1.0, atol=1e-12)
     assert np.degrees(2 * np.arccos(np.clip(np.abs(wing[:, 0]), 0, 1))).max() > 10  # the wing flapped

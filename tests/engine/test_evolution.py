@@ -84,7 +84,7 @@ def test_same_seed_same_run_on_one_or_two_threads(tmp_path, spec):
     one = evolve(tmp_path / "one", spec, 3, threads=1)
     two = evolve(tmp_path / "two", spec, 3, threads=2)
     assert_same_run(tmp_path / "one", tmp_path / "two")
-    assert one.champion["fitness"] == two.champion["fitness"]
+    assert one.champion.fitness == two.champion.fitness
     assert len(history_rows(tmp_path / "one")) == 4
     # and the seed matters: another seed is another evolution
     evolve(tmp_path / "other", spec, 1, seed=6)
@@ -101,7 +101,7 @@ def test_re_evaluating_the_elites_changes_nothing_but_the_cost(tmp_path, spec):
             return [(row["best"], row["mean"], row["worst"], row["champion_airborne"]) for row in csv.DictReader(stream)]
 
     assert scores(tmp_path / "kept") == scores(tmp_path / "again")
-    assert kept.champion["fitness"] == again.champion["fitness"]
+    assert kept.champion.fitness == again.champion.fitness
     assert np.array_equal(kept.ga.population, again.ga.population)
 
 
@@ -175,7 +175,7 @@ def test_the_same_genomes_score_the_same_alone_together_and_every_time(spec):
 def test_replay_gives_the_recorded_fitness(small_run):
     recorded = champion(small_run)
     record, flown = replay.replay(small_run)
-    assert record["genome"] == recorded["genome"]
+    assert record.genome.tolist() == recorded["genome"]
     assert float(flown.fitness[0]) == recorded["fitness"]
     assert math.isfinite(recorded["fitness"])
     assert "the same as recorded" in replay.describe(record, flown)
@@ -199,9 +199,9 @@ def test_replay_of_a_chaotic_champion_is_exact(tmp_path, spec):
     run = EvolutionRun.start(tmp_path, spec, settings, seed=0, threads=2)
     run.ga.population = population
     run.step()  # flown among 15 others, on two threads
-    assert run.champion["genome"].tobytes() == genomes[chaotic].tobytes()
+    assert run.champion.genome.tobytes() == genomes[chaotic].tobytes()
     record, flown = replay.replay(tmp_path)  # flown alone, on one thread
-    assert float(flown.fitness[0]) == record["fitness"] == run.champion["fitness"]
+    assert float(flown.fitness[0]) == record.fitness == run.champion.fitness
 
 
 def test_replay_with_other_drag(small_run):
@@ -235,7 +235,7 @@ def test_the_trace_has_the_promised_columns(small_run, tmp_path):
     # a row per control step flown (a fall's last row is the step that reached the floor)
     assert len(table) == (steps if flown.airborne[0] else steps + 1)
     np.testing.assert_allclose(column["time"], np.arange(1, len(table) + 1) / 60, rtol=1e-12)
-    assert column["fitness"][-1] == record["fitness"]
+    assert column["fitness"][-1] == record.fitness
     assert column["head_z"][0] == pytest.approx(20.0, abs=0.1)
     quaternion = np.column_stack([column[f"body_q{c}"] for c in "wxyz"])
     np.testing.assert_allclose(np.linalg.norm(quaternion, axis=1), 1.0, rtol=1e-9)
@@ -309,7 +309,7 @@ def test_failures_are_counted_and_the_run_goes_on(tmp_path):
     assert (first.mean, first.worst, first.best) == (float(finite.mean()), float(finite.min()), float(finite.max()))
     second = run.step()  # and the run goes on
     assert second.generation == 1 and second.failures == int(np.isinf(scored[1]).sum())
-    assert math.isfinite(run.champion["fitness"])
+    assert math.isfinite(run.champion.fitness)
     assert history_rows(tmp_path)[1][HISTORY_COLUMNS.index("failures") - 1] == "2"
 
 

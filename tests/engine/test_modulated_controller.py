@@ -218,7 +218,7 @@ def test_a_modulated_evolution_resumes_exactly_and_its_champion_replays(tmp_path
     _, genome, fitness, stored, _, _ = run_files(tmp_path / "unbroken")
     assert len(genome) == 462 and stored["flight"]["controller"] == "modulated"
     record, flown = replay.replay(tmp_path / "unbroken")
-    assert float(flown.fitness[0]) == fitness == record["fitness"]
+    assert float(flown.fitness[0]) == fitness == record.fitness
 
 
 # --- measuring the modulation ---------------------------------------------------------------

@@ -56,7 +56,7 @@ def test_a_run_trained_on_several_starts_is_reproduced_by_their_aggregate(tmp_pa
     assert [f.condition for f in result.flights] == ["recorded", "recorded"]
     champion, flown = replay(directory)
     assert "from its plain start alone; its recorded " in describe(champion, flown)
-    assert f"{champion['fitness']!r} is the min of 2 training flights" in describe(champion, flown)
+    assert f"{champion.fitness!r} is the min of 2 training flights" in describe(champion, flown)
 
 
 def test_the_other_drag_rule_is_flown_too(run_directory, assessed):

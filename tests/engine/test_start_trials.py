@@ -57,11 +57,11 @@ def test_a_genome_scores_its_trials_together(tmp_path, spec, rule):
     run = EvolutionRun.start(tmp_path, spec, settings, seed=3, threads=1)
     run.step()
     alone = FlightSimulator(spec, settings.flight, capacity=3, threads=1)
-    flown = alone.evaluate(np.repeat(run.champion["genome"][None], 3, axis=0), starts=run.trials.starts)
+    flown = alone.evaluate(np.repeat(run.champion.genome[None], 3, axis=0), starts=run.trials.starts)
     aggregate = np.mean if rule == "mean" else np.min
-    assert run.champion["fitness"] == aggregate(flown.fitness)
-    assert run.champion["airborne"] == bool(flown.airborne.all())
-    assert run.champion["closest"] == flown.closest.max()
+    assert run.champion.fitness == aggregate(flown.fitness)
+    assert run.champion.airborne == bool(flown.airborne.all())
+    assert run.champion.closest == flown.closest.max()
 
 
 def test_trial_settings_are_checked_by_name():
@@ -75,9 +75,9 @@ def test_a_genome_can_be_scored_under_both_drag_rules(tmp_path, spec):
     settings = SMALL.replace("evolution", start_trials=2, trial_drags=("substep", "held"), trial_fitness="min")
     run = EvolutionRun.start(tmp_path, spec, settings, seed=3, threads=1)
     run.step()
-    genome = np.repeat(run.champion["genome"][None], 2, axis=0)
+    genome = np.repeat(run.champion.genome[None], 2, axis=0)
     scores = [FlightSimulator(spec, settings.replace("flight", drag=rule).flight, capacity=2, threads=1)
               .evaluate(genome, starts=run.trials.starts).fitness for rule in ("substep", "held")]
-    assert run.champion["fitness"] == np.min(np.concatenate(scores))
+    assert run.champion.fitness == np.min(np.concatenate(scores))
     with pytest.raises(SettingError, match="trial_drags"):
         SMALL.replace("evolution", trial_drags=("substep", "substep"))
