@@ -13,21 +13,19 @@ import mujoco
 import numpy as np
 
 from ..creature.spec import CreatureSpec
+from .task import INTEGRATORS as FLIGHT_INTEGRATORS
+from .task import FlightSettings
 
 ROOT_JOINT = "root"
-GRAVITY = 9.8
-TIMESTEP = 1 / 240
-# "rk4" by default: with implicitfast at 1/240 s, 9 Hz flapping in vacuum pushed the
-# creature's centre of mass to 7.1 m/s in 1 s (time-step error: the creature "flew"
-# without air); RK4 gave 0.038 m/s, at 2-3x the cost per step. See FlightSettings.integrator.
-INTEGRATORS = {"rk4": mujoco.mjtIntegrator.mjINT_RK4,
-               "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-               "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
-               "euler": mujoco.mjtIntegrator.mjINT_EULER}
+_DEFAULT = FlightSettings()
+# FlightSettings.integrator's names (rk4 by default: with implicitfast at 1/240 s, 9 Hz
+# flapping in vacuum pushed the creature's centre of mass to 7.1 m/s in 1 s, a time-step
+# error that "flew" without air; RK4 gave 0.038 m/s, at 2-3x the cost per step).
+INTEGRATORS = {name: getattr(mujoco.mjtIntegrator, f"mjINT_{name.upper()}") for name in FLIGHT_INTEGRATORS}
 
 
-def build_mjspec(spec: CreatureSpec, position=(0.0, 0.0, 0.0), timestep: float = TIMESTEP,
-                 gravity: float = GRAVITY, integrator: str = "rk4") -> mujoco.MjSpec:
+def build_mjspec(spec: CreatureSpec, position=(0.0, 0.0, 0.0), timestep: float = _DEFAULT.timestep,
+                 gravity: float = _DEFAULT.gravity, integrator: str = _DEFAULT.integrator) -> mujoco.MjSpec:
     model = mujoco.MjSpec()
     model.modelname = spec.name
     model.compiler.degree = False

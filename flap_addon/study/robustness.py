@@ -37,6 +37,7 @@ import numpy as np
 from ..animation.quaternions import roll_pitch_yaw
 from ..creature.spec import CreatureSpec
 from ..evolution.champion import Champion
+from ..evolution.ga import EvolutionSettings
 from ..evolution.history import read_history
 from ..evolution.trials import flight_count, reproduces
 from ..flight.simulator import Evaluation, FlightSimulator
@@ -46,8 +47,9 @@ from .replay import load_champion
 REACH = 3.0  # m: "came to the target"
 TURN_CHORD = 1.0  # s: a path's heading is read over chords this long (the head wobbles with each beat)
 FITNESS_MILESTONE = 6700.0  # the study's 10,000 over 30 s, on our 20 s scale (PAPER.md)
-POSITION_JITTER = 0.01  # m, each axis
-VELOCITY_JITTER = 0.1  # m/s, each axis
+# Each axis of the start, uniform in ±these: the jitters a run's own trial starts default to.
+POSITION_JITTER = EvolutionSettings.start_position_jitter  # m
+VELOCITY_JITTER = EvolutionSettings.start_velocity_jitter  # m/s
 _STREAM = 0x524F42  # "ROB": this module's perturbations, apart from trial_starts' 0x5747
 
 
