@@ -17,7 +17,6 @@ run's fixed trial starts), so an elite scores the same again and the run is unch
 """
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -63,7 +62,7 @@ def summary(directory: Path) -> dict:
     """One run's milestones: the best reaching 6,700, and the champion reaching the target
     (the last generation, as `run` stops there)."""
     history = read_history(directory / "history.csv")
-    champion = json.loads((directory / "champion.json").read_text())
+    champion = Champion.read(directory / "champion.json")
     last = len(history) - 1
     return {"generations": len(history),
             "to_milestone": first_milestone(history, lambda row: row["best"] >= FITNESS_MILESTONE),
