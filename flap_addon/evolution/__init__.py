@@ -1,0 +1,1 @@
+"""The genetic algorithm and its runs: trials, the run on disk, its history and champion, a child process."""

@@ -1,0 +1,1 @@
+"""The flight task and its physics: settings, the MuJoCo model, drag, the controller, the simulator."""

@@ -1,0 +1,1 @@
+"""Champions studied: replayed, perturbed, their wingbeat measured; and the benchmark."""
