@@ -25,19 +25,20 @@ EXAMPLES_DIR = PRESETS_DIR / "champions"
 EXAMPLE = "example"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Champion:
     """A best genome, its fitness and the settings (and seed) it was scored under.
 
     `document` is the JSON form exactly as read or written (floats round-trip), so a
-    champion passed on (into a stored run, say) keeps every key it came with."""
+    champion passed on (into a stored run, say) keeps every key it came with; compare
+    champions by it (a genome array has no single truth value, so `==` is identity)."""
 
     genome: np.ndarray  # (genes,), finite
     fitness: float  # over the flights its run scored each genome by (trials.flight_count)
     generation: int
     settings: RunSettings
     seed: int
-    document: dict[str, Any] = field(repr=False, compare=False)
+    document: dict[str, Any] = field(repr=False)
 
     @property
     def airborne(self) -> bool:
