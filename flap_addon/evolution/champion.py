@@ -58,6 +58,7 @@ class Champion:
         document = {"format": FORMAT, "version": VERSION, "creature": creature, "seed": seed,
                     "generation": generation, "fitness": fitness, "airborne": airborne, "closest": closest,
                     "genome": [float(x) for x in genome], "settings": settings.to_dict(), "versions": versions}
+        document = json.loads(json.dumps(document))  # as the file will hold it (tuples become lists)
         return cls(np.array(document["genome"]), fitness, generation, settings, seed, document)
 
     @classmethod
