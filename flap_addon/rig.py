@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import NDArray
 
 if TYPE_CHECKING:  # the engine behind the seam, imported when used
     from .creature.build import CreatureSettings
@@ -37,8 +38,8 @@ class Bone:
 
     name: str
     parent: str | None
-    head: np.ndarray
-    tail: np.ndarray
+    head: NDArray[np.float64]
+    tail: NDArray[np.float64]
     deform: bool = True
 
 
@@ -51,11 +52,11 @@ class SkinnedMesh:
     """
 
     name: str
-    vertices: np.ndarray  # (N, 3) float
-    triangles: np.ndarray  # (M, 3) int, counter-clockwise seen from outside
-    weight_vertex: np.ndarray  # (K,) int, vertex index
-    weight_bone: np.ndarray  # (K,) int, index into Rig.bones
-    weight_value: np.ndarray  # (K,) float
+    vertices: NDArray[np.float64]  # (N, 3)
+    triangles: NDArray[np.int64]  # (M, 3), counter-clockwise seen from outside
+    weight_vertex: NDArray[np.int64]  # (K,), vertex index
+    weight_bone: NDArray[np.int64]  # (K,), index into Rig.bones
+    weight_value: NDArray[np.float64]  # (K,)
 
 
 @dataclass(frozen=True)
@@ -69,7 +70,7 @@ class Rig:
     name: str
     bones: tuple[Bone, ...]
     meshes: tuple[SkinnedMesh, ...]
-    up_hint: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    up_hint: NDArray[np.float64] = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
 
     def bone_index(self) -> dict[str, int]:
         return {bone.name: i for i, bone in enumerate(self.bones)}

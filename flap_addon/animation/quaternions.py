@@ -3,24 +3,27 @@
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 
-def multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def multiply(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
     aw, ax, ay, az = np.moveaxis(np.asarray(a, float), -1, 0)
     bw, bx, by, bz = np.moveaxis(np.asarray(b, float), -1, 0)
     return np.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
                      aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw], axis=-1)
 
 
-def conjugate(q: np.ndarray) -> np.ndarray:
-    return np.asarray(q, float) * np.array([1.0, -1.0, -1.0, -1.0])
+def conjugate(q: ArrayLike) -> NDArray[np.float64]:
+    conjugated: NDArray[np.float64] = np.asarray(q, float) * np.array([1.0, -1.0, -1.0, -1.0])
+    return conjugated
 
 
-def normalized(q: np.ndarray) -> np.ndarray:
-    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+def normalized(q: NDArray[np.float64]) -> NDArray[np.float64]:
+    norm: NDArray[np.float64] = np.linalg.norm(q, axis=-1, keepdims=True)
+    return q / norm
 
 
-def continuous(q: np.ndarray) -> np.ndarray:
+def continuous(q: ArrayLike) -> NDArray[np.float64]:
     """A sequence of quaternions (…, 4) with each sign chosen nearest the one before."""
     q = np.array(q, float)
     for i in range(1, len(q)):
@@ -29,7 +32,7 @@ def continuous(q: np.ndarray) -> np.ndarray:
     return q
 
 
-def slerp(a: np.ndarray, b: np.ndarray, fraction: np.ndarray) -> np.ndarray:
+def slerp(a: ArrayLike, b: ArrayLike, fraction: NDArray[np.float64]) -> NDArray[np.float64]:
     """Spherical interpolation from a to b (…, 4) by fraction (broadcast, …, 1), the short way."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     dot = (a * b).sum(axis=-1, keepdims=True)
@@ -44,7 +47,7 @@ def slerp(a: np.ndarray, b: np.ndarray, fraction: np.ndarray) -> np.ndarray:
     return normalized(wa * a + wb * b)
 
 
-def quaternion_matrix(q: np.ndarray) -> np.ndarray:
+def quaternion_matrix(q: ArrayLike) -> NDArray[np.float64]:
     """Rotation matrices (…, 3, 3) of unit quaternions (…, 4)."""
     w, x, y, z = np.moveaxis(normalized(np.asarray(q, float)), -1, 0)
     return np.stack([
@@ -53,7 +56,7 @@ def quaternion_matrix(q: np.ndarray) -> np.ndarray:
         np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1)], axis=-2)
 
 
-def matrix_quaternion(m: np.ndarray) -> np.ndarray:
+def matrix_quaternion(m: ArrayLike) -> NDArray[np.float64]:
     """The unit quaternion (w ≥ 0) of one rotation matrix (3, 3)."""
     m = np.asarray(m, float)
     trace = np.trace(m)
@@ -69,11 +72,12 @@ def matrix_quaternion(m: np.ndarray) -> np.ndarray:
         q[1 + i] = 0.25 * s
         q[1 + j] = (m[j, i] + m[i, j]) / s
         q[1 + k] = (m[k, i] + m[i, k]) / s
-    q = np.array(q)
-    return normalized(q if q[0] >= 0 else -q)
+    quaternion = np.array(q)
+    return normalized(quaternion if quaternion[0] >= 0 else -quaternion)
 
 
-def roll_pitch_yaw(quaternions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def roll_pitch_yaw(
+        quaternions: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Roll (about forward), pitch (nose up) and yaw, degrees, of orientations (n, 4) of a body
     whose axes are forward, left, up."""
     w, x, y, z = quaternions.T

@@ -1,12 +1,13 @@
 """What was found in a rig, as lines a person reads (panel, operator report, demo)."""
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..rig import ROLE_LABELS
 from .spec import CreatureSpec
 
 
-def _vector(v: np.ndarray) -> str:
+def _vector(v: NDArray[np.float64]) -> str:
     return "(" + ", ".join(f"{x:+.2f}" for x in v) + ")"
 
 

@@ -9,6 +9,7 @@ creature is read from the same numbers.
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ..rig import Bone, Rig, SkinnedMesh
 
@@ -24,7 +25,8 @@ _PARTS = (
     ("wing.L", (0.065, -0.20, -0.005), (_HALF_SPAN, 0.20, 0.005), (12, 3, 1)),
     ("wing.R", (-_HALF_SPAN, -0.20, -0.005), (-0.065, 0.20, 0.005), (12, 3, 1)),
 )
-_BONES = (
+Point = tuple[float, float, float]
+_BONES: tuple[tuple[str, str | None, Point, Point], ...] = (
     # name, parent, head, tail
     ("body", None, (0.0, 0.30, 0.0), (0.0, -0.30, 0.0)),
     ("head", "body", (0.0, -0.30, 0.0), (0.0, -0.46, 0.0)),
@@ -38,20 +40,24 @@ _BONES = (
 class CreatureAsset:
     """Mesh (quads), bones and vertex groups, ready for Blender or the engine."""
 
-    vertices: np.ndarray  # (N, 3)
-    quads: np.ndarray  # (F, 4), counter-clockwise seen from outside
-    bones: tuple[tuple[str, str | None, tuple, tuple], ...]
-    vertex_groups: dict[str, np.ndarray]  # bone name -> vertex indices, weight 1
+    vertices: NDArray[np.float64]  # (N, 3)
+    quads: NDArray[np.int64]  # (F, 4), counter-clockwise seen from outside
+    bones: tuple[tuple[str, str | None, Point, Point], ...]  # name, parent, head, tail
+    vertex_groups: dict[str, NDArray[np.int64]]  # bone name -> vertex indices, weight 1
     name: str = NAME  # the mesh's; the armature's is name + "Rig"
 
-    def triangles(self) -> np.ndarray:
+    def triangles(self) -> NDArray[np.int64]:
         """Each quad split along its 0-2 diagonal, as Blender's loop triangles do."""
         q = self.quads
-        return np.concatenate([q[:, [0, 1, 2]], q[:, [0, 2, 3]]]).reshape(2, -1, 3).transpose(1, 0, 2).reshape(-1, 3)
+        triangles: NDArray[np.int64] = (
+            np.concatenate([q[:, [0, 1, 2]], q[:, [0, 2, 3]]]).reshape(2, -1, 3).transpose(1, 0, 2).reshape(-1, 3))
+        return triangles
 
 
 def paper_asset() -> CreatureAsset:
-    vertices, quads, groups = [], [], {}
+    vertices: list[NDArray[np.float64]] = []
+    quads: list[NDArray[np.int64]] = []
+    groups: dict[str, NDArray[np.int64]] = {}
     for bone, lo, hi, divisions in _PARTS:
         box_vertices, box_quads = _box(np.asarray(lo, float), np.asarray(hi, float), divisions)
         start = sum(len(v) for v in vertices)
@@ -61,7 +67,7 @@ def paper_asset() -> CreatureAsset:
     return CreatureAsset(np.concatenate(vertices), np.concatenate(quads), _BONES, groups)
 
 
-def paper_rig(origin=(0.0, 0.0, 0.0)) -> Rig:
+def paper_rig(origin: ArrayLike = (0.0, 0.0, 0.0)) -> Rig:
     """The paper creature as the engine sees a scene: rest pose, world space."""
     asset = paper_asset()
     offset = np.asarray(origin, float)
@@ -75,9 +81,11 @@ def paper_rig(origin=(0.0, 0.0, 0.0)) -> Rig:
     return Rig(NAME + "Rig", bones, (mesh,))
 
 
-def _box(lo: np.ndarray, hi: np.ndarray, divisions) -> tuple[np.ndarray, np.ndarray]:
+def _box(lo: NDArray[np.float64], hi: NDArray[np.float64],
+         divisions: tuple[int, int, int]) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     """A closed box surface, each face a grid of quads, shared vertices welded."""
-    vertices, quads = [], []
+    vertices: list[NDArray[np.float64]] = []
+    faces: list[NDArray[np.int64]] = []
     for axis in range(3):
         u, v = (axis + 1) % 3, (axis + 2) % 3
         for side, value in ((-1, lo[axis]), (1, hi[axis])):
@@ -91,7 +99,7 @@ def _box(lo: np.ndarray, hi: np.ndarray, divisions) -> tuple[np.ndarray, np.ndar
             index = np.arange((nu + 1) * (nv + 1)).reshape(nu + 1, nv + 1) + start
             a, b, c, d = index[:-1, :-1], index[1:, :-1], index[1:, 1:], index[:-1, 1:]
             face = np.stack([a, b, c, d], axis=-1).reshape(-1, 4)
-            quads.append(face if side > 0 else face[:, ::-1])
-    points, quads = np.concatenate(vertices), np.concatenate(quads)
+            faces.append(face if side > 0 else face[:, ::-1])
+    points, quads = np.concatenate(vertices), np.concatenate(faces)
     welded, inverse = np.unique(np.round(points, 9), axis=0, return_inverse=True)
     return welded, inverse.reshape(-1)[quads]

@@ -13,8 +13,10 @@ rest. `creature_to_world` maps it to the Blender scene the rig came from.
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, BinaryIO
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..atomic import write_atomically
 from ..errors import SpecError
@@ -31,10 +33,10 @@ class DragSurface:
     part of the same body; open sheets are single-sided membranes.
     """
 
-    centroids: np.ndarray  # (T, 3)
-    normals: np.ndarray  # (T, 3), unit, outward
-    areas: np.ndarray  # (T,)
-    closed: np.ndarray  # (T,) bool
+    centroids: NDArray[np.float64]  # (T, 3)
+    normals: NDArray[np.float64]  # (T, 3), unit, outward
+    areas: NDArray[np.float64]  # (T,)
+    closed: NDArray[np.bool_]  # (T,)
 
     @property
     def count(self) -> int:
@@ -46,13 +48,13 @@ class BodySpec:
     name: str  # one of roles.ROLES
     bones: tuple[str, ...]
     parent: str | None
-    pos: np.ndarray  # (3,) origin in the parent's frame (creature frame for the torso)
+    pos: NDArray[np.float64]  # (3,) origin in the parent's frame (creature frame for the torso)
     mass: float
-    com: np.ndarray  # (3,) in this body's frame
-    inertia: np.ndarray  # (3, 3) about com, this body's axes
+    com: NDArray[np.float64]  # (3,) in this body's frame
+    inertia: NDArray[np.float64]  # (3, 3) about com, this body's axes
     mass_model: str  # "solid", "shell" or "solid + shell"
-    vertices: np.ndarray  # (V, 3) in this body's frame, for viewing
-    faces: np.ndarray  # (F, 3) into vertices; the kept triangles
+    vertices: NDArray[np.float64]  # (V, 3) in this body's frame, for viewing
+    faces: NDArray[np.int64]  # (F, 3) into vertices; the kept triangles
     surface: DragSurface
 
 
@@ -61,7 +63,7 @@ class JointSpec:
     name: str
     body: str
     kind: str  # "flap", "feather", "pitch" or "yaw"
-    axis: np.ndarray  # (3,) unit, in the body's frame at rest
+    axis: NDArray[np.float64]  # (3,) unit, in the body's frame at rest
     range: tuple[float, float]  # radians
     stiffness: float = 0.0  # N·m/rad
     damping: float = 0.0  # N·m·s/rad
@@ -85,10 +87,10 @@ class CreatureSpec:
     bodies: tuple[BodySpec, ...]
     joints: tuple[JointSpec, ...]
     servos: tuple[ServoSpec, ...]
-    creature_to_world: np.ndarray  # (4, 4)
-    settings: dict = field(default_factory=dict)
-    source: dict = field(default_factory=dict)  # armature, meshes, role -> bones, how found
-    dropped: dict = field(default_factory=dict)  # reason -> count
+    creature_to_world: NDArray[np.float64]  # (4, 4)
+    settings: dict[str, Any] = field(default_factory=dict)  # the CreatureSettings it was built with
+    source: dict[str, Any] = field(default_factory=dict)  # armature, meshes, role -> bones, how found
+    dropped: dict[str, int] = field(default_factory=dict)  # reason -> count
     warnings: tuple[str, ...] = ()
     version: int = SPEC_VERSION
 
@@ -115,23 +117,24 @@ class CreatureSpec:
         roots = self.source.get("roots", {})
         return {body.name: roots.get(body.name, body.bones[0]) for body in self.bodies if body.name != "body"}
 
-    def body_origin(self, body: BodySpec) -> np.ndarray:
+    def body_origin(self, body: BodySpec) -> NDArray[np.float64]:
         """A body's origin in the creature frame (at rest)."""
         origin = np.zeros(3)
-        while body is not None:
-            origin = origin + body.pos
-            body = self.body(body.parent) if body.parent else None
+        chain: BodySpec | None = body
+        while chain is not None:
+            origin = origin + chain.pos
+            chain = self.body(chain.parent) if chain.parent else None
         return origin
 
-    def in_creature_frame(self, body: BodySpec, points: np.ndarray) -> np.ndarray:
+    def in_creature_frame(self, body: BodySpec, points: NDArray[np.float64]) -> NDArray[np.float64]:
         """Points given in a body's frame, in the creature frame (at rest)."""
         return points + self.body_origin(body)
 
-    def save(self, path) -> Path:
+    def save(self, path: Path | str) -> Path:
         """Write the spec atomically (a half-written file never replaces a good one)."""
         return write_atomically(Path(path), self.write)
 
-    def write(self, stream) -> None:
+    def write(self, stream: BinaryIO) -> None:
         """The spec's .npz into an open binary stream."""
         arrays = {"creature_to_world": self.creature_to_world}
         bodies = []
@@ -151,7 +154,7 @@ class CreatureSpec:
         np.savez(stream, **arrays)
 
     @classmethod
-    def load(cls, path) -> "CreatureSpec":
+    def load(cls, path: Path | str | BinaryIO) -> "CreatureSpec":
         try:
             with np.load(path, allow_pickle=False) as data:
                 arrays = {key: data[key] for key in data.files}

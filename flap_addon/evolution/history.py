@@ -2,12 +2,14 @@
 
 import csv
 import io
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 HISTORY_COLUMNS = ("generation", "best", "mean", "worst", "seconds", "failures", "airborne", "closest",
                    "champion_airborne")
 _COUNTS = {"generation", "failures", "airborne", "champion_airborne"}
+HistoryRow = dict[str, float]  # a row by HISTORY_COLUMNS: the counts are ints, the rest floats
 
 
 @dataclass(frozen=True)
@@ -27,7 +29,7 @@ class GenerationStats:
                 f"worst {self.worst:10.1f}  {self.seconds:6.2f} s  failures {self.failures}")
 
 
-def history_csv(rows: list[dict]) -> str:
+def history_csv(rows: Sequence[Mapping[str, float]]) -> str:
     """history.csv's text: a header, then a row a generation (floats as repr, so exact)."""
     text = io.StringIO()
     writer = csv.writer(text, lineterminator="\n")
@@ -37,7 +39,7 @@ def history_csv(rows: list[dict]) -> str:
     return text.getvalue()
 
 
-def read_history(path) -> list[dict]:
+def read_history(path: Path | str) -> list[HistoryRow]:
     """history.csv as rows of numbers (floats as written: repr, so exact)."""
     path = Path(path)
     if not path.is_file():
