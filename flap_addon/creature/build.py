@@ -220,7 +220,7 @@ def _body(role, roles, pieces, world, anchors, origin, rotation) -> BodySpec:
     areas = 0.5 * np.linalg.norm(doubled, axis=1)
     surface = DragSurface(centroids=corners.mean(axis=1), normals=doubled / (2 * areas[:, None]),
                           areas=areas, closed=closed)
-    kinds = {"solid" if c else "shell" for c in closed}
+    kinds = {"solid" if c else "shell" for c in np.unique(closed)}  # one of each, not one per triangle
     return BodySpec(
         name=role, bones=roles.bones[role], parent=None if role == "body" else "body",
         pos=np.zeros(3) if role == "body" else to_local @ (body_origin - origin),
