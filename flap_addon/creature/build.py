@@ -11,6 +11,7 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..errors import MeshError, RigError, require_non_negative, require_positive
 from ..rig import ROLE_LABELS, ROLES, Rig
@@ -54,9 +55,9 @@ class CreatureSettings:
 class _Piece:
     """The triangles of one role taken from one mesh (world space)."""
 
-    vertices: np.ndarray
-    triangles: np.ndarray
-    closed: np.ndarray
+    vertices: NDArray[np.float64]
+    triangles: NDArray[np.int64]
+    closed: NDArray[np.bool_]
 
 
 def build_creature(rig: Rig, settings: CreatureSettings = CreatureSettings(),
@@ -180,11 +181,12 @@ def _mass(pieces: list[_Piece], settings: CreatureSettings) -> mass_properties.M
     return mass_properties.combine(parts)
 
 
-def _unit(vector: np.ndarray) -> np.ndarray:
-    return vector / np.linalg.norm(vector)
+def _unit(vector: NDArray[np.float64]) -> NDArray[np.float64]:
+    unit: NDArray[np.float64] = vector / np.linalg.norm(vector)
+    return unit
 
 
-def _flight_frame(properties) -> tuple[np.ndarray, str]:
+def _flight_frame(properties: dict[str, mass_properties.MassProperties]) -> tuple[NDArray[np.float64], str]:
     """Rotation whose columns are forward, left, up (world), and what forward came from."""
     lateral = properties["wing_left"].com - properties["wing_right"].com
     if np.linalg.norm(lateral) < 1e-9:
@@ -206,11 +208,12 @@ def _flight_frame(properties) -> tuple[np.ndarray, str]:
     return np.column_stack([forward, left, up]), forward_from
 
 
-def _bone_head(rig: Rig, name: str) -> np.ndarray:
+def _bone_head(rig: Rig, name: str) -> NDArray[np.float64]:
     return np.asarray(next(b.head for b in rig.bones if b.name == name), float)
 
 
-def _body(role, roles, pieces, world, anchors, origin, rotation) -> BodySpec:
+def _body(role: str, roles: RoleAssignment, pieces: list[_Piece], world: mass_properties.MassProperties,
+          anchors: dict[str, NDArray[np.float64]], origin: NDArray[np.float64], rotation: NDArray[np.float64]) -> BodySpec:
     """One body in its own frame: origin at its joint (the torso: its centre of mass)."""
     body_origin = anchors[role]
     to_local = rotation.T
@@ -228,7 +231,7 @@ def _body(role, roles, pieces, world, anchors, origin, rotation) -> BodySpec:
         mass_model=" + ".join(sorted(kinds, reverse=True)), vertices=vertices, faces=faces, surface=surface)
 
 
-def _local_mesh(pieces, body_origin, to_local):
+def _local_mesh(pieces: list[_Piece], body_origin: NDArray[np.float64], to_local: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.bool_]]:
     """The pieces' triangles as one indexed mesh in the body's frame (unused vertices dropped)."""
     vertices, faces, closed, offset = [], [], [], 0
     for piece in pieces:
@@ -240,14 +243,15 @@ def _local_mesh(pieces, body_origin, to_local):
     return np.concatenate(vertices), np.concatenate(faces), np.concatenate(closed)
 
 
-def _moment_about_axis(body: BodySpec, axis: np.ndarray) -> float:
+def _moment_about_axis(body: BodySpec, axis: NDArray[np.float64]) -> float:
     """The body's moment of inertia about an axis through its origin (its joint)."""
     r = body.com
     about_origin = body.inertia + body.mass * (r @ r * np.eye(3) - np.outer(r, r))
     return float(axis @ about_origin @ axis)
 
 
-def _joints(bodies, settings: CreatureSettings):
+def _joints(bodies: tuple[BodySpec, ...],
+            settings: CreatureSettings) -> tuple[tuple[JointSpec, ...], tuple[ServoSpec, ...]]:
     joints, servos = [], []
     right = np.array([0.0, -1.0, 0.0])
     for body in bodies:
@@ -260,9 +264,10 @@ def _joints(bodies, settings: CreatureSettings):
                                         stiffness=moment * omega**2,
                                         damping=2 * settings.elastic_damping_ratio * moment * omega))
         elif body.name.startswith("wing"):
-            flap_axis = np.array([1.0, 0.0, 0.0]) * (1 if body.name == "wing_left" else -1)
+            forward: NDArray[np.float64] = np.array([1.0, 0.0, 0.0])
+            flap_axis = forward * (1 if body.name == "wing_left" else -1)
             span = body.com - flap_axis * (body.com @ flap_axis)
-            feather_axis = _unit(span) * np.sign(span @ right) if np.linalg.norm(span) > 1e-9 else right
+            feather_axis: NDArray[np.float64] = _unit(span) * np.sign(span @ right) if np.linalg.norm(span) > 1e-9 else right
             omega = 2 * math.pi * settings.servo_frequency
             for kind, axis, limit in (("flap", flap_axis, settings.flap_range),
                                       ("feather", feather_axis, settings.feather_range)):

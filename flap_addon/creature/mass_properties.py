@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Iterable
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 # A solid whose volume is within this many machine epsilons of what the
 # round-off of its vertex positions and of the sum could produce is flat
@@ -28,11 +29,11 @@ class MassProperties:
     """Mass, centre of mass and inertia of one rigid body, in the mesh's frame."""
 
     mass: float  # kg
-    com: np.ndarray  # (3,) centre of mass, in the input frame
-    inertia: np.ndarray  # (3,3) inertia tensor about com, axes of the input frame (kg·m²)
+    com: NDArray[np.float64]  # (3,) centre of mass, in the input frame
+    inertia: NDArray[np.float64]  # (3,3) inertia tensor about com, axes of the input frame (kg·m²)
     volume: float  # m³ of material represented (a shell: area * thickness)
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         # Frozen means frozen: callers share these, so the arrays are read-only copies.
         com = np.array(self.com, dtype=float).reshape(3)
         inertia = np.array(self.inertia, dtype=float).reshape(3, 3)
@@ -49,7 +50,7 @@ class MassProperties:
         return MassProperties(mass=0.0, com=np.zeros(3), inertia=np.zeros((3, 3)), volume=0.0)
 
 
-def closed_triangles(triangles: np.ndarray) -> np.ndarray:
+def closed_triangles(triangles: ArrayLike) -> NDArray[np.bool_]:
     """(M,) bool: True where the triangle's connected component (triangles connected through shared edges, vertex indices) is closed: every undirected edge of the component is used by exactly two triangles of it.
 
     Tells a solid part of a mesh from an open sheet (a wing membrane), so each
@@ -81,10 +82,11 @@ def closed_triangles(triangles: np.ndarray) -> np.ndarray:
 
     component_is_open = np.zeros(triangle_count, dtype=bool)
     component_is_open[component[uses_open_edge]] = True
-    return ~component_is_open[component]
+    closed: NDArray[np.bool_] = ~component_is_open[component]
+    return closed
 
 
-def solid_properties(vertices: np.ndarray, triangles: np.ndarray, density: float) -> MassProperties:
+def solid_properties(vertices: ArrayLike, triangles: ArrayLike, density: float) -> MassProperties:
     """Solid of the region bounded by the given triangles (vertex indices into vertices (N,3), outward winding counter-clockwise).
 
     The triangles may be a *piece cut out of a closed mesh* (e.g. the torso part
@@ -128,12 +130,15 @@ def solid_properties(vertices: np.ndarray, triangles: np.ndarray, density: float
     return _properties_from_moments(volume, first_moment, second_moment, density, reference)
 
 
-def area_vectors(corners: np.ndarray) -> np.ndarray:
+def area_vectors(corners: NDArray[np.float64]) -> NDArray[np.float64]:
     """(M, 3) per triangle: its normal times twice its area (corners (M, 3, 3), counter-clockwise)."""
-    return np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    doubled: NDArray[np.float64] = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    return doubled
 
 
-def shell_properties(vertices, triangles, density, thickness) -> MassProperties:
+def shell_properties(
+    vertices: ArrayLike, triangles: ArrayLike, density: float, thickness: float
+) -> MassProperties:
     """Thin open surface (a wing membrane that is a single sheet) as a slab of the given
     thickness centred on it: mass from triangle areas, second moments from the exact
     triangle formula plus the m·t²/12 of the slab's thickness.
@@ -200,19 +205,20 @@ def combine(parts: Iterable[MassProperties]) -> MassProperties:
     return MassProperties(mass=total_mass, com=com, inertia=_symmetric(inertia), volume=total_volume)
 
 
-def _as_triangles(triangles) -> np.ndarray:
+def _as_triangles(triangles: ArrayLike) -> NDArray[np.int64]:
     return np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
 
 
-def _undirected_edge_keys(triangles: np.ndarray) -> np.ndarray:
+def _undirected_edge_keys(triangles: NDArray[np.int64]) -> NDArray[np.int64]:
     """(M,3) int64 key per triangle edge, equal for (a,b) and (b,a)."""
     starts = triangles
     ends = np.roll(triangles, -1, axis=1)
     stride = int(triangles.max()) + 1
-    return np.minimum(starts, ends) * stride + np.maximum(starts, ends)
+    keys: NDArray[np.int64] = np.minimum(starts, ends) * stride + np.maximum(starts, ends)
+    return keys
 
 
-def _boundary_caps(relative_vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+def _boundary_caps(relative_vertices: NDArray[np.float64], triangles: NDArray[np.int64]) -> NDArray[np.float64]:
     """(B,3,3) fan triangles that close every boundary loop of a piece.
 
     A boundary edge a->b gets the cap triangle (loop centroid, b, a): it runs
@@ -251,7 +257,9 @@ def _boundary_caps(relative_vertices: np.ndarray, triangles: np.ndarray) -> np.n
     )
 
 
-def _connected_component_labels(node_count: int, edge_a: np.ndarray, edge_b: np.ndarray) -> np.ndarray:
+def _connected_component_labels(
+    node_count: int, edge_a: NDArray[np.int64], edge_b: NDArray[np.int64]
+) -> NDArray[np.int64]:
     """(node_count,) label per node: the smallest node index of its component.
 
     Vectorised union-find: hook each root onto the smallest root it touches,
@@ -276,7 +284,9 @@ def _connected_component_labels(node_count: int, edge_a: np.ndarray, edge_b: np.
             parent = grandparent
 
 
-def _is_flat(total_volume, tetra_volumes, corners, largest_coordinate) -> bool:
+def _is_flat(
+    total_volume: float, tetra_volumes: NDArray[np.float64], corners: NDArray[np.float64], largest_coordinate: float
+) -> bool:
     """Is the volume indistinguishable from round-off?
 
     Moving every vertex by its rounding error (eps·largest coordinate) changes
@@ -284,26 +294,29 @@ def _is_flat(total_volume, tetra_volumes, corners, largest_coordinate) -> bool:
     tetrahedra adds eps·Σ|Vᵢ|.
     """
     surface_area = 0.5 * np.linalg.norm(area_vectors(corners), axis=1).sum()
-    round_off = np.finfo(float).eps * (largest_coordinate * surface_area + np.abs(tetra_volumes).sum())
+    round_off: float = np.finfo(float).eps * (largest_coordinate * surface_area + np.abs(tetra_volumes).sum())
     return abs(total_volume) <= _FLAT_SOLID_ROUND_OFF_FACTOR * round_off
 
 
-def _weighted_second_moment(weights: np.ndarray, corners: np.ndarray, corner_sums: np.ndarray) -> np.ndarray:
+def _weighted_second_moment(
+    weights: NDArray[np.float64], corners: NDArray[np.float64], corner_sums: NDArray[np.float64]
+) -> NDArray[np.float64]:
     """Σ wₖ (Σᵢ pᵢpᵢᵀ + (Σᵢpᵢ)(Σᵢpᵢ)ᵀ): the common shape of the triangle and tetrahedron formulas."""
     corner_count = corners.shape[1]
     flat_corners = corners.reshape(-1, 3)
     corner_weights = np.repeat(weights, corner_count)
-    return (flat_corners * corner_weights[:, None]).T @ flat_corners + (
+    moment: NDArray[np.float64] = (flat_corners * corner_weights[:, None]).T @ flat_corners + (
         corner_sums * weights[:, None]
     ).T @ corner_sums
+    return moment
 
 
 def _properties_from_moments(
     volume: float,
-    first_moment: np.ndarray,
-    second_moment: np.ndarray,
+    first_moment: NDArray[np.float64],
+    second_moment: NDArray[np.float64],
     density: float,
-    reference: np.ndarray,
+    reference: NDArray[np.float64],
 ) -> MassProperties:
     """Moments of the material (∫1, ∫x, ∫xxᵀ about reference) -> MassProperties about the COM."""
     com_offset = first_moment / volume
@@ -317,10 +330,11 @@ def _properties_from_moments(
     )
 
 
-def _inertia_from_second_moment(second_moment: np.ndarray) -> np.ndarray:
+def _inertia_from_second_moment(second_moment: NDArray[np.float64]) -> NDArray[np.float64]:
     """I = tr(C)·1 − C for C = ∫ x xᵀ dm."""
-    return np.trace(second_moment) * np.eye(3) - second_moment
+    inertia: NDArray[np.float64] = np.trace(second_moment) * np.eye(3) - second_moment
+    return inertia
 
 
-def _symmetric(matrix: np.ndarray) -> np.ndarray:
+def _symmetric(matrix: NDArray[np.float64]) -> NDArray[np.float64]:
     return 0.5 * (matrix + matrix.T)

@@ -10,9 +10,10 @@ import re
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..errors import RigError
-from ..rig import ROLE_LABELS, ROLES, Rig
+from ..rig import ROLE_LABELS, ROLES, Rig, SkinnedMesh
 from .mass_properties import area_vectors
 
 # Checked in this order: a "wing_root" bone is a wing, a "head_root" a head.
@@ -111,10 +112,10 @@ class _Tree:
         return found
 
 
-def skinned_area_by_bone(rig: Rig) -> tuple[dict[str, float], dict[str, np.ndarray]]:
+def skinned_area_by_bone(rig: Rig) -> tuple[dict[str, float], dict[str, NDArray[np.float64]]]:
     """Mesh area each bone dominates, and its centroid (each triangle's area split over its corners)."""
     area: dict[str, float] = {}
-    moment: dict[str, np.ndarray] = {}
+    moment: dict[str, NDArray[np.float64]] = {}
     names = [bone.name for bone in rig.bones]
     for mesh in rig.meshes:
         if len(mesh.triangles) == 0 or len(mesh.weight_vertex) == 0:
@@ -139,7 +140,7 @@ def skinned_area_by_bone(rig: Rig) -> tuple[dict[str, float], dict[str, np.ndarr
     return area, centroid_by_bone
 
 
-def _dominant_bone(mesh) -> np.ndarray:
+def _dominant_bone(mesh: SkinnedMesh) -> NDArray[np.int64]:
     """(N,) index of the bone with the largest weight on each vertex, -1 where none."""
     order = np.lexsort((mesh.weight_value, mesh.weight_vertex))
     vertex, bone, value = mesh.weight_vertex[order], mesh.weight_bone[order], mesh.weight_value[order]
@@ -205,7 +206,7 @@ def _override_depth(tree: _Tree, rig: Rig, target: str, bone: str) -> int:
 
 
 def _wings_by_area(tree: _Tree, role: dict[str, str], area: dict[str, float],
-                   centroid: dict[str, np.ndarray]) -> list[list[str]]:
+                   centroid: dict[str, NDArray[np.float64]]) -> list[list[str]]:
     """With no bone named like a wing: the two largest skinned side chains, one each side of the body."""
     core = [n for n in tree.names if role[n] == "body" and (role_word(n) == "body" or tree.parent[n] is None)]
     core_center = np.mean([tree.midpoint[n] for n in core], axis=0)
@@ -233,7 +234,7 @@ def _wings_by_area(tree: _Tree, role: dict[str, str], area: dict[str, float],
     return [first[2], opposite[0][2]] if opposite else [first[2]]
 
 
-def _wing_sides(tree: _Tree, role: dict[str, str], up_hint: np.ndarray) -> tuple[dict[str, str], bool]:
+def _wing_sides(tree: _Tree, role: dict[str, str], up_hint: NDArray[np.float64]) -> tuple[dict[str, str], bool]:
     """'left'/'right' for each wing bone: its own name, else its chain's, else its position.
 
     By position, left is the side to the left looking forward (toward the head)
