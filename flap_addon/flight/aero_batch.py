@@ -7,13 +7,15 @@ every physics substep ("substep") or once per control step ("held").
 """
 
 from collections import deque
+from collections.abc import Callable
 
 import mujoco
 import mujoco.batch
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ..creature.spec import CreatureSpec
-from .drag import DragSurfaces, NumpyDrag
+from .drag import DragModel, DragSurfaces, NumpyDrag
 from .drag_merge import merged_surfaces
 from .mujoco_model import build_mjspec
 from .task import FlightSettings
@@ -33,8 +35,23 @@ class AeroBatch:
     compiled one can be slotted in and checked against the numpy reference.
     """
 
-    def __init__(self, spec: CreatureSpec, flight: FlightSettings, capacity: int, position=(0.0, 0.0, 0.0),
-                 threads: int = 0, drag_model=NumpyDrag):
+    model: mujoco.MjModel
+    batch: mujoco.batch.Batch
+    # The batch's own state, (capacity, ...) each, bound: writes reach the simulations.
+    qpos: NDArray[np.float64]
+    qvel: NDArray[np.float64]
+    ctrl: NDArray[np.float64]
+    xfrc: NDArray[np.float64]
+    sensors: NDArray[np.float64]
+    xipos: NDArray[np.float64]
+    xmat: NDArray[np.float64]
+    subtree_com: NDArray[np.float64]
+    xquat: NDArray[np.float64]
+    xpos: NDArray[np.float64]
+
+    def __init__(self, spec: CreatureSpec, flight: FlightSettings, capacity: int,
+                 position: ArrayLike = (0.0, 0.0, 0.0), threads: int = 0,
+                 drag_model: Callable[[DragSurfaces, int], DragModel] = NumpyDrag):
         flight.validate()
         mujoco.set_mju_user_warning(RECENT_MUJOCO_WARNINGS.append)
         self.spec, self.flight, self.capacity = spec, flight, capacity
@@ -56,7 +73,7 @@ class AeroBatch:
         # (physics steps per call, calls) for one control step
         self._schedule = (1, flight.substeps) if flight.drag == "substep" else (flight.substeps, 1)
 
-    def reset(self, rows: np.ndarray, starts: np.ndarray | None = None) -> None:
+    def reset(self, rows: NDArray[np.intp], starts: NDArray[np.float64] | None = None) -> None:
         """Back to the model's initial state, with derived fields current and no drag applied.
 
         `starts` (len(rows), 6), if given, moves each creature by (dx, dy, dz) and sets it
@@ -71,7 +88,7 @@ class AeroBatch:
             self.batch.forward(rows, stage=VELOCITY_STAGE)
         self.xfrc[rows] = 0.0
 
-    def advance(self, rows: np.ndarray, after_substep=None) -> None:
+    def advance(self, rows: NDArray[np.intp], after_substep: Callable[[], None] | None = None) -> None:
         """One control step of physics for these simulations, drag as the settings say.
 
         `after_substep()`, if given, is called after every physics substep (to read the
@@ -88,7 +105,7 @@ class AeroBatch:
                 if after_substep is not None:
                     after_substep()
 
-    def apply_drag(self, rows: np.ndarray) -> None:
+    def apply_drag(self, rows: NDArray[np.intp]) -> None:
         """Drag wrenches from the current state into xfrc_applied."""
         count = len(self.bodies)
         twists = self.sensors[rows].reshape(-1, count, 6)
@@ -96,6 +113,7 @@ class AeroBatch:
         axes = self.xmat[rows, self._body_slice].reshape(-1, count, 1, 3, 3)
         self.xfrc[rows, self._body_slice] = (axes * local).sum(axis=4).reshape(-1, count, 6)
 
-    def warnings(self, rows: np.ndarray) -> np.ndarray:
+    def warnings(self, rows: NDArray[np.intp]) -> NDArray[np.int64]:
         """How many times MuJoCo found each simulation's state bad (and reset it)."""
-        return self.batch.warning[rows, :, 1].sum(axis=1)
+        counts: NDArray[np.int64] = self.batch.warning[rows, :, 1].sum(axis=1)
+        return counts

@@ -23,8 +23,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
-from .task import CONTROLLERS
+from .task import CONTROLLERS, FlightSettings
 
 INPUTS = 9
 OUTPUTS = 9  # the paper controller's
@@ -59,12 +60,12 @@ def genome_length(hidden: int, variant: str = "paper", inputs: int = INPUTS) -> 
     return inputs * hidden + 2 * hidden + hidden * outputs + 2 * outputs
 
 
-def input_count(flight) -> int:
+def input_count(flight: FlightSettings) -> int:
     """The network's inputs under these FlightSettings: the study's nine, and roll if asked."""
     return INPUTS + int(flight.roll_input)
 
 
-def genes(flight) -> int:
+def genes(flight: FlightSettings) -> int:
     """Genes of a genome for these FlightSettings."""
     return genome_length(flight.hidden_units, flight.controller, input_count(flight))
 
@@ -73,15 +74,15 @@ def genes(flight) -> int:
 class Network:
     """The networks of a batch of creatures, unpacked from their genomes."""
 
-    input_weights: np.ndarray  # (n, inputs, hidden)
-    hidden_thresholds: np.ndarray  # (n, hidden)
-    hidden_gains: np.ndarray  # (n, hidden)
-    output_weights: np.ndarray  # (n, hidden, outputs)
-    output_thresholds: np.ndarray  # (n, outputs)
-    output_gains: np.ndarray  # (n, outputs)
+    input_weights: NDArray[np.float64]  # (n, inputs, hidden)
+    hidden_thresholds: NDArray[np.float64]  # (n, hidden)
+    hidden_gains: NDArray[np.float64]  # (n, hidden)
+    output_weights: NDArray[np.float64]  # (n, hidden, outputs)
+    output_thresholds: NDArray[np.float64]  # (n, outputs)
+    output_gains: NDArray[np.float64]  # (n, outputs)
 
     @classmethod
-    def from_genomes(cls, genomes: np.ndarray, hidden: int, variant: str = "paper",
+    def from_genomes(cls, genomes: NDArray[np.float64], hidden: int, variant: str = "paper",
                      inputs: int = INPUTS) -> "Network":
         """The layout of the module's docstring, with the variant's number of outputs."""
         genomes = np.atleast_2d(np.asarray(genomes, dtype=float))
@@ -95,10 +96,10 @@ class Network:
         return cls(parts[0].reshape(count, inputs, hidden).copy(), parts[1].copy(), parts[2].copy(),
                    parts[3].reshape(count, hidden, outputs).copy(), parts[4].copy(), parts[5].copy())
 
-    def take(self, rows: np.ndarray) -> "Network":
+    def take(self, rows: NDArray[np.intp]) -> "Network":
         return Network(*(getattr(self, name)[rows] for name in self.__dataclass_fields__))
 
-    def outputs(self, inputs: np.ndarray) -> np.ndarray:
+    def outputs(self, inputs: NDArray[np.float64]) -> NDArray[np.float64]:
         """(n, inputs) inputs -> (n, outputs) outputs in 0..1."""
         hidden = _sigmoid(self.hidden_gains, (inputs[:, :, None] * self.input_weights).sum(axis=1)
                           - self.hidden_thresholds)
@@ -106,21 +107,23 @@ class Network:
                         - self.output_thresholds)
 
 
-def _sigmoid(gain: np.ndarray, activation: np.ndarray) -> np.ndarray:
+def _sigmoid(gain: NDArray[np.float64], activation: NDArray[np.float64]) -> NDArray[np.float64]:
     with np.errstate(over="ignore"):  # exp overflows to inf, giving exactly 0
-        return 1.0 / (1.0 + np.exp(-gain * activation))
+        output: NDArray[np.float64] = 1.0 / (1.0 + np.exp(-gain * activation))
+        return output
 
 
-def wing_targets(outputs: np.ndarray, phase: np.ndarray, flap_amplitude: float,
-                 feather_amplitude: float) -> np.ndarray:
+def wing_targets(outputs: NDArray[np.float64], phase: NDArray[np.float64], flap_amplitude: float,
+                 feather_amplitude: float) -> NDArray[np.float64]:
     """(n, 9) outputs and (n,) phase H(t) -> (n, 4) target angles, in TARGET_NAMES order."""
     amplitude = np.array([flap_amplitude, flap_amplitude, feather_amplitude, feather_amplitude])
-    return amplitude * outputs[:, 1::2] * np.sin(phase[:, None] - outputs[:, 2::2])
+    targets: NDArray[np.float64] = amplitude * outputs[:, 1::2] * np.sin(phase[:, None] - outputs[:, 2::2])
+    return targets
 
 
-def wing_controller(flight, count: int) -> "PaperWings | ModulatedWings":
+def wing_controller(flight: FlightSettings, count: int) -> "PaperWings | ModulatedWings":
     """The state that turns each step's outputs into targets, for `count` creatures."""
-    kinds = {"paper": PaperWings, "modulated": ModulatedWings}
+    kinds: dict[str, type[PaperWings] | type[ModulatedWings]] = {"paper": PaperWings, "modulated": ModulatedWings}
     if flight.controller not in kinds:
         raise ValueError(f"Unknown controller '{flight.controller}'; controllers are: {', '.join(CONTROLLERS)}")
     return kinds[flight.controller](flight, count)
@@ -129,17 +132,17 @@ def wing_controller(flight, count: int) -> "PaperWings | ModulatedWings":
 class PaperWings:
     """Eq. (5)-(9): H(t) the running sum of o0, the targets from this step's outputs."""
 
-    def __init__(self, flight, count: int):
+    def __init__(self, flight: FlightSettings, count: int):
         self._flight = flight
         self.phase = np.zeros(count)  # H(t), radians
 
-    def targets(self, rows: np.ndarray, outputs: np.ndarray) -> np.ndarray:
+    def targets(self, rows: NDArray[np.intp], outputs: NDArray[np.float64]) -> NDArray[np.float64]:
         """(len(rows), 9) outputs of creatures `rows` -> (len(rows), 4) targets; H advances."""
         self.phase[rows] += outputs[:, 0]
         return wing_targets(outputs, self.phase[rows], self._flight.flap_amplitude,
                             self._flight.feather_amplitude)
 
-    def wingbeat(self, rows: np.ndarray, outputs: np.ndarray) -> np.ndarray:
+    def wingbeat(self, rows: NDArray[np.intp], outputs: NDArray[np.float64]) -> NDArray[np.float64]:
         """The step's wingbeat in WINGBEAT_NAMES terms: θ1 = A1·o1·sin(H − o2), θ2 = A2·o5·sin(H − o6)."""
         flap, feather = self._flight.flap_amplitude, self._flight.feather_amplitude
         zero = np.zeros(len(rows))
@@ -156,7 +159,8 @@ class PaperWings:
 FREQUENCY_RANGE = (1.0, 9.5)
 
 
-def modulated_parameters(outputs: np.ndarray, flap_amplitude: float, feather_amplitude: float) -> np.ndarray:
+def modulated_parameters(outputs: NDArray[np.float64], flap_amplitude: float,
+                         feather_amplitude: float) -> NDArray[np.float64]:
     """(n, 11) outputs -> (n, 10) wingbeat parameters, each a (right, left) pair:
     flap amplitude, flap offset, feather amplitude, feather offset, feather lead.
 
@@ -185,7 +189,7 @@ class ModulatedWings:
     clipped to ±A1 and ±A2 (a guard only: |b| + a ≤ A already).
     """
 
-    def __init__(self, flight, count: int):
+    def __init__(self, flight: FlightSettings, count: int):
         self._flight = flight
         self.phase = np.zeros(count)  # H, radians
         self.beats = np.full(count, -1.0)  # the beat (⌊H/2π⌋) whose shape is latched; -1: none yet
@@ -193,7 +197,7 @@ class ModulatedWings:
         self.frequency = np.zeros(count)  # Hz, this step's
         self._limits = np.array([flight.flap_amplitude] * 2 + [flight.feather_amplitude] * 2)
 
-    def targets(self, rows: np.ndarray, outputs: np.ndarray) -> np.ndarray:
+    def targets(self, rows: NDArray[np.intp], outputs: NDArray[np.float64]) -> NDArray[np.float64]:
         """(len(rows), 11) outputs of creatures `rows` -> (len(rows), 4) targets; H advances."""
         flight = self._flight
         low, high = FREQUENCY_RANGE
@@ -211,7 +215,7 @@ class ModulatedWings:
         feather = p[:, 6:8] + p[:, 4:6] * np.sin(phase[:, None] + p[:, 8:10])
         return np.clip(np.column_stack([flap, feather]), -self._limits, self._limits)
 
-    def wingbeat(self, rows: np.ndarray, outputs: np.ndarray) -> np.ndarray:
+    def wingbeat(self, rows: NDArray[np.intp], outputs: NDArray[np.float64]) -> NDArray[np.float64]:
         """The step's wingbeat in WINGBEAT_NAMES terms (no flap lag: both wings share H)."""
         p, zero = self.latched[rows], np.zeros((len(rows), 2))
         return np.column_stack([self.frequency[rows], p[:, 0:4], zero, p[:, 4:10]])

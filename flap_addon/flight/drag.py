@@ -16,11 +16,14 @@ never changes the arithmetic: BLAS sums in an order that depends on a matrix's
 shape, hence creatures are multiplied in blocks of a fixed number of rows.
 """
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
+from numpy.typing import NDArray
 
-from ..creature.spec import BodySpec
+from ..creature.spec import BodySpec, DragSurface
 
 BLOCK_ROWS = 8  # creatures per matrix product: fixes the summation order
 
@@ -29,14 +32,14 @@ BLOCK_ROWS = 8  # creatures per matrix product: fixes the summation order
 class DragSurfaces:
     """The drag triangles (or panels) of one creature, every body's in one table."""
 
-    jacobian: np.ndarray  # (T, 6): rows [n, (r - com) × n] in the body frame
-    coefficient: np.ndarray  # (T,): ½·ρ·Cd·A
-    body_index: np.ndarray  # (T,): which body (index into the creature's bodies)
+    jacobian: NDArray[np.float64]  # (T, 6): rows [n, (r - com) × n] in the body frame
+    coefficient: NDArray[np.float64]  # (T,): ½·ρ·Cd·A
+    body_index: NDArray[np.intp]  # (T,): which body (index into the creature's bodies)
     body_count: int
 
     @classmethod
     def from_bodies(cls, bodies: tuple[BodySpec, ...], air_density: float, drag_coefficient: float,
-                    surfaces=None) -> "DragSurfaces":
+                    surfaces: Sequence[DragSurface] | None = None) -> "DragSurfaces":
         """`surfaces` replaces each body's own triangles (e.g. merged panels)."""
         rows, coefficients, owners = [], [], []
         for index, body in enumerate(bodies):
@@ -50,6 +53,12 @@ class DragSurfaces:
     @property
     def count(self) -> int:
         return len(self.coefficient)
+
+
+class DragModel(Protocol):
+    """A drag implementation, as AeroBatch uses one (NumpyDrag is the reference)."""
+
+    def wrenches(self, twists: NDArray[np.float64]) -> NDArray[np.float64]: ...
 
 
 class NumpyDrag:
@@ -72,7 +81,7 @@ class NumpyDrag:
         self.capacity = blocks * BLOCK_ROWS
         self.body_count = surfaces.body_count
 
-    def wrenches(self, twists: np.ndarray) -> np.ndarray:
+    def wrenches(self, twists: NDArray[np.float64]) -> NDArray[np.float64]:
         """(n, bodies, 6) twists [v, ω] at each body's centre of mass, body frame ->
         (n, bodies, 6) wrenches [force, torque about the centre of mass], body frame.
 
@@ -93,7 +102,8 @@ class NumpyDrag:
 
 
 def reference_wrenches(bodies: tuple[BodySpec, ...], air_density: float, drag_coefficient: float,
-                       positions, rotations, linear, angular) -> np.ndarray:
+                       positions: NDArray[np.float64], rotations: NDArray[np.float64], linear: NDArray[np.float64],
+                       angular: NDArray[np.float64]) -> NDArray[np.float64]:
     """The slow, obvious world-frame version, one triangle at a time, for tests.
 
     positions: each body's origin (world), rotations its axes (world, 3×3), linear the

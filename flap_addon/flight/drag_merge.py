@@ -17,6 +17,7 @@ normal is within the angle of the seed's, so it never crosses a sharper crease.
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..creature.spec import BodySpec, DragSurface
 from ..errors import SettingError
@@ -41,7 +42,7 @@ def merge_panels(body: BodySpec, max_angle: float, max_extent: float = MAX_EXTEN
     return merge(body.surface, panel_labels(body, max_angle, max_extent))
 
 
-def panel_labels(body: BodySpec, max_angle: float, max_extent: float = MAX_EXTENT) -> np.ndarray:
+def panel_labels(body: BodySpec, max_angle: float, max_extent: float = MAX_EXTENT) -> NDArray[np.intp]:
     """(T,) the panel of each drag triangle, panels numbered from 0 in seed order."""
     if not 0 <= max_angle < 90:
         raise SettingError(f"Setting 'drag_merge_angle' must be from 0 to below 90 degrees, not {max_angle}")
@@ -75,10 +76,11 @@ def panel_labels(body: BodySpec, max_angle: float, max_extent: float = MAX_EXTEN
     return labels
 
 
-def merge(surface: DragSurface, labels: np.ndarray) -> DragSurface:
+def merge(surface: DragSurface, labels: NDArray[np.intp]) -> DragSurface:
     """One element per label: summed area, area-weighted centroid and normal direction."""
     count = int(labels.max()) + 1 if len(labels) else 0
-    areas = np.bincount(labels, surface.areas, count)
+    # Weighted, so floats: numpy 1.26's stub types every bincount as int.
+    areas: NDArray[np.float64] = np.bincount(labels, surface.areas, count)  # type: ignore[assignment]
     weighted = surface.areas[:, None]
     centroids = np.column_stack([np.bincount(labels, (weighted * surface.centroids)[:, k], count)
                                  for k in range(3)]) / areas[:, None]
@@ -99,7 +101,7 @@ def _faces_are_surface(body: BodySpec) -> bool:
     return bool(np.allclose(centroids, surface.centroids, rtol=0.0, atol=1e-9 * scale))
 
 
-def _adjacency(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _adjacency(faces: NDArray[np.int64]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
     """Triangles sharing an edge, as CSR (starts, neighbours); the triangles around a
     non-manifold edge are chained in order, which keeps them connected."""
     edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)

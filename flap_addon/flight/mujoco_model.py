@@ -8,9 +8,11 @@ body's centre of mass carries a velocimeter and a gyro: the twist the drag needs
 """
 
 from pathlib import Path
+from typing import TypedDict, Unpack
 
 import mujoco
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ..creature.spec import CreatureSpec
 from .task import INTEGRATORS as FLIGHT_INTEGRATORS
@@ -24,7 +26,16 @@ _DEFAULT = FlightSettings()
 INTEGRATORS = {name: getattr(mujoco.mjtIntegrator, f"mjINT_{name.upper()}") for name in FLIGHT_INTEGRATORS}
 
 
-def build_mjspec(spec: CreatureSpec, position=(0.0, 0.0, 0.0), timestep: float = _DEFAULT.timestep,
+class ModelOptions(TypedDict, total=False):
+    """build_mjspec's options, for compile_model."""
+
+    position: ArrayLike
+    timestep: float
+    gravity: float
+    integrator: str
+
+
+def build_mjspec(spec: CreatureSpec, position: ArrayLike = (0.0, 0.0, 0.0), timestep: float = _DEFAULT.timestep,
                  gravity: float = _DEFAULT.gravity, integrator: str = _DEFAULT.integrator) -> mujoco.MjSpec:
     model = mujoco.MjSpec()
     model.modelname = spec.name
@@ -32,7 +43,7 @@ def build_mjspec(spec: CreatureSpec, position=(0.0, 0.0, 0.0), timestep: float =
     model.option.timestep = timestep
     model.option.gravity = [0.0, 0.0, -gravity]
     model.option.integrator = INTEGRATORS[integrator]
-    parents = {None: model.worldbody}
+    parents: dict[str | None, mujoco.MjsBody] = {None: model.worldbody}
     for body in spec.bodies:  # the torso comes first; the others hang on it
         pos = np.asarray(position, float) + body.pos if body.parent is None else body.pos
         node = parents[body.parent].add_body(name=body.name, pos=pos)
@@ -74,11 +85,11 @@ def build_mjspec(spec: CreatureSpec, position=(0.0, 0.0, 0.0), timestep: float =
     return model
 
 
-def compile_model(spec: CreatureSpec, **options) -> mujoco.MjModel:
+def compile_model(spec: CreatureSpec, **options: Unpack[ModelOptions]) -> mujoco.MjModel:
     return build_mjspec(spec, **options).compile()
 
 
-def export_model(spec: CreatureSpec, xml_path) -> dict[str, Path]:
+def export_model(spec: CreatureSpec, xml_path: Path | str) -> dict[str, Path]:
     """Write `<name>.xml` (MJCF), `<name>.drag.npz` (drag surfaces per body) and
     `<name>.creature.npz` (the spec, for the command line's --creature)."""
     xml_path = Path(xml_path)
@@ -87,7 +98,7 @@ def export_model(spec: CreatureSpec, xml_path) -> dict[str, Path]:
     model.compile()
     xml_path.write_text(model.to_xml())
     drag_path = stem.with_name(stem.name + ".drag.npz")
-    drag = {}
+    drag: dict[str, NDArray[np.float64] | NDArray[np.bool_]] = {}
     for body in spec.bodies:
         for key in ("centroids", "normals", "areas", "closed"):
             drag[f"{body.name}/{key}"] = getattr(body.surface, key)

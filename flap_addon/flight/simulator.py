@@ -9,15 +9,17 @@ stops, and the run goes on.
 """
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..creature.spec import CreatureSpec
 from ..evolution.ga import FAILED
 from . import controller
 from .aero_batch import AeroBatch
-from .drag import NumpyDrag
+from .drag import DragModel, DragSurfaces, NumpyDrag
 from .task import FlightSettings
 
 WINGS = {"right_flap": "wing_right_flap", "left_flap": "wing_left_flap",
@@ -31,18 +33,19 @@ TRACE_FIELDS = ("time", "head", "com", "orientation", "target_angles", "angles",
 class Evaluation:
     """What each creature of a batch did."""
 
-    fitness: np.ndarray  # (n,), FAILED (-inf) for a failed simulation
-    failed: np.ndarray  # (n,) bool
-    steps: np.ndarray  # (n,) control steps flown (above the floor)
-    closest: np.ndarray  # (n,) smallest head-to-target distance, m
+    fitness: NDArray[np.float64]  # (n,), FAILED (-inf) for a failed simulation
+    failed: NDArray[np.bool_]  # (n,)
+    steps: NDArray[np.int64]  # (n,) control steps flown (above the floor)
+    closest: NDArray[np.float64]  # (n,) smallest head-to-target distance, m
     duration_steps: int  # control steps of a whole flight
-    trace: dict | None = None  # per control step, (steps, n, ...), when asked for
+    trace: dict[str, NDArray[np.float64]] | None = None  # per control step, (steps, n, ...), when asked for
     poses: "Poses | None" = None  # per physics substep, when asked for
 
     @property
-    def airborne(self) -> np.ndarray:
+    def airborne(self) -> NDArray[np.bool_]:
         """Whether each creature flew the whole duration."""
-        return self.steps == self.duration_steps
+        whole: NDArray[np.bool_] = self.steps == self.duration_steps
+        return whole
 
 
 @dataclass
@@ -55,12 +58,12 @@ class Poses:
 
     timestep: float  # s between samples
     bodies: tuple[str, ...]  # the spec's bodies, in order
-    position: np.ndarray  # (samples, n, bodies, 3): each body frame's origin (MuJoCo xpos)
-    orientation: np.ndarray  # (samples, n, bodies, 4): its rotation, w x y z (xquat)
-    samples: np.ndarray  # (n,) samples each creature flew, the start included
+    position: NDArray[np.float64]  # (samples, n, bodies, 3): each body frame's origin (MuJoCo xpos)
+    orientation: NDArray[np.float64]  # (samples, n, bodies, 4): its rotation, w x y z (xquat)
+    samples: NDArray[np.int64]  # (n,) samples each creature flew, the start included
 
     @property
-    def time(self) -> np.ndarray:
+    def time(self) -> NDArray[np.float64]:
         return np.arange(len(self.position)) * self.timestep
 
 
@@ -69,7 +72,7 @@ def head_body(spec: CreatureSpec) -> str:
     return "head" if any(b.name == "head" for b in spec.bodies) else "body"
 
 
-def _atan2(y: np.ndarray, x: np.ndarray) -> np.ndarray:
+def _atan2(y: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:
     """atan2 from the C library, one element at a time.
 
     numpy's vectorised arctan2 gave results 1 ulp apart for the same numbers at
@@ -83,7 +86,7 @@ class FlightSimulator:
     """Evaluates genomes on a creature, up to `capacity` at once."""
 
     def __init__(self, spec: CreatureSpec, flight: FlightSettings, capacity: int, threads: int = 0,
-                 drag_model=NumpyDrag):
+                 drag_model: Callable[[DragSurfaces, int], DragModel] = NumpyDrag):
         missing = [joint for joint in WINGS.values() if joint not in {s.joint for s in spec.servos}]
         if missing:
             raise ValueError(f"Creature '{spec.name}' has no servo on {', '.join(missing)}")
@@ -104,8 +107,8 @@ class FlightSimulator:
         self._qpos, self._ctrl, self._xipos, self._xmat = air.qpos, air.ctrl, air.xipos, air.xmat
         self._subtree_com, self._xquat = air.subtree_com, air.xquat
 
-    def evaluate(self, genomes: np.ndarray, early_stop: bool = True, trace: bool = False,
-                 poses: bool = False, starts: np.ndarray | None = None) -> Evaluation:
+    def evaluate(self, genomes: NDArray[np.float64], early_stop: bool = True, trace: bool = False,
+                 poses: bool = False, starts: NDArray[np.float64] | None = None) -> Evaluation:
         """Fly each genome once from the start, for at most the duration.
 
         `trace` records every control step, `poses` every body's pose after every physics
@@ -129,7 +132,7 @@ class FlightSimulator:
         warnings = self.air.warnings(ids)
         alive = ids
         total_steps = flight.control_steps
-        records = {name: [] for name in TRACE_FIELDS} if trace else None
+        records: dict[str, list[NDArray[np.float64]]] | None = {name: [] for name in TRACE_FIELDS} if trace else None
         recorder = _PoseRecorder(self.air, count, total_steps * flight.substeps + 1) if poses else None
         for step in range(total_steps):
             rows = alive
@@ -159,7 +162,7 @@ class FlightSimulator:
             steps[rows] += flying & ~landed
             closest[rows] = np.where(flying, np.minimum(closest[rows], distance), closest[rows])
             failed[rows] |= bad
-            if trace:
+            if records is not None:
                 self._record(records, (step + 1) * flight.control_step, rows, count, fitness,
                              {"target_angles": targets, "inputs": inputs, "outputs": outputs,
                               "wingbeat": wings.wingbeat(rows, outputs), "phase": wings.phase[rows]})
@@ -167,11 +170,12 @@ class FlightSimulator:
             if not len(alive):
                 break
         fitness[failed] = FAILED
-        traced = {name: np.array(values) for name, values in records.items()} if trace else None
+        traced = {name: np.array(values) for name, values in records.items()} if records is not None else None
         return Evaluation(fitness, failed, steps, closest, total_steps, traced,
                           None if recorder is None else recorder.poses(self.spec, flight.timestep))
 
-    def _inputs(self, rows: np.ndarray, previous_flaps: np.ndarray):
+    def _inputs(self, rows: NDArray[np.intp],
+                previous_flaps: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The network's nine inputs (PAPER.md), angles in radians, distance in start distances;
         a tenth, the torso's roll, with FlightSettings.roll_input."""
         head_axes = self._xmat[rows, self._head].reshape(-1, 3, 3)  # columns: forward, left, up
@@ -191,7 +195,8 @@ class FlightSimulator:
             columns.append(_atan2(torso_axes[:, 7], torso_axes[:, 8]))
         return np.column_stack(columns), flaps
 
-    def _record(self, records, time, rows, count, fitness, controls) -> None:
+    def _record(self, records: dict[str, list[NDArray[np.float64]]], time: float, rows: NDArray[np.intp], count: int,
+                fitness: NDArray[np.float64], controls: dict[str, NDArray[np.float64]]) -> None:
         """Trace rows for every creature of the evaluation (fallen ones keep their last values).
 
         `controls`: the values of this step's flying creatures `rows`, by trace field.
@@ -227,7 +232,7 @@ class _PoseRecorder:
         self.orientation[self.filled] = self._orientation[:self._count]
         self.filled += 1
 
-    def after_substep(self, rows: np.ndarray):
+    def after_substep(self, rows: NDArray[np.intp]) -> Callable[[], None]:
         def record() -> None:
             self._take()
             self.samples[rows] += 1
