@@ -1,23 +1,25 @@
 """Flap: evolve flapping flight for a rigged winged creature.
 
-Blender's entry point only: each sub-package registers its own classes, and they
-are unregistered in reverse. The Blender glue is imported inside register(), so
-this file imports without bpy (the engine tests and pytest's package collection
-import it too).
+Blender's entry point only: each part registers its own classes, and they are
+unregistered in reverse. The Blender glue is imported inside register(), so this
+file imports without bpy (the engine tests and pytest's package collection import
+it too).
 """
 
 
-def _packages():
-    from . import operators, panels, settings
+def _parts():
+    from . import operators, panels
+    from .blender import live_run, properties
 
-    return (settings, operators, panels)
+    # live_run after the operators: its Esc key calls flap.cancel.
+    return (properties, operators, live_run, panels)
 
 
 def register():
-    for package in _packages():
-        package.register()
+    for part in _parts():
+        part.register()
 
 
 def unregister():
-    for package in reversed(_packages()):
-        package.unregister()
+    for part in reversed(_parts()):
+        part.unregister()

@@ -2,6 +2,8 @@
 
 import bpy
 
+from ..flap_addon import rig
+
 
 class FLAP_OT_add_creature(bpy.types.Operator):
     """Add the study's winged creature (armature + skinned mesh, 2.4 m span) at the 3D cursor"""
@@ -15,14 +17,12 @@ class FLAP_OT_add_creature(bpy.types.Operator):
         return context.mode == "OBJECT"
 
     def execute(self, context):
-        from ..flap_addon.creature.paper_creature import NAME, paper_asset
-
-        asset = paper_asset()
+        asset = rig.paper_asset()
         collection = context.collection
         location = context.scene.cursor.location.copy()
 
-        armature_data = bpy.data.armatures.new(NAME + "Rig")
-        armature = bpy.data.objects.new(NAME + "Rig", armature_data)
+        armature_data = bpy.data.armatures.new(asset.name + "Rig")
+        armature = bpy.data.objects.new(asset.name + "Rig", armature_data)
         armature.location = location
         armature.show_in_front = True
         collection.objects.link(armature)
@@ -42,11 +42,11 @@ class FLAP_OT_add_creature(bpy.types.Operator):
         finally:
             bpy.ops.object.mode_set(mode="OBJECT")
 
-        mesh_data = bpy.data.meshes.new(NAME)
+        mesh_data = bpy.data.meshes.new(asset.name)
         mesh_data.from_pydata(asset.vertices.tolist(), [], asset.quads.tolist())
         mesh_data.validate()
         mesh_data.update()
-        mesh = bpy.data.objects.new(NAME, mesh_data)
+        mesh = bpy.data.objects.new(asset.name, mesh_data)
         collection.objects.link(mesh)
         mesh.parent = armature
         for bone, indices in asset.vertex_groups.items():
@@ -57,3 +57,6 @@ class FLAP_OT_add_creature(bpy.types.Operator):
         context.scene.flap.armature = armature
         self.report({"INFO"}, f"Added '{armature.name}' with mesh '{mesh.name}' (span 2.4 m)")
         return {"FINISHED"}
+
+
+CLASSES = (FLAP_OT_add_creature,)

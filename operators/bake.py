@@ -2,7 +2,7 @@
 
 The flight is simulated again under the champion's own settings on the creature as it
 was evolved (both from the run stored in the .blend), sampled at the scene's frame rate
-from its start frame (flap_addon.animation.bake), and keyed: the armature object (location
+from its start frame (`RunRecord.bake`), and keyed: the armature object (location
 and rotation every frame, scale once), the root bones of wings, head and tail (rotation
 every frame, location and scale once) and the creature's other bones at rest (once).
 The armature's previous action is kept unchanged and reachable: a fake user and a muted
@@ -17,8 +17,12 @@ from dataclasses import dataclass, field
 import bpy
 import numpy as np
 
-from ..flap_addon.errors import FlapError, RigError, SettingError
-from .scene_rig import ReadsCreature, find_armature, skinned_meshes
+from ..blender.action_keys import ActionKeys, keep_in_muted_track
+from ..blender.refusals import reports_refusals
+from ..blender.run_storage import required_record
+from ..blender.scene_rig import ReadsCreature, find_armature, skinned_meshes
+from ..flap_addon.errors import RigError, SettingError
+from ..flap_addon.run_record import continuous
 
 REST_ROTATION = np.array([[1.0, 0.0, 0.0, 0.0]])
 KIND = "flap_bake"  # custom property on the actions written here: "flight" or "preview"
@@ -44,12 +48,9 @@ class FLAP_OT_bake(ReadsCreature, bpy.types.Operator):
         name="Preview", default=False, options={"HIDDEN", "SKIP_SAVE"},
         description="Key a temporary preview action instead (replaced by the next preview)")
 
+    @reports_refusals
     def execute(self, context):
-        try:
-            baked = bake(context, self.preview)
-        except FlapError as error:
-            self.report({"ERROR"}, str(error))
-            return {"CANCELLED"}
+        baked = bake(context, self.preview)
         for warning in baked.warnings:
             self.report({"WARNING"}, warning)
         self.report({"INFO"}, baked.summary)
@@ -66,8 +67,10 @@ class Baked:
 def bake(context, preview: bool = False) -> Baked:
     """Key the champion's flight on the scene's creature (see the module's docstring)."""
     armature = find_armature(context)
-    settings, genome, champion, spec = stored_champion(armature)
-    motion, channels = _fly(context, armature, settings, genome, spec)
+    record = required_record(armature)
+    champion = record.champion()
+    settings = champion.settings
+    motion, channels = _fly(context, armature, record)
     # Nothing has changed so far; from here on the scene is written.
     scene = context.scene
     frames = scene.frame_start + np.arange(motion.frames, dtype=float)
@@ -79,7 +82,7 @@ def bake(context, preview: bool = False) -> Baked:
         scene.frame_end = last
     evaluation = motion.evaluation
     fitness = float(evaluation.fitness[0])
-    recorded = champion.get("fitness")
+    recorded = champion.fitness
     same = "as recorded" if fitness == recorded else f"recorded {recorded!r}"
     if evaluation.airborne[0]:
         state = f"airborne the whole {settings.flight.duration:g} s"
@@ -87,25 +90,23 @@ def bake(context, preview: bool = False) -> Baked:
         flown = (int(evaluation.poses.samples[0]) - 1) * settings.flight.timestep
         state = f"fell to the floor ({settings.flight.floor:g} m) after {flown:.2f} s"
     summary = (f"{'Previewed' if preview else 'Baked'} the champion of generation "
-               f"{champion.get('generation', '?')} into '{action.name}': {motion.frames} frames "
+               f"{champion.generation} into '{action.name}': {motion.frames} frames "
                f"({int(frames[0])}–{last}) at {motion.fps:g} fps; fitness {fitness:.1f} ({same}); {state}{ends}")
     return Baked(action, summary, _unparented_meshes(context, armature))
 
 
-def _fly(context, armature, settings, genome, spec):
-    """The flight flown again and sampled at the scene's frame rate, and the channels to key:
-    [(data path, group, values (frames, n) or one key (n,))]."""
-    from ..flap_addon.animation.bake import bake_motion, root_bones
-
+def _fly(context, armature, record):
+    """The champion's flight flown again and sampled at the scene's frame rate, and the
+    channels to key: [(data path, group, values (frames, n) or one key (n,))]."""
+    spec = _evolved_creature(record)
     missing = [bone for body in spec.bodies for bone in body.bones if bone not in armature.pose.bones]
     if missing:
         raise RigError(f"Armature '{armature.name}' has no bone {', '.join(repr(b) for b in missing)} of the "
                        "evolved creature: the rig changed since its run (rename the bones back or evolve again)")
     context.view_layer.update()  # matrix_world as the object's properties now say
     render = context.scene.render
-    rest = {bone: np.array(armature.data.bones[bone].matrix_local) for bone in root_bones(spec).values()}
-    motion = bake_motion(spec, settings, genome, render.fps / render.fps_base, np.array(armature.matrix_world),
-                         rest)
+    rest = {bone: np.array(armature.data.bones[bone].matrix_local) for bone in spec.root_bones().values()}
+    motion = record.bake(render.fps / render.fps_base, np.array(armature.matrix_world), rest)
     channels = [(path, "Object Transforms", values) for path, values in _object_channels(armature, motion.armature)]
     for bone in (*motion.bones, *motion.rest_bones):
         mode = armature.pose.bones[bone].rotation_mode
@@ -122,8 +123,6 @@ def _fly(context, armature, settings, genome, spec):
 
 def _key(armature, channels, frames, preview: bool):
     """The new action, keyed and made the armature's, the previous one kept aside."""
-    from .action_keys import ActionKeys
-
     name = preview_name(armature) if preview else flight_name(armature)
     _set_aside_previous(armature, name if preview else None)
     keys = ActionKeys(name, armature)
@@ -136,28 +135,12 @@ def _key(armature, channels, frames, preview: bool):
     return action
 
 
-def stored_champion(armature):
-    """(settings, genome, champion record, creature spec) from the armature's stored run."""
-    from ..flap_addon import run_record
-    from .run_storage import stored_record
-
-    record = stored_record(armature)
-    if record is None:
-        raise SettingError(f"Armature '{armature.name}' has no stored evolution run: evolve it first "
-                           "(Flap ▸ Evolve Flight)")
-    settings, genome, champion = run_record.champion(record)
+def _evolved_creature(record):
+    """The creature the stored run evolved, as it was then."""
     try:
-        spec = run_record.creature(record)
-    except (ValueError, TypeError, KeyError) as error:  # bad base64 (binascii.Error), missing arrays
+        return record.creature()
+    except (ValueError, TypeError, KeyError) as error:  # arrays missing from a readable creature.npz
         raise SettingError(f"The stored run's creature cannot be read ({error}): was the text edited?") from error
-    genome = np.asarray(genome, float)
-    from ..flap_addon.flight import controller
-
-    wanted = controller.genes(settings.flight)
-    if genome.shape != (wanted,):
-        raise SettingError(f"The stored champion's genome has {genome.size} genes, not the {wanted} its "
-                           "settings need: was the text edited?")
-    return settings, genome, champion, spec
 
 
 def _set_aside_previous(armature, preview: str | None) -> None:
@@ -168,8 +151,6 @@ def _set_aside_previous(armature, preview: str | None) -> None:
         animation.action = None
         bpy.data.actions.remove(current)
     elif current is not None:
-        from .action_keys import keep_in_muted_track
-
         keep_in_muted_track(armature, current)
     stale = bpy.data.actions.get(preview) if preview else None
     if stale is not None and stale.get(KIND) == "preview":
@@ -213,8 +194,6 @@ def _rotation_channels(mode: str, quaternions: np.ndarray):
     continuous from frame to frame (quaternion signs, Euler turns, axis-angle signs)."""
     from mathutils import Quaternion
 
-    from ..flap_addon.animation.bake import continuous
-
     quaternions = continuous(quaternions)
     if mode == "QUATERNION":
         return "rotation_quaternion", quaternions
@@ -243,3 +222,6 @@ def _unparented_meshes(context, armature) -> list[str]:
                             "will flap in place instead of following the flight (parent it to the armature, "
                             "Keep Transform)")
     return warnings
+
+
+CLASSES = (FLAP_OT_bake,)

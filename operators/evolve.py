@@ -2,9 +2,10 @@
 
 One operator, two ways (like Blender's extension manager): invoked from the UI it
 starts the evolution in a child process and returns at once, a timer following it
-(`evolve_session`); under `blender -b`, from a script, or with mode="WAIT", it
+(`blender.live_run`); under `blender -b`, from a script, or with mode="WAIT", it
 evolves in this process and returns when done, printing a line per generation.
-Either way the whole run goes into the armature's Text after every generation.
+Either way the whole run goes into the armature's Text after every generation
+(`blender.run_storage.store_run`).
 """
 
 import shutil
@@ -13,10 +14,12 @@ from pathlib import Path
 
 import bpy
 
-from ..flap_addon.errors import FlapError, SettingError
-from . import evolve_session
-from .run_storage import store_record, stored_record
-from .scene_rig import ReadsCreature, creature_from_scene, find_armature
+from ..blender import live_run
+from ..blender.refusals import reports_refusals
+from ..blender.run_storage import store_run, stored_record
+from ..blender.scene_rig import ReadsCreature, creature_from_scene, find_armature
+from ..flap_addon.errors import SettingError
+from ..flap_addon.run_record import EvolutionHere, NewRun, evolve_in_child
 
 MODES = (
     ("AUTO", "Automatic", "In a child process when started from the UI; in this process otherwise"),
@@ -41,7 +44,7 @@ class FLAP_OT_evolve(ReadsCreature, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if evolve_session.current() is not None:
+        if live_run.current() is not None:
             cls.poll_message_set("Flap is already evolving: cancel that run first (Esc)")
             return False
         return super().poll(context)
@@ -53,29 +56,24 @@ class FLAP_OT_evolve(ReadsCreature, bpy.types.Operator):
     def execute(self, context):
         return self._run(context, "WAIT" if self.mode == "AUTO" else self.mode)
 
+    @reports_refusals
     def _run(self, context, mode):
-        from ..flap_addon.evolution.run import EvolutionRun
-
         scratch = Path(tempfile.mkdtemp(prefix="flap-run-"))
         try:
-            armature, generations, done, start = self._prepare(context, scratch)
-            if mode == "CHILD_PROCESS":
-                return self._start_child(armature, scratch, generations, done, start)
-            run = EvolutionRun.resume(scratch, threads=0) if self.resume else \
-                EvolutionRun.start(scratch, start["spec"], start["settings"], start["seed"])
-            return self._evolve_here(context, armature, run, generations)
-        except FlapError as error:
-            self.report({"ERROR"}, str(error))
-            shutil.rmtree(scratch, ignore_errors=True)
-            return {"CANCELLED"}
+            armature, generations, done, new = self._prepare(context, scratch)
+            if mode == "CHILD_PROCESS":  # the child's directory from here on, removed when its run ends
+                return self._start_child(armature, scratch, generations, done, new)
         except BaseException:
             shutil.rmtree(scratch, ignore_errors=True)
             raise
+        try:
+            return self._evolve_here(context, armature, EvolutionHere(scratch, generations, new), generations)
+        finally:
+            shutil.rmtree(scratch, ignore_errors=True)  # all of it is in the Text
 
     def _prepare(self, context, scratch):
-        """The armature, the generations to reach and done, and what a new run starts from."""
-        from ..flap_addon import run_record
-
+        """The armature, the generations to reach and done, and what a new run starts from
+        (None when resuming: the stored run is unpacked into `scratch`)."""
         settings = context.scene.flap
         generations = settings.generations
         if self.resume:
@@ -83,65 +81,44 @@ class FLAP_OT_evolve(ReadsCreature, bpy.types.Operator):
             record = stored_record(armature)
             if record is None:
                 raise SettingError(f"'{armature.name}' has no stored run to resume: Evolve Flight first")
-            done = record["generation"]
+            done = record.generation
             if generations <= done:
                 raise SettingError(f"The stored run of '{armature.name}' has {done} generations already: "
                                    f"raise Generations above {done} to continue it")
-            run_record.unpack(record, scratch)
+            record.unpack(scratch)
             return armature, generations, done, None
         armature, spec = creature_from_scene(context)
-        start = {"spec": spec, "settings": settings.run_settings(context), "seed": settings.seed}
-        return armature, generations, 0, start
+        return armature, generations, 0, NewRun(spec, settings.run_settings(context), settings.seed)
 
-    def _start_child(self, armature, scratch, generations, done, start):
-        import json
-
-        from ..flap_addon.evolution.child_run import ChildRun
-
-        arguments = {"resume": True} if start is None else {
-            "seed": start["seed"], "creature_file": start["spec"].save(scratch / "creature.npz"),
-            "settings_file": _write(scratch / "settings.json", json.dumps(start["settings"].to_dict()))}
+    def _start_child(self, armature, scratch, generations, done, new):
         try:
-            child = ChildRun.start(scratch, generations, **arguments)
+            child = evolve_in_child(scratch, generations, new)
         except OSError as error:
             raise SettingError(f"Cannot start the evolution process: {error}") from error
         # A new run gets its own Text once its first generation is done; the old run's stays.
-        text_name = armature.flap_run.name if start is None else None
-        evolve_session.begin(child, armature, text_name, generations, done)
+        text_name = armature.flap_run.name if new is None else None
+        live_run.begin(child, armature, text_name, generations, done)
         what = f"Resuming '{armature.name}' at generation {done}" if done else f"Evolving '{armature.name}'"
         self.report({"INFO"}, f"{what} to {generations} generations in the background; Esc cancels")
         return {"FINISHED"}
 
-    def _evolve_here(self, context, armature, run, generations):
-        from ..flap_addon import run_record
-
+    def _evolve_here(self, context, armature, evolution, generations):
         window_manager = context.window_manager
-        fresh = not self.resume
-        print(f"Flap: evolving '{armature.name}' to {generations} generations (seed {run.seed})", flush=True)
-        window_manager.progress_begin(run.generation, generations)
+        # A new run gets its own Text; a resumed one goes on in its run's.
+        text_name = armature.flap_run.name if self.resume else None
+        print(f"Flap: evolving '{armature.name}' to {generations} generations (seed {evolution.seed})", flush=True)
+        window_manager.progress_begin(evolution.generation, generations)
         try:
-            while run.generation < generations:
-                stats = run.step()
-                print(stats.line(), flush=True)
-                record = run_record.pack(run.directory, generations)
-                if run.generation == generations:
-                    record["ended"] = "finished"
-                store_record(armature, record, fresh=fresh)
-                fresh = False
-                window_manager.progress_update(run.generation)
+            for line, record in evolution:
+                print(line, flush=True)
+                text_name = store_run(armature, record, text_name).name
+                window_manager.progress_update(evolution.generation)
         finally:
             window_manager.progress_end()
-            shutil.rmtree(run.directory, ignore_errors=True)
-        champion = run.champion
-        self.report({"INFO"}, f"Evolved '{armature.name}' to {run.generation} generations: champion fitness "
-                    f"{champion['fitness']:.1f} (generation {champion['generation']}), stored in Text "
-                    f"'{armature.flap_run.name}'")
+        champion = record.champion()
+        self.report({"INFO"}, f"Evolved '{armature.name}' to {evolution.generation} generations: champion fitness "
+                    f"{champion.fitness:.1f} (generation {champion.generation}), stored in Text '{text_name}'")
         return {"FINISHED"}
-
-
-def _write(path: Path, text: str) -> Path:
-    path.write_text(text, encoding="utf-8")
-    return path
 
 
 class FLAP_OT_cancel(bpy.types.Operator):
@@ -153,13 +130,16 @@ class FLAP_OT_cancel(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if evolve_session.current() is None:
+        if live_run.current() is None:
             cls.poll_message_set("Flap is not evolving")
             return False
         return True
 
     def execute(self, context):
-        live = evolve_session.cancel()
+        live = live_run.cancel()
         self.report({"INFO"}, f"Cancelled the evolution of '{live.armature_name}' at generation "
                     f"{live.generation}; its champion so far is stored")
         return {"FINISHED"}
+
+
+CLASSES = (FLAP_OT_evolve, FLAP_OT_cancel)

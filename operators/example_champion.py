@@ -7,20 +7,14 @@ champion only: it bakes, it does not resume) and baked at once.
 
 import bpy
 
+from ..blender.refusals import reports_refusals
+from ..blender.run_storage import store_run
+from ..blender.scene_rig import find_armature
 from ..flap_addon.errors import FlapError
-from .scene_rig import find_armature
+from ..flap_addon.run_record import RunRecord
+from .bake import bake
 
-EXAMPLE = "example"
-
-
-def example_path(name: str = EXAMPLE):
-    from ..flap_addon.presets import PRESETS_DIR
-    return PRESETS_DIR / "champions" / f"{name}.json"
-
-
-def load_example(name: str = EXAMPLE) -> dict:
-    from ..flap_addon.study.replay import read_champion
-    return read_champion(example_path(name), "the example champion")
+EXAMPLE = "example"  # presets/champions/example.json
 
 
 class FLAP_OT_load_example_champion(bpy.types.Operator):
@@ -34,31 +28,19 @@ class FLAP_OT_load_example_champion(bpy.types.Operator):
     def poll(cls, context):
         return context.mode == "OBJECT"
 
+    @reports_refusals
     def execute(self, context):
-        from ..flap_addon import run_record
-        from ..flap_addon.evolution.run import builtin_creature
-        from ..flap_addon.presets import RunSettings
-        from .bake import bake
-        from .run_storage import store_record
-
-        try:
-            champion = load_example()
-        except FlapError as error:
-            self.report({"ERROR"}, str(error))
-            return {"CANCELLED"}
+        # The creature exactly as evolved: the one read back from Blender's float32
+        # vertices differs in the last digits, and flight is chaotic enough to notice.
+        record = RunRecord.example(EXAMPLE)
         before = set(bpy.data.objects)
         bpy.ops.flap.add_creature()  # the creature it was evolved on, at the 3D cursor
         try:
-            armature = find_armature(context)
-            # The creature exactly as evolved: the one read back from Blender's float32
-            # vertices differs in the last digits, and flight is chaotic enough to notice.
-            spec = builtin_creature(RunSettings.from_dict(champion["settings"]))
-            store_record(armature, run_record.from_champion(champion, spec), fresh=True)
+            store_run(find_armature(context), record)
             baked = bake(context)
-        except FlapError as error:
+        except FlapError:
             _remove_added(before)
-            self.report({"ERROR"}, str(error))
-            return {"CANCELLED"}
+            raise
         for warning in baked.warnings:
             self.report({"WARNING"}, warning)
         self.report({"INFO"}, "Example champion: " + baked.summary)
@@ -76,3 +58,6 @@ def _remove_added(before: set) -> None:
             bpy.data.meshes.remove(data)
         if text is not None:
             bpy.data.texts.remove(text)
+
+
+CLASSES = (FLAP_OT_load_example_champion,)

@@ -5,8 +5,10 @@ from pathlib import Path
 import bpy
 from bpy_extras.io_utils import ExportHelper
 
+from ..blender.refusals import reports_refusals
+from ..blender.scene_rig import ReadsCreature, creature_from_scene
+from ..flap_addon import rig
 from ..flap_addon.errors import FlapError
-from .scene_rig import ReadsCreature, creature_from_scene
 
 
 class FLAP_OT_export_mjcf(ReadsCreature, bpy.types.Operator, ExportHelper):
@@ -19,27 +21,22 @@ class FLAP_OT_export_mjcf(ReadsCreature, bpy.types.Operator, ExportHelper):
     filename_ext = ".xml"
     filter_glob: bpy.props.StringProperty(default="*.xml", options={"HIDDEN"})
 
+    @reports_refusals
     def execute(self, context):
-        try:
-            from ..flap_addon.flight.mujoco_model import export_model
-        except ImportError as error:
-            self.report({"ERROR"}, f"Export MuJoCo Model needs the mujoco module in Blender's Python: {error}")
-            return {"CANCELLED"}
         if not self.filepath:
-            self.report({"ERROR"}, "Export MuJoCo Model: no file path given")
-            return {"CANCELLED"}
+            raise FlapError("Export MuJoCo Model: no file path given")
         path = Path(bpy.path.abspath(self.filepath))
         if not path.parent.is_dir():
-            self.report({"ERROR"}, f"Export MuJoCo Model: folder '{path.parent}' does not exist")
-            return {"CANCELLED"}
+            raise FlapError(f"Export MuJoCo Model: folder '{path.parent}' does not exist")
+        _armature, spec = creature_from_scene(context)
         try:
-            _armature, spec = creature_from_scene(context)
-            written = export_model(spec, path)
-        except FlapError as error:
-            self.report({"ERROR"}, str(error))
-            return {"CANCELLED"}
+            written = rig.export_mjcf(spec, path)
+        except ImportError as error:
+            raise FlapError(f"Export MuJoCo Model needs the mujoco module in Blender's Python: {error}") from error
         except OSError as error:
-            self.report({"ERROR"}, f"Export MuJoCo Model: cannot write '{path}': {error}")
-            return {"CANCELLED"}
+            raise FlapError(f"Export MuJoCo Model: cannot write '{path}': {error}") from error
         self.report({"INFO"}, "Wrote " + ", ".join(str(p) for p in written.values()))
         return {"FINISHED"}
+
+
+CLASSES = (FLAP_OT_export_mjcf,)

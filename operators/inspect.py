@@ -2,8 +2,9 @@
 
 import bpy
 
-from ..flap_addon.errors import FlapError
-from .scene_rig import ReadsCreature, creature_from_scene
+from ..blender.refusals import reports_refusals
+from ..blender.scene_rig import ReadsCreature, creature_from_scene
+from ..flap_addon import rig
 
 
 class FLAP_OT_inspect(ReadsCreature, bpy.types.Operator):
@@ -13,17 +14,12 @@ class FLAP_OT_inspect(ReadsCreature, bpy.types.Operator):
     bl_label = "Inspect Creature"
     bl_options = {"REGISTER", "UNDO"}
 
+    @reports_refusals
     def execute(self, context):
-        from ..flap_addon.creature.inspection import summary_lines
-
-        try:
-            armature, spec = creature_from_scene(context)
-        except FlapError as error:
-            self.report({"ERROR"}, str(error))
-            return {"CANCELLED"}
+        armature, spec = creature_from_scene(context)
         settings = context.scene.flap
         settings.inspection.clear()
-        lines = summary_lines(spec)
+        lines = rig.inspection(spec)
         for line in lines:
             settings.inspection.add().text = line
         settings.inspected_armature = armature.name
@@ -32,3 +28,6 @@ class FLAP_OT_inspect(ReadsCreature, bpy.types.Operator):
             self.report({"WARNING"} if line.startswith("Warning") else {"INFO"}, line)
         self.report({"INFO"}, headline)
         return {"FINISHED"}
+
+
+CLASSES = (FLAP_OT_inspect,)

@@ -3,46 +3,17 @@
 Flap's own presets are presets/*.json, read-only; the user's are JSON files of the same
 form in Blender's user scripts folder (presets/flap), listed with them in the panel's
 preset menu (panels/presets_menu.py), which runs these operators as Blender's preset
-menus do.
+menus do. Finding, naming and writing presets is the engine's `PresetLibrary`
+(`blender.presets`).
 """
 
-import json
-import re
 from pathlib import Path
 
 import bpy
 
-from ..flap_addon.atomic import write_atomically
-from ..flap_addon.errors import FlapError, SettingError
-from ..settings import preset_file, preset_settings, shipped_presets_dir, user_presets_dir
-
-NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9 _.-]{0,63}")
-
-
-def preset_name_for(path: Path) -> str:
-    """What `Scene.flap.preset` holds for a preset file: its name if that name finds this
-    very file (one of Flap's presets or the user's), else its path."""
-    path = Path(path).resolve()
-    if path.suffix == ".json":
-        try:
-            if preset_file(path.stem).resolve() == path:
-                return path.stem
-        except SettingError:
-            pass
-    return str(path)
-
-
-def check_user_preset_name(name: str) -> str:
-    """The name stripped, or a SettingError saying what is wrong with it."""
-    name = name.strip()
-    if not NAME_PATTERN.fullmatch(name) or name.endswith(".json"):
-        raise SettingError(f"'{name}' cannot name a preset: use 1 to 64 letters, digits, spaces, '_', '-' "
-                           "or '.', starting with a letter or digit, without '.json'")
-    shipped = {path.stem.lower() for path in shipped_presets_dir().glob("*.json")}
-    if name.lower() in shipped:
-        raise SettingError(f"'{name}' is one of Flap's own presets, which are never overwritten: "
-                           "choose another name")
-    return name
+from ..blender.presets import library, preset_name_for, preset_settings
+from ..blender.refusals import reports_refusals
+from ..flap_addon.errors import SettingError
 
 
 class FLAP_OT_apply_preset(bpy.types.Operator):
@@ -59,15 +30,12 @@ class FLAP_OT_apply_preset(bpy.types.Operator):
         name="Name", options={"SKIP_SAVE"},
         description="A preset by name, Flap's own or yours (used when File is empty)")
 
+    @reports_refusals
     def execute(self, context):
         settings = context.scene.flap
         chosen = preset_name_for(Path(bpy.path.abspath(self.filepath))) if self.filepath else self.name
-        try:
-            preset_settings(chosen)  # refused here, by name, rather than printed by the update
-            settings.preset = chosen  # its update (settings._preset_chosen) loads the values
-        except FlapError as error:
-            self.report({"ERROR"}, str(error))
-            return {"CANCELLED"}
+        preset_settings(chosen)  # refused here, by name, rather than printed by the update
+        settings.preset = chosen  # its update (properties._preset_chosen) loads the values
         self.report({"INFO"}, f"Flap settings from preset '{Path(chosen).stem}'")
         return {"FINISHED"}
 
@@ -91,29 +59,24 @@ class FLAP_OT_save_preset(bpy.types.Operator):
             return self.execute(context)
         return context.window_manager.invoke_props_dialog(self)
 
+    @reports_refusals
     def execute(self, context):
+        presets = library()  # saving makes the user's folder if need be
+        name = presets.check_new_name(self.name)
+        if self.remove_name:
+            return self._remove(presets, name)
+        settings = context.scene.flap
+        description = f"Saved in Blender from preset '{Path(settings.preset).stem}'"
         try:
-            name = check_user_preset_name(self.name)
-            if self.remove_name:
-                return self._remove(name)
-            settings = context.scene.flap
-            values = settings.run_settings(context).to_dict()
-            base = Path(settings.preset).stem
-            folder = user_presets_dir(create=True)
-            if folder is None:
-                raise SettingError("Blender has no user scripts folder to keep presets in")
-            document = json.dumps({"description": f"Saved in Blender from preset '{base}'", **values}, indent=2)
-            path = write_atomically(folder / f"{name}.json",
-                                    lambda stream: stream.write(document.encode("utf-8") + b"\n"))
-        except (FlapError, OSError) as error:
-            self.report({"ERROR"}, str(error))
-            return {"CANCELLED"}
+            path = presets.save(name, settings.run_settings(context), description)
+        except OSError as error:
+            raise SettingError(str(error)) from error
         settings.preset = name
         self.report({"INFO"}, f"Saved preset '{name}' ({path})")
         return {"FINISHED"}
 
-    def _remove(self, name):
-        folder = user_presets_dir()
+    def _remove(self, presets, name):
+        folder = presets.user_folder
         path = folder / f"{name}.json" if folder is not None else None
         if path is None or not path.is_file():
             raise SettingError(f"You have no preset '{name}' to remove")

@@ -2,7 +2,7 @@
 
 import bpy
 
-from ..flap_addon.errors import FlapError
+from ..blender.refusals import reports_refusals
 
 NAME = "Flap Target"
 # The sphere's radius in m: DESIGN.md counts a flight within 3 m of the target as reaching it.
@@ -21,13 +21,10 @@ class FLAP_OT_add_target(bpy.types.Operator):
     def poll(cls, context):
         return context.mode == "OBJECT"
 
+    @reports_refusals
     def execute(self, context):
         settings = context.scene.flap
-        try:
-            point = settings.run_settings(context, use_target_object=False).flight.target
-        except FlapError as error:
-            self.report({"ERROR"}, str(error))
-            return {"CANCELLED"}
+        point = settings.run_settings(context, use_target_object=False).flight.target
         target = bpy.data.objects.new(NAME, None)
         target.empty_display_type = "SPHERE"
         target.empty_display_size = DISPLAY_SIZE

@@ -1,6 +1,6 @@
 """The fitness plot: best, mean and worst fitness per generation (the paper's Fig. 2),
 drawn in a corner of the 3D viewport while `Scene.flap.show_plot` is on and the
-scene's creature has a run (`operators.evolve_session.summary`).
+scene's creature has a run (`run_summary.summary`).
 
 The geometry (history rows -> polylines, axis ranges and ticks in pixels) is plain
 Python, tested without a GPU; only `draw` touches `gpu` and `blf`. The draw handler is
@@ -13,6 +13,8 @@ import traceback
 from dataclasses import dataclass
 
 import bpy
+
+from .run_summary import RunSummary, summary
 
 SERIES = (  # name, colour (RGBA): drawn in this order, so best ends on top
     ("worst", (0.90, 0.35, 0.30, 1.0)),
@@ -134,26 +136,24 @@ def _sidebar_overlap(context) -> float:
 
 def draw(context) -> None:
     """Draw the plot into the region being drawn (a POST_PIXEL handler of the 3D viewport)."""
-    from ..operators import evolve_session
-
     settings = getattr(context.scene, "flap", None)
     if settings is None or not settings.show_plot or context.region is None:
         return
-    info = evolve_session.summary(context)
-    if not info or not info["history"]:
+    run = summary(context)
+    if run is None or not run.history:
         return
     scale = context.preferences.system.ui_scale
     placed = box_in_region(context.region.width, context.region.height, scale, _sidebar_overlap(context))
     if placed is None:
         return
     box, area = placed
-    plot = plot_geometry(info["history"], area)
+    plot = plot_geometry(run.history, area)
     if plot is None:
         return
-    _paint(plot, box, scale, info)
+    _paint(plot, box, scale, run)
 
 
-def _paint(plot: Plot, box, scale: float, info: dict) -> None:
+def _paint(plot: Plot, box, scale: float, run: RunSummary) -> None:
     import blf
     import gpu
     from gpu_extras.batch import batch_for_shader
@@ -215,7 +215,7 @@ def _paint(plot: Plot, box, scale: float, info: dict) -> None:
             text(legend_x + 16 * scale, legend_y, name, colour)
             blf.size(0, FONT_SIZE * scale)
             legend_x += 16 * scale + blf.dimensions(0, name)[0] + 12 * scale
-        text(x1 - 8 * scale, legend_y, f"{info['generation']} / {info['generations']}", grey, align=1.0)
+        text(x1 - 8 * scale, legend_y, f"{run.generation} / {run.generations}", grey, align=1.0)
     finally:
         gpu.state.blend_set("NONE")
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import bpy
 
-from ..settings import shipped_presets_dir, user_presets_dir
+from ..blender.presets import library, shipped_preset_names
 
 
 def _name(path: str) -> str:
@@ -21,11 +21,11 @@ class FLAP_MT_presets(bpy.types.Menu):
     preset_extensions = {".json"}
 
     def draw(self, _context):
-        shipped = shipped_presets_dir()
-        shipped_names = {path.stem.lower() for path in shipped.glob("*.json")}
+        presets = library(create=True)
+        shipped, user = presets.folders[0], presets.user_folder
+        shipped_names = shipped_preset_names()
         self.path_menu([str(shipped)], self.preset_operator, filter_ext=self._is_preset, display_name=_name)
         self.layout.separator()
-        user = user_presets_dir(create=True)
         if user is None or not user.is_dir():
             self.layout.label(text="No user scripts folder for presets of your own", icon="ERROR")
             return

@@ -2,8 +2,8 @@
 
 Creature (with Roles, Physical Build, Inspection), Target, Evolution Settings, Evolve
 and Results, top to bottom. The Evolve panel draws the evolution's and the bake's
-buttons (operators/evolve.py, operators/bake.py); Results shows
-`operators.evolve_session.summary`, the same data as the viewport's fitness plot.
+buttons (operators/evolve.py, operators/bake.py); Results shows the run's summary
+(`run_summary`), the same data as the viewport's fitness plot.
 """
 
 import math
@@ -11,8 +11,11 @@ from pathlib import Path
 
 import bpy
 
+from ..blender import live_run
+from ..blender.presets import preset_settings
+from ..blender.properties import ROLE_OVERRIDES
 from ..flap_addon.errors import FlapError
-from ..settings import ROLE_OVERRIDES, preset_settings
+from .run_summary import RunSummary, summary
 from .status_bar import format_duration
 
 EVOLUTION_SETTINGS = ("population", "generations", "seed", "duration", "air_density", "drag_coefficient",
@@ -75,23 +78,22 @@ def format_fitness(value) -> str:
     return f"{value:,.1f}" if isinstance(value, (int, float)) and math.isfinite(value) else "–"
 
 
-def results_rows(info: dict) -> list[tuple[str, str]]:
+def results_rows(run: RunSummary) -> list[tuple[str, str]]:
     """The Results panel's (label, value) rows for a run's summary."""
-    history = info["history"]
-    closest = history[-1].get("closest") if history else None
-    rows = [("Best", format_fitness(info["best"])), ("Mean", format_fitness(info["mean"])),
+    closest = run.history[-1].get("closest") if run.history else None
+    rows = [("Best", format_fitness(run.best)), ("Mean", format_fitness(run.mean)),
             ("Closest Approach", f"{closest:.2f} m" if isinstance(closest, float) and math.isfinite(closest)
              else "–"),
-            ("Elapsed", format_seconds(info["elapsed"]))]
-    if info["running"]:
-        rows.append(("Time Left", format_seconds(info["eta"])))
-    rows.append(("Failures", str(info["failures"])))
+            ("Elapsed", format_seconds(run.elapsed))]
+    if run.running:
+        rows.append(("Time Left", format_seconds(run.eta)))
+    rows.append(("Failures", str(run.failures)))
     return rows
 
 
-def progress(info: dict) -> tuple[float, str]:
+def progress(run: RunSummary) -> tuple[float, str]:
     """(fraction done, its text) for the Results panel's bar."""
-    done, goal = info["generation"], info["generations"]
+    done, goal = run.generation, run.generations
     factor = min(max(done / goal, 0.0), 1.0) if goal else 0.0
     return factor, f"Generation {done} / {goal}"
 
@@ -210,12 +212,10 @@ class FLAP_PT_evolve(FlapPanel, bpy.types.Panel):
     bl_label = "Evolve"
 
     def draw(self, context):
-        from ..operators import evolve_session
-
         layout = self.layout
         column = layout.column()
         column.scale_y = 1.4
-        if evolve_session.current() is not None:
+        if live_run.current() is not None:
             column.operator("flap.cancel", text="Cancel", icon="CANCEL")
         else:
             column.operator("flap.evolve", text="Evolve Flight", icon="PLAY")
@@ -229,26 +229,24 @@ class FLAP_PT_results(FlapPanel, bpy.types.Panel):
     bl_label = "Results"
 
     def draw(self, context):
-        from ..operators import evolve_session
-
         layout = self.layout
         settings = context.scene.flap
-        info = evolve_session.summary(context)
-        if info is None:
+        run = summary(context)
+        if run is None:
             layout.label(text="No evolution for this creature yet", icon="INFO")
         else:
-            state = info["state"]
-            known = state.split(";")[0] in STATES
-            wrapped_label(layout, context, STATES.get(state, state[:1].upper() + state[1:]),
-                          "SORTTIME" if info["running"] else ("CHECKMARK" if known else "ERROR"))
-            if info["generations"]:  # a champion without its run has no progress to show
-                factor, text = progress(info)
+            if run.error is not None:
+                wrapped_label(layout, context, run.error[:1].upper() + run.error[1:], "ERROR")
+            else:
+                wrapped_label(layout, context, STATES[run.state], "SORTTIME" if run.running else "CHECKMARK")
+            if run.generations:  # a champion without its run has no progress to show
+                factor, text = progress(run)
                 if hasattr(layout, "progress"):  # Blender 4.0 and newer
                     layout.progress(factor=factor, text=text)
                 else:
                     layout.label(text=f"{text} ({factor:.0%})")
             column = layout.column(align=True)
-            for label, value in results_rows(info):
+            for label, value in results_rows(run):
                 split = column.split(factor=0.5)
                 split.label(text=label)
                 split.label(text=value)

@@ -2,14 +2,14 @@
 
 import bpy
 
-from ..operators import evolve_session
+from ..blender import live_run
 
 
 def draw_status(self, context):
     """Appended to the status bar: the live run's progress (nothing when none runs).
 
     Takes exactly (self, context): Blender passes every declared argument."""
-    live = evolve_session.current()
+    live = live_run.current()
     if live is None:
         return
     text = f"Flap: {live.armature_name} {live.generation}/{live.generations}"

@@ -81,7 +81,7 @@ PLATFORMS = tuple(dict.fromkeys(wheel.platform for wheel in WHEELS))
 PYTHONS = tuple(dict.fromkeys(wheel.python for wheel in WHEELS))
 
 # Files every zip must hold, and what never belongs in one (paths as in the zip).
-REQUIRED = ("__init__.py", MANIFEST, "settings.py", "flap_addon/__init__.py",
+REQUIRED = ("__init__.py", MANIFEST, "blender/__init__.py", "flap_addon/__init__.py",
             "operators/__init__.py", "panels/__init__.py", "presets/paper.json")
 FORBIDDEN_TOP = {"tests", "tools", ".ci", "docs", ".git", ".venv", "build", "out", "dist",
                  ".pytest_cache", "Makefile", "pyproject.toml", ".gitignore", "MUJOCO_LOG.TXT"}

@@ -6,7 +6,6 @@ back (`frame_set`, the depsgraph's deformed mesh in world space), the wing tips 
 where the simulation had them, frame by frame.
 """
 
-import copy
 import importlib
 import tempfile
 
@@ -24,8 +23,8 @@ def modules(extension_module):
     global bake, evolution, presets, run_record, run_storage, scene_rig, simulator
     module = importlib.import_module
     bake = module(f"{extension_module}.operators.bake")
-    run_storage = module(f"{extension_module}.operators.run_storage")
-    scene_rig = module(f"{extension_module}.operators.scene_rig")
+    run_storage = module(f"{extension_module}.blender.run_storage")
+    scene_rig = module(f"{extension_module}.blender.scene_rig")
     evolution = module(f"{extension_module}.flap_addon.evolution.run")
     presets = module(f"{extension_module}.flap_addon.presets")
     run_record = module(f"{extension_module}.flap_addon.run_record")
@@ -50,21 +49,20 @@ def record(generations=1):
                 run.step()
             if not generations:
                 run.save()
-            _RECORDS[generations] = run_record.pack(directory)
-    return copy.deepcopy(_RECORDS[generations])
+            _RECORDS[generations] = run_record.RunRecord.pack(directory)
+    return _RECORDS[generations]
 
 
 def evolved_creature(generations=1):
     armature, mesh = creature()
-    run_storage.store_record(armature, record(generations))
+    run_storage.store_run(armature, record(generations))
     return armature, mesh
 
 
 def simulated_poses(stored):
-    settings, genome, _champion = run_record.champion(stored)
-    spec = run_record.creature(stored)
-    flight = simulator.FlightSimulator(spec, settings.flight, capacity=1, threads=1)
-    return spec, flight.evaluate(np.array(genome), poses=True).poses
+    champion, spec = stored.champion(), stored.creature()
+    flight = simulator.FlightSimulator(spec, champion.settings.flight, capacity=1, threads=1)
+    return spec, flight.evaluate(champion.genome, poses=True).poses
 
 
 def wing_tips(spec, mesh):
@@ -290,7 +288,7 @@ def test_a_creature_without_a_stored_run():
 
 def test_a_run_without_a_champion_yet():
     armature, _mesh = evolved_creature(generations=0)
-    assert run_storage.stored_record(armature)["champion"] is None
+    assert run_storage.stored_record(armature).champion_document is None
     refused("The stored run has no champion yet: evolve at least one generation")
 
 

@@ -13,8 +13,8 @@ from flap_addon.creature.paper_creature import paper_rig
 
 @pytest.fixture
 def scene_rig(extension_module):
-    """The extension's scene reader, `<extension module>.operators.scene_rig`."""
-    return importlib.import_module(f"{extension_module}.operators.scene_rig")
+    """The extension's scene reader, `<extension module>.blender.scene_rig`."""
+    return importlib.import_module(f"{extension_module}.blender.scene_rig")
 
 
 def test_add_creature_builds_a_skinned_rig_at_the_cursor():

@@ -1,10 +1,11 @@
 """flap.evolve and flap.cancel: in this process and in a child, stored in the .blend, resumed.
 
-The interactive path is the child process plus the timer's body (`evolve_session.tick`),
+The interactive path is the child process plus the timer's body (`live_run.tick`),
 called here directly: timers never fire in background mode.
 """
 
 import importlib
+import json
 import os
 import signal
 import time
@@ -17,9 +18,9 @@ SMALL = {"preset": "quick", "population": 6, "duration": 0.5, "seed": 3}
 
 @pytest.fixture(autouse=True)
 def modules(extension_module):
-    global session, run_record
-    session = importlib.import_module(f"{extension_module}.operators.evolve_session")
-    run_record = importlib.import_module(f"{extension_module}.flap_addon.run_record")
+    global session, summary
+    session = importlib.import_module(f"{extension_module}.blender.live_run")
+    summary = importlib.import_module(f"{extension_module}.panels.run_summary").summary
 
 
 @pytest.fixture
@@ -31,9 +32,10 @@ def creature():
 
 
 def _stored(armature):
+    """The run stored on the armature, as its Text holds it (the JSON saved in the .blend)."""
     text = armature.flap_run
     assert text is not None, "no run stored on the armature"
-    return run_record.loads(text.as_string())
+    return json.loads(text.as_string())
 
 
 def _without_seconds(history):
@@ -89,10 +91,10 @@ def test_the_child_process_run_followed_tick_by_tick_equals_the_run_in_this_proc
     assert _without_seconds(there["history"]) == _without_seconds(here["history"])
     assert there["champion"]["genome"] == here["champion"]["genome"]
     assert creature.flap_run.name != "Flap Run: FlapCreatureRig"  # a new run: the first one's Text stays
-    assert run_record.loads(bpy.data.texts["Flap Run: FlapCreatureRig"].as_string())["generation"] == 3
+    assert json.loads(bpy.data.texts["Flap Run: FlapCreatureRig"].as_string())["generation"] == 3
     assert not live.child.directory.exists()  # everything is in the .blend now
-    summary = session.summary(bpy.context)
-    assert (summary["state"], summary["generation"], summary["running"]) == ("finished", 3, False)
+    shown = summary(bpy.context)
+    assert (shown.state, shown.error, shown.generation, shown.running) == ("finished", None, 3, False)
 
 
 def test_cancel_stops_within_a_second_and_keeps_the_champion(creature, no_live_run):
@@ -108,7 +110,7 @@ def test_cancel_stops_within_a_second_and_keeps_the_champion(creature, no_live_r
     assert session.current() is None and child.returncode is not None
     record = _stored(creature)
     assert record["generation"] >= 2 and record["champion"] is not None
-    assert session.summary(bpy.context)["state"] == "cancelled"
+    assert summary(bpy.context).state == "cancelled"
     with pytest.raises(RuntimeError, match="not evolving"):
         bpy.ops.flap.cancel()
 
@@ -119,8 +121,9 @@ def test_a_killed_worker_is_reported_and_blender_keeps_what_it_had(creature, no_
     _wait_for_generations(1)
     os.kill(session.current().child.process.pid, signal.SIGKILL)
     _follow()
-    summary = session.summary(bpy.context)
-    assert "killed (signal 9)" in summary["state"]
+    shown = summary(bpy.context)
+    assert shown.state == "failed" and "killed (signal 9)" in shown.error
+    assert "killed (signal 9)" in _stored(creature)["ended"]  # saved with the file, in words
     assert _stored(creature)["champion"] is not None
 
 
@@ -145,7 +148,7 @@ def test_the_run_survives_save_and_reload(creature, tmp_path):
     armature = bpy.data.objects["FlapCreatureRig"]
     assert _stored(armature) == before
     bpy.context.scene.flap.armature = armature
-    assert session.summary(bpy.context)["state"] == "finished"  # how it ended is in the file too
+    assert summary(bpy.context).state == "finished"  # how it ended is in the file too
 
 
 def test_resume_continues_exactly_where_the_run_stopped(creature):
@@ -196,7 +199,7 @@ def test_an_undo_during_the_run_is_repaired_at_once(creature, no_live_run):
     live = session.current()
     bpy.ops.ed.undo()  # back to before the run: the run's Text is gone with it
     text = bpy.data.texts.get(live.text_name)
-    assert text is not None and run_record.loads(text.as_string())["generation"] >= live.generation >= 2
+    assert text is not None and json.loads(text.as_string())["generation"] >= live.generation >= 2
     assert bpy.data.objects["FlapCreatureRig"].flap_run == text
 
 

@@ -45,7 +45,7 @@ def flap_module(name):
 def spec_of(armature=None):
     if armature is not None:
         bpy.context.scene.flap.armature = armature
-    found, spec = flap_module("operators.scene_rig").creature_from_scene(bpy.context)
+    found, spec = flap_module("blender.scene_rig").creature_from_scene(bpy.context)
     if armature is not None:
         assert found == armature
     return spec
@@ -407,5 +407,5 @@ def test_override_naming_a_missing_bone_is_an_error_and_changes_nothing():
     assert "does not exist" in str(error.value)
     assert _scene_state() == state
     with pytest.raises(flap_module("flap_addon.errors").RigError, match="wing_missing_L"):
-        flap_module("operators.scene_rig").creature_from_scene(bpy.context)
+        flap_module("blender.scene_rig").creature_from_scene(bpy.context)
     assert _scene_state() == state

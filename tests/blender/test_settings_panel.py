@@ -21,21 +21,25 @@ EVOLUTION_DEFAULTS = {"target": None, "preset": "default", "population": 40, "ge
 
 @pytest.fixture(autouse=True)
 def modules(extension_module):
-    global settings_module, errors, sidebar, presets_menu, run_record, run_storage, evolution, scene_rig
-    settings_module = importlib.import_module(f"{extension_module}.settings")
-    errors = importlib.import_module(f"{extension_module}.flap_addon.errors")
-    sidebar = importlib.import_module(f"{extension_module}.panels.sidebar")
-    presets_menu = importlib.import_module(f"{extension_module}.panels.presets_menu")
-    run_record = importlib.import_module(f"{extension_module}.flap_addon.run_record")
-    run_storage = importlib.import_module(f"{extension_module}.operators.run_storage")
-    evolution = importlib.import_module(f"{extension_module}.flap_addon.evolution.run")
-    scene_rig = importlib.import_module(f"{extension_module}.operators.scene_rig")
+    global properties, blender_presets, errors, sidebar, presets_menu, run_summary, run_record, run_storage
+    global extension_presets, scene_rig
+    module = importlib.import_module
+    properties = module(f"{extension_module}.blender.properties")
+    blender_presets = module(f"{extension_module}.blender.presets")
+    errors = module(f"{extension_module}.flap_addon.errors")
+    sidebar = module(f"{extension_module}.panels.sidebar")
+    presets_menu = module(f"{extension_module}.panels.presets_menu")
+    run_summary = module(f"{extension_module}.panels.run_summary")
+    run_record = module(f"{extension_module}.flap_addon.run_record")
+    run_storage = module(f"{extension_module}.blender.run_storage")
+    extension_presets = module(f"{extension_module}.flap_addon.presets")
+    scene_rig = module(f"{extension_module}.blender.scene_rig")
 
 
 @pytest.fixture
 def user_presets():
     """The user's presets folder; presets this test saves there are removed after it."""
-    folder = settings_module.user_presets_dir(create=True)
+    folder = blender_presets.user_presets_dir(create=True)
     before = set(folder.glob("*.json"))
     yield folder
     for path in set(folder.glob("flap-test-*.json")) - before:
@@ -52,7 +56,7 @@ def settings():
 
 def shipped_dir():
     """The presets folder of the Flap under test (the installed copy's in the real Blender)."""
-    return settings_module.shipped_presets_dir()
+    return extension_presets.PRESETS_DIR
 
 
 # Properties
@@ -70,6 +74,16 @@ def test_the_evolution_settings_exist_with_tooltips_and_the_default_presets_valu
     assert settings().duration == default.flight.duration
     assert settings().air_density == pytest.approx(default.flight.air_density)
     assert settings().drag_coefficient == pytest.approx(default.flight.drag_coefficient)
+
+
+def test_the_bone_overrides_are_the_engines_roles_labelled_as_in_the_panel():
+    properties_of = bpy.types.Scene.bl_rna.properties["flap"].fixed_type.properties
+    assert [(prop, label) for _role, prop, label in properties.ROLE_OVERRIDES] == [
+        ("body_bone", "Body"), ("head_bone", "Head"), ("tail_bone", "Tail"), ("wing_left_bone", "Left Wing"),
+        ("wing_right_bone", "Right Wing")]
+    assert [properties_of[prop].name for _role, prop, _label in properties.ROLE_OVERRIDES] == [
+        "Body", "Head", "Tail", "Left Wing", "Right Wing"]
+    assert settings().overrides() == {}
 
 
 def test_flap_run_is_kept_on_objects():
@@ -406,7 +420,7 @@ def test_every_panel_draws_with_an_inspected_creature_and_a_target():
     assert any(text.startswith("Flies to (40.0, 40.0, 40.0) m, from 'Flap Target'")
                for text in _texts(drawn["FLAP_PT_target"]))
     assert [given["property"] for name, given in drawn["FLAP_PT_roles"] if name == "prop_search"] == [
-        prop for _role, prop, _label in settings_module.ROLE_OVERRIDES]
+        prop for _role, prop, _label in properties.ROLE_OVERRIDES]
 
 
 def _stored_run(directory, generations_goal=5, generations=2):
@@ -415,15 +429,16 @@ def _stored_run(directory, generations_goal=5, generations=2):
     bpy.ops.flap.apply_preset(name="quick")
     settings().population, settings().duration = 4, 0.3
     armature, spec = scene_rig.creature_from_scene(bpy.context)
-    run = evolution.EvolutionRun.start(directory, spec, settings().run_settings(bpy.context), 0)
+    new = run_record.NewRun(spec, settings().run_settings(bpy.context), 0)
+    evolution = iter(run_record.EvolutionHere(directory, generations_goal, new))
     for _ in range(generations):
-        run.step()
-    run_storage.store_record(armature, run_record.pack(directory, generations_goal))
-    return armature, run
+        _line, record = next(evolution)
+    run_storage.store_run(armature, record)
+    return armature, record
 
 
 def test_results_panel_shows_a_stored_run(tmp_path):
-    _armature, run = _stored_run(tmp_path / "run")
+    _armature, record = _stored_run(tmp_path / "run")
     calls = draw_all()["FLAP_PT_results"]
     progress = [given for name, given in calls if name in ("progress", "label") and "Generation" in
                 (given.get("text") or "")]
@@ -431,20 +446,33 @@ def test_results_panel_shows_a_stored_run(tmp_path):
     if "progress" in LAYOUT_RNA.functions:  # Blender 4.0 and newer
         assert progress[0]["factor"] == pytest.approx(0.4)
     texts = _texts(calls)
-    best = max(row.best for row in run.history)
+    best = max(row["best"] for row in record.history)
     assert sidebar.format_fitness(best) in texts and "Best" in texts and "Failures" in texts
     assert "Time Left" not in texts  # not running
 
 
+def test_results_panel_shows_a_damaged_run_as_an_error(tmp_path):
+    armature, _record = _stored_run(tmp_path / "run")
+    armature.flap_run.from_string("{")
+    shown = run_summary.summary(bpy.context)
+    assert shown.state == "unreadable" and shown.error.startswith("Text 'Flap Run: FlapCreatureRig' is not valid")
+    labels = [(given["text"], given.get("icon")) for name, given in draw_all()["FLAP_PT_results"] if name == "label"]
+    assert (shown.error, "ERROR") in labels
+
+
 def test_results_rows_and_progress_for_a_live_run():
-    info = {"armature": "Bird", "running": True, "state": "running", "generation": 30, "generations": 120,
-            "best": 12345.678, "mean": float("nan"), "worst": float("-inf"), "failures": 3, "elapsed": 125.4,
-            "eta": 3725.0, "history": [{"generation": 29, "closest": 2.345}]}
-    assert sidebar.results_rows(info) == [("Best", "12,345.7"), ("Mean", "–"), ("Closest Approach", "2.35 m"),
+    history = [{"generation": g, "best": 100.0 * g, "mean": 0.0, "worst": 0.0, "failures": 1, "closest": 9.0}
+               for g in range(2)]
+    history += [{"generation": g, "best": 100.0 * g, "mean": 0.0, "worst": 0.0, "failures": 0, "closest": 9.0}
+                for g in range(2, 29)]
+    history.append({"generation": 29, "best": 12345.678, "mean": float("nan"), "worst": float("-inf"),
+                    "failures": 1, "closest": 2.345})  # the newest generation's, and failures in all
+    live = run_summary.RunSummary("Bird", "running", 120, history, elapsed=125.4, eta=3725.0)
+    assert sidebar.results_rows(live) == [("Best", "12,345.7"), ("Mean", "–"), ("Closest Approach", "2.35 m"),
                                           ("Elapsed", "2 min"), ("Time Left", "1 h 02 min"),
                                           ("Failures", "3")]
-    assert sidebar.progress(info) == (0.25, "Generation 30 / 120")
-    assert sidebar.progress({**info, "generations": 0})[0] == 0.0
+    assert sidebar.progress(live) == (0.25, "Generation 30 / 120")
+    assert sidebar.progress(run_summary.RunSummary("Bird", "champion", 0, [], 0.0))[0] == 0.0
     assert [sidebar.format_seconds(s) for s in (None, math.nan, 0.4, 59.6, 3600)] == ["–", "–", "0 s", "1 min",
                                                                                     "1 h 00 min"]
 

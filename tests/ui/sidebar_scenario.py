@@ -251,7 +251,18 @@ redraws = {"count": 0}
 
 def session():
     import importlib
-    return importlib.import_module(f"{MODULE}.operators.evolve_session")
+    return importlib.import_module(f"{MODULE}.blender.live_run")
+
+
+def shown_summary():
+    """What the Results panel shows of the run (its history left out)."""
+    import importlib
+    shown = importlib.import_module(f"{MODULE}.panels.run_summary").summary(bpy.context)
+    if shown is None:
+        return {}
+    return {name: getattr(shown, name) for name in ("armature", "state", "error", "running", "generation",
+                                                       "generations", "best", "mean", "worst", "failures",
+                                                       "elapsed", "eta")}
 
 
 def beat():
@@ -364,10 +375,14 @@ def step_photograph_running():
     photograph("evolving.png")
 
 
+escaped = {}  # the live run Esc stops: its child is looked at once it has stopped
+
+
 def step_escape():
     """Esc, as the keyboard sends it (Blender runs with --enable-event-simulate)."""
     note("press Esc")
     window, _area, _main, _sidebar = view3d()
+    escaped["live"] = session().current()
     observations["run"]["escape"] = time.monotonic()
     window.event_simulate(type="ESC", value="PRESS")
     window.event_simulate(type="ESC", value="RELEASE")
@@ -376,7 +391,7 @@ def step_escape():
 def step_wait_cancelled():
     live = session().current()
     waited = time.monotonic() - observations["run"]["escape"]
-    if live is not None and waited < 5.0:
+    if live is not None and time.monotonic() - started < DEADLINE:
         return 0.01
     heartbeat["on"] = False
     bpy.types.SpaceView3D.draw_handler_remove(redraws["handle"], "WINDOW")
@@ -384,10 +399,13 @@ def step_wait_cancelled():
     beats = heartbeat["beats"]
     run.update(stopped_after_escape=waited if live is None else None, heartbeat_largest_gap=largest_gap(beats),
                heartbeats=len(beats), ticks=len(ticks), slowest_tick=max(ticks, default=None),
+               tick_seconds=sum(ticks), child_returncode=escaped["live"].child.returncode if escaped["live"] else None,
                redraws_during_run=redraws["count"] - run["redraws_before"],
-               summary={k: v for k, v in (session().summary(bpy.context) or {}).items() if k != "history"})
+               summary=shown_summary())
     armature = bpy.context.scene.flap.armature
     run["stored_text"] = armature.flap_run.name if armature.flap_run else None
+    stored = json.loads(armature.flap_run.as_string()) if armature.flap_run else {"history": []}
+    run["generation_seconds"] = [row["seconds"] for row in stored["history"]]
     note(f"stopped {waited:.2f} s after Esc")
 
 

@@ -1,10 +1,11 @@
-"""The evolution going on in this Blender (at most one), and what the panel shows of it.
+"""The evolution going on in this Blender (at most one): followed, stored, cancelled.
 
-Interactive runs are a child process (`flap_addon.evolution.child_run`): its interpreter
-never competes with Blender's UI for the GIL, and a crash in it is reported here,
-not suffered. A `bpy.app.timers` callback (`tick`) reads the run directory the child
-writes, and after every generation copies the whole run into the armature's Text
-(`run_storage`), so the .blend holds it even if Blender dies next.
+Interactive runs are a child process (`flap_addon.run_record.evolve_in_child`): its
+interpreter never competes with Blender's UI for the GIL, and a crash in it is reported
+here, not suffered. A `bpy.app.timers` callback (`tick`) reads the run directory the
+child writes, and after every generation copies the whole run into the armature's Text
+(`run_storage.store_run`), so the .blend holds it even if Blender dies next. Esc cancels
+it (a keymap item for flap.cancel).
 
 Nothing here holds a Blender ID between ticks (undo and file loads replace them):
 the Text and the armature are looked up by name each time. Opening another file
@@ -17,8 +18,8 @@ import time
 
 import bpy
 
-from ..flap_addon.errors import FlapError
-from .run_storage import store_record
+from ..flap_addon.run_record import RunRecord
+from .run_storage import store_run
 
 POLL_INTERVAL = 0.2  # s between looks at the run directory
 
@@ -136,22 +137,14 @@ def _end(live: LiveRun, how: str) -> None:
 
 
 def _store(live: LiveRun) -> None:
-    """The run directory, whole, into the Text (made anew if an undo removed it)."""
-    from ..flap_addon import run_record
+    """The run directory, whole, into the run's Text (made anew if an undo removed it)."""
     try:
-        record = run_record.pack(live.child.directory, live.generations)
+        record = RunRecord.pack(live.child.directory, live.generations, live.ended)
     except FileNotFoundError:  # the child has not written its first generation yet
         return
-    if live.ended:
-        record["ended"] = live.ended
-    text = bpy.data.texts.get(live.text_name) if live.text_name else None
-    armature = bpy.data.objects.get(live.armature_name)
+    text = store_run(bpy.data.objects.get(live.armature_name), record, live.text_name)
     if text is not None:
-        text.from_string(run_record.dumps(record))
-        if armature is not None and armature.flap_run is None:
-            armature.flap_run = text
-    elif armature is not None:
-        live.text_name = store_record(armature, record, fresh=True).name
+        live.text_name = text.name
 
 
 def restore_after_undo() -> None:
@@ -180,65 +173,6 @@ def _redraw(plot: bool = True) -> None:
                 for region in area.regions:
                     if region.type == "UI" or (plot and region.type == "WINDOW"):
                         region.tag_redraw()
-
-
-_cache: dict = {}
-
-
-def _cached_record(armature) -> dict | None:
-    """The stored record, parsed again only when its text changed (panels redraw often)."""
-    from ..flap_addon import run_record
-    text = armature.flap_run
-    if text is None:
-        return None
-    body = text.as_string()
-    key = (text.name, hash(body))
-    if _cache.get("key") != key:
-        _cache.update(key=key, record=run_record.loads(body, where=f"Text '{text.name}'"))
-    return _cache["record"]
-
-
-def summary(context) -> dict | None:
-    """What the Results panel, the plot and the status bar show for the scene's creature.
-
-    Keys: armature (name), running (bool), state (str: "running", "finished", "cancelled",
-    "stored", "champion" (a champion without its run, e.g. the example), or a failure's
-    explanation), generation (finished generations), generations
-    (the goal), best, mean, worst (of the newest generation; best is the best so far),
-    failures (all generations), elapsed (s), eta (s or None), history (list of history
-    rows: dicts with generation, best, mean, worst, seconds, failures, airborne, closest,
-    champion_airborne). None when the creature has no run.
-    """
-    from .scene_rig import find_armature
-    try:
-        armature = find_armature(context)
-    except FlapError:
-        armature = None
-    live = _live
-    if live is not None and (armature is None or armature.name == live.armature_name):
-        return _summary(live.armature_name, live.history, live.generations, running=True, state="running",
-                        elapsed=live.elapsed, eta=live.eta)
-    if armature is None:
-        return None
-    try:
-        record = _cached_record(armature)
-    except FlapError as error:
-        return _summary(armature.name, [], 0, running=False, state=str(error), elapsed=0.0, eta=None)
-    if record is None:
-        return None
-    history = record["history"]
-    stored = "stored" if "checkpoint.npz" in record["files"] else "champion"  # no run: a loaded champion
-    return _summary(armature.name, history, record.get("generations") or len(history), running=False,
-                    state=record.get("ended", stored), elapsed=sum(row["seconds"] for row in history), eta=None)
-
-
-def _summary(name, history, generations, *, running, state, elapsed, eta) -> dict:
-    last = history[-1] if history else {}
-    nan = float("nan")
-    return {"armature": name, "running": running, "state": state, "generation": len(history),
-            "generations": generations, "best": last.get("best", nan), "mean": last.get("mean", nan),
-            "worst": last.get("worst", nan), "failures": sum(row["failures"] for row in history),
-            "elapsed": elapsed, "eta": eta, "history": history}
 
 
 @bpy.app.handlers.persistent

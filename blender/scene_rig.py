@@ -8,7 +8,9 @@ from contextlib import contextmanager
 
 import numpy as np
 
+from ..flap_addon import rig
 from ..flap_addon.errors import MeshError, RigError
+from ..flap_addon.presets import CreatureSettings
 
 
 class ReadsCreature:
@@ -79,16 +81,14 @@ def rest_pose(context, armature, meshes):
         context.view_layer.update()
 
 
-def read_rig(context, armature):
-    from ..flap_addon.rig import Bone, Rig
-
+def read_rig(context, armature) -> rig.Rig:
     if armature is None or armature.type != "ARMATURE":
         raise RigError("No armature: select the creature's armature or set Flap ▸ Armature")
     _check_scale(armature)
     to_world = np.array(armature.matrix_world)
     heads = _transform(to_world, np.array([bone.head_local for bone in armature.data.bones]).reshape(-1, 3))
     tails = _transform(to_world, np.array([bone.tail_local for bone in armature.data.bones]).reshape(-1, 3))
-    bones = tuple(Bone(bone.name, bone.parent.name if bone.parent else None, head, tail, bone.use_deform)
+    bones = tuple(rig.Bone(bone.name, bone.parent.name if bone.parent else None, head, tail, bone.use_deform)
                   for bone, head, tail in zip(armature.data.bones, heads, tails))
     if not bones:
         raise RigError(f"Armature '{armature.name}' has no bones")
@@ -99,16 +99,14 @@ def read_rig(context, armature):
     bone_index = {bone.name: i for i, bone in enumerate(bones)}
     with rest_pose(context, armature, meshes) as depsgraph:
         skinned = tuple(_read_mesh(obj, depsgraph, bone_index) for obj in meshes)
-    return Rig(armature.name, bones, skinned, up_hint=to_world[:3, 2] / np.linalg.norm(to_world[:3, 2]))
+    return rig.Rig(armature.name, bones, skinned, up_hint=to_world[:3, 2] / np.linalg.norm(to_world[:3, 2]))
 
 
 def _transform(matrix, points):
     return points @ matrix[:3, :3].T + matrix[:3, 3]
 
 
-def _read_mesh(obj, depsgraph, bone_index):
-    from ..flap_addon.rig import SkinnedMesh
-
+def _read_mesh(obj, depsgraph, bone_index) -> rig.SkinnedMesh:
     evaluated = obj.evaluated_get(depsgraph)
     mesh = evaluated.to_mesh()
     try:
@@ -132,17 +130,14 @@ def _read_mesh(obj, depsgraph, bone_index):
                     weight.append(g.weight)
     finally:
         evaluated.to_mesh_clear()
-    return SkinnedMesh(obj.name, vertices, triangles, np.array(vertex, np.int64), np.array(bone, np.int64),
+    return rig.SkinnedMesh(obj.name, vertices, triangles, np.array(vertex, np.int64), np.array(bone, np.int64),
                        np.array(weight, float))
 
 
 def creature_from_scene(context):
     """(armature, CreatureSpec) for the scene's creature with the panel's settings and overrides."""
-    from ..flap_addon.creature.build import CreatureSettings, build_creature
-
     settings = context.scene.flap
     armature = find_armature(context)
-    rig = read_rig(context, armature)
     build = CreatureSettings(density=settings.density, shell_thickness=settings.shell_thickness,
-                          motor_force_limit=settings.motor_force_limit)
-    return armature, build_creature(rig, build, settings.overrides())
+                             motor_force_limit=settings.motor_force_limit)
+    return armature, rig.creature(read_rig(context, armature), build, settings.overrides())

@@ -1,36 +1,21 @@
-"""Flap's settings, all in one PointerProperty at `Scene.flap`.
+"""Flap's settings, all in one PointerProperty at `Scene.flap`, and `Object.flap_run`.
 
-The evolution's settings are a preset (a JSON file of `flap_addon.presets`' form:
-Flap's own in presets/, the user's in Blender's user scripts folder, presets/flap)
+The evolution's settings are a preset (`blender.presets`: Flap's own or the user's)
 with the panel's values on top: `FlapSettings.run_settings` merges them. Setting
 `preset` loads that preset's values into the panel's properties, as choosing it in
-the menu does, so a script sets `preset` first and its own values after.
+the menu does, so a script sets `preset` first and its own values after. The panel's
+defaults are the engine's (its settings classes, its role labels): written once, there.
 """
-
-from pathlib import Path
 
 import bpy
 
-ROLE_OVERRIDES = (
-    ("body", "body_bone", "Body"),
-    ("head", "head_bone", "Head"),
-    ("tail", "tail_bone", "Tail"),
-    ("wing_left", "wing_left_bone", "Left Wing"),
-    ("wing_right", "wing_right_bone", "Right Wing"),
-)
+from ..flap_addon.errors import FlapError
+from ..flap_addon.presets import CreatureSettings, EvolutionSettings, FlightSettings
+from ..flap_addon.rig import ROLE_LABELS
+from .presets import preset_settings
 
-
-def _is_armature(_settings, obj):
-    return obj.type == "ARMATURE"
-
-
-def _override(label):
-    return bpy.props.StringProperty(
-        name=label,
-        description=f"Bone whose chain (it and its children) makes the {label.lower()}; "
-        "empty to detect it from the bone names and the mesh",
-    )
-
+# (role, property, label as the panel shows it)
+ROLE_OVERRIDES = tuple((role, f"{role}_bone", label.title()) for role, label in ROLE_LABELS.items())
 
 # The panel's evolution settings: (property, preset section, setting in that section).
 PANEL_SETTINGS = (
@@ -43,54 +28,19 @@ PANEL_SETTINGS = (
     ("motor_force_limit", "creature", "motor_force_limit"),
 )
 DEFAULT_PRESET = "default"
-USER_PRESETS = "presets/flap"  # below Blender's user scripts folder
+CREATURE, FLIGHT, EVOLUTION = CreatureSettings(), FlightSettings(), EvolutionSettings()  # the engine's defaults
 
 
-def shipped_presets_dir() -> Path:
-    from .flap_addon.presets import PRESETS_DIR
-    return PRESETS_DIR
+def _is_armature(_settings, obj):
+    return obj.type == "ARMATURE"
 
 
-def user_presets_dir(create: bool = False) -> Path | None:
-    """The folder of the user's own presets (None if Blender has no user scripts folder)."""
-    path = bpy.utils.user_resource("SCRIPTS", path=USER_PRESETS, create=create)
-    return Path(path) if path else None
-
-
-def preset_file(name: str) -> Path:
-    """The file of a preset: Flap's own by name, else the user's by name, else a path to a .json."""
-    from .flap_addon.errors import SettingError
-    if name.endswith(".json"):
-        path = Path(bpy.path.abspath(name))
-        if path.is_file():
-            return path
-        raise SettingError(f"Setting 'preset': no preset file {path}")
-    folders = [shipped_presets_dir(), user_presets_dir()]
-    plain = name and not any(separator in name for separator in "/\\")  # a name, not a path
-    for folder in folders:
-        if plain and folder is not None and (folder / f"{name}.json").is_file():
-            return folder / f"{name}.json"
-    known = sorted({path.stem for folder in folders if folder is not None and folder.is_dir()
-                    for path in folder.glob("*.json")})
-    raise SettingError(f"Setting 'preset': no preset '{name}'; presets are: {', '.join(known)}")
-
-
-_loaded: dict = {}  # path -> ((mtime, size), RunSettings): panels ask on every redraw
-
-
-def preset_settings(name: str):
-    """The preset's `flap_addon.presets.RunSettings`, validated; a SettingError naming the file if bad."""
-    from .flap_addon.errors import SettingError
-    from .flap_addon.presets import settings as read_settings
-    path = preset_file(name)
-    stat = path.stat()
-    key = (stat.st_mtime_ns, stat.st_size)
-    if _loaded.get(path, (None,))[0] != key:
-        try:
-            _loaded[path] = (key, read_settings(str(path)))
-        except SettingError as error:
-            raise SettingError(f"Preset '{name}' ({path}): {error}") from error
-    return _loaded[path][1]
+def _override(label):
+    return bpy.props.StringProperty(
+        name=label,
+        description=f"Bone whose chain (it and its children) makes the {label.lower()}; "
+        "empty to detect it from the bone names and the mesh",
+    )
 
 
 def apply_preset_values(settings, name: str) -> None:
@@ -115,7 +65,6 @@ def _exact(value, preset_value):
 
 
 def _preset_chosen(settings, _context):
-    from .flap_addon.errors import FlapError
     try:
         apply_preset_values(settings, settings.preset)
     except FlapError as error:  # an update cannot raise; run_settings reports it by name
@@ -140,22 +89,17 @@ class FlapSettings(bpy.types.PropertyGroup):
         poll=_is_armature,
         description="The winged creature's rig (if empty, the active armature is used)",
     )
-    body_bone: _override("Body")
-    head_bone: _override("Head")
-    tail_bone: _override("Tail")
-    wing_left_bone: _override("Left Wing")
-    wing_right_bone: _override("Right Wing")
     density: bpy.props.FloatProperty(
-        name="Density", default=100.0, min=0.001, soft_max=2000.0, unit="NONE",
+        name="Density", default=CREATURE.density, min=0.001, soft_max=2000.0, unit="NONE",
         description="Density of every body in kg/m³ (the study: balsa, 100)",
     )
     shell_thickness: bpy.props.FloatProperty(
-        name="Sheet Thickness", default=0.01, min=1e-5, soft_max=0.1, unit="LENGTH", precision=4,
+        name="Sheet Thickness", default=CREATURE.shell_thickness, min=1e-5, soft_max=0.1, unit="LENGTH", precision=4,
         description="Thickness given to open sheets (e.g. a wing membrane of one layer of faces) to "
         "give them mass; closed surfaces are treated as solids",
     )
     motor_force_limit: bpy.props.FloatProperty(
-        name="Motor Force Limit", default=0.0, min=0.0, soft_max=5000.0,
+        name="Motor Force Limit", default=CREATURE.motor_force_limit, min=0.0, soft_max=5000.0,
         description="Largest torque in N·m a wing servo may use; 0 means unlimited (as in the study)",
     )
     target: bpy.props.PointerProperty(
@@ -170,7 +114,7 @@ class FlapSettings(bpy.types.PropertyGroup):
         "loads its values into the settings below",
     )
     population: bpy.props.IntProperty(
-        name="Population", default=40, min=2, soft_max=400,
+        name="Population", default=EVOLUTION.population, min=2, soft_max=400,
         description="Creatures flown each generation (the study: 40)",
     )
     generations: bpy.props.IntProperty(
@@ -183,16 +127,16 @@ class FlapSettings(bpy.types.PropertyGroup):
         "flight on this machine; another seed tries another way",
     )
     duration: bpy.props.FloatProperty(
-        name="Flight Duration", default=20.0, min=0.1, soft_max=120.0, unit="TIME_ABSOLUTE",
+        name="Flight Duration", default=FLIGHT.duration, min=0.1, soft_max=120.0, unit="TIME_ABSOLUTE",
         description="Longest flight of each creature in seconds (it ends sooner if the creature falls "
         "to the preset's floor)",
     )
     air_density: bpy.props.FloatProperty(
-        name="Air Density", default=1.28, min=0.0, soft_max=10.0, precision=3,
+        name="Air Density", default=FLIGHT.air_density, min=0.0, soft_max=10.0, precision=3,
         description="Density of the air in kg/m³ (the study: 1.28; 0 flies in a vacuum)",
     )
     drag_coefficient: bpy.props.FloatProperty(
-        name="Drag Coefficient", default=1.1, min=0.0, soft_max=3.0, precision=3,
+        name="Drag Coefficient", default=FLIGHT.drag_coefficient, min=0.0, soft_max=3.0, precision=3,
         description="Drag coefficient Cd of every triangle of the creature's surface (the study: 1.1)",
     )
     show_plot: bpy.props.BoolProperty(
@@ -223,6 +167,9 @@ class FlapSettings(bpy.types.PropertyGroup):
             chosen = chosen.replace(section, **changes)
         return chosen
 
+
+# One bone override per role, named as the engine names the roles.
+FlapSettings.__annotations__.update({prop: _override(label) for _role, prop, label in ROLE_OVERRIDES})
 
 CLASSES = (FlapInspectionLine, FlapSettings)
 
