@@ -28,7 +28,7 @@ import numpy as np
 from .animation.quaternions import continuous
 from .atomic import write_atomically
 from .creature.spec import CreatureSpec
-from .errors import SettingError
+from .errors import SettingError, SpecError
 from .evolution.champion import EXAMPLE, Champion
 from .evolution.history import history_csv, read_history
 from .presets import RunSettings
@@ -148,7 +148,12 @@ class RunRecord:
 
     def creature(self) -> CreatureSpec:
         """The creature the run evolved (as it was then, whatever became of the rig since)."""
-        return CreatureSpec.load(io.BytesIO(self._binary("creature.npz")))
+        data = io.BytesIO(self._binary("creature.npz"))
+        try:
+            return CreatureSpec.load(data)
+        except (SpecError, KeyError, TypeError, ValueError) as error:  # not a spec, or one without its arrays
+            raise SettingError(f"{self.where}: its creature.npz cannot be read ({type(error).__name__}): "
+                               "was the text edited?") from error
 
     def champion(self) -> Champion:
         """The best genome so far, checked (format, finite genome of the right length)."""

@@ -21,7 +21,7 @@ from ..blender.action_keys import ActionKeys, keep_in_muted_track
 from ..blender.refusals import reports_refusals
 from ..blender.run_storage import required_record
 from ..blender.scene_rig import ReadsCreature, find_armature, skinned_meshes
-from ..flap_addon.errors import RigError, SettingError
+from ..flap_addon.errors import RigError
 from ..flap_addon.run_record import continuous
 
 REST_ROTATION = np.array([[1.0, 0.0, 0.0, 0.0]])
@@ -98,7 +98,7 @@ def bake(context, preview: bool = False) -> Baked:
 def _fly(context, armature, record):
     """The champion's flight flown again and sampled at the scene's frame rate, and the
     channels to key: [(data path, group, values (frames, n) or one key (n,))]."""
-    spec = _evolved_creature(record)
+    spec = record.creature()
     missing = [bone for body in spec.bodies for bone in body.bones if bone not in armature.pose.bones]
     if missing:
         raise RigError(f"Armature '{armature.name}' has no bone {', '.join(repr(b) for b in missing)} of the "
@@ -133,14 +133,6 @@ def _key(armature, channels, frames, preview: bool):
     action.use_fake_user = not preview
     keys.assign(armature)
     return action
-
-
-def _evolved_creature(record):
-    """The creature the stored run evolved, as it was then."""
-    try:
-        return record.creature()
-    except (ValueError, TypeError, KeyError) as error:  # arrays missing from a readable creature.npz
-        raise SettingError(f"The stored run's creature cannot be read ({error}): was the text edited?") from error
 
 
 def _set_aside_previous(armature, preview: str | None) -> None:

@@ -2,6 +2,7 @@
 into one JSON record comes back as the same files, resumes and bakes, and a damaged record
 is refused by name. On real MuJoCo, tiny runs."""
 
+import base64
 import json
 
 import numpy as np
@@ -94,7 +95,14 @@ def test_damaged_parts_are_refused_when_used(run):
     record = RunRecord.loads(json.dumps(document), where="Text 'Flap Run: X'")
     with pytest.raises(SettingError, match="Text 'Flap Run: X': its creature.npz cannot be read"):
         record.creature()
+    document["files"]["creature.npz"] = _base64_lines(b"PK\x05\x06" + bytes(18))  # an empty zip: no header
+    with pytest.raises(SettingError, match="its creature.npz cannot be read"):
+        RunRecord.loads(json.dumps(document)).creature()
     with pytest.raises(SettingError, match="has 417 genes, not the 418 its settings need"):
         record.champion()
     with pytest.raises(SettingError, match="no champion yet"):
         RunRecord(0, 1, None, [], document["files"]).champion()
+
+
+def _base64_lines(data):
+    return [base64.b64encode(data).decode("ascii")]
