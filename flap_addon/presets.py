@@ -8,9 +8,10 @@ A missing key keeps its default; an unknown one is refused by name.
 
 import json
 import re
-from dataclasses import asdict, dataclass, field, fields
+from collections.abc import Mapping
+from dataclasses import Field, asdict, dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar, Protocol, TypeVar
 
 from .atomic import write_atomically
 from .creature.build import CreatureSettings
@@ -19,7 +20,19 @@ from .evolution.ga import EvolutionSettings
 from .flight.task import FlightSettings
 
 PRESETS_DIR = Path(__file__).resolve().parent.parent / "presets"
-_SECTIONS = {"creature": CreatureSettings, "flight": FlightSettings, "evolution": EvolutionSettings}
+
+
+class _Section(Protocol):
+    """A section's settings: a dataclass that checks its own values."""
+
+    __dataclass_fields__: ClassVar[dict[str, Field[Any]]]
+
+    def validate(self) -> None: ...
+
+
+_SectionSettings = TypeVar("_SectionSettings", bound=_Section)
+_SECTIONS: dict[str, type[_Section]] = {"creature": CreatureSettings, "flight": FlightSettings,
+                                        "evolution": EvolutionSettings}
 
 
 @dataclass(frozen=True)
@@ -30,24 +43,26 @@ class RunSettings:
     flight: FlightSettings = field(default_factory=FlightSettings)
     evolution: EvolutionSettings = field(default_factory=EvolutionSettings)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, dict[str, Any]]:
         return {name: asdict(getattr(self, name)) for name in _SECTIONS}
 
     @classmethod
-    def from_dict(cls, values: dict) -> "RunSettings":
+    def from_dict(cls, values: Mapping[str, Any]) -> "RunSettings":
         unknown = sorted(set(values) - set(_SECTIONS) - {"description"})
         if unknown:
             raise SettingError(f"Unknown preset section(s): {', '.join(unknown)}")
-        return cls(**{name: _section(name, kind, values.get(name, {})) for name, kind in _SECTIONS.items()})
+        # Each section's settings are of its field's type (_SECTIONS), which mypy cannot follow through **.
+        return cls(**{name: _section(name, kind, values.get(name, {}))  # type: ignore[arg-type]
+                      for name, kind in _SECTIONS.items()})
 
-    def replace(self, section: str, **changes) -> "RunSettings":
+    def replace(self, section: str, **changes: Any) -> "RunSettings":
         """A copy with some settings of one section changed (validated)."""
         merged = {**asdict(getattr(self, section)), **changes}
         return RunSettings(**{**{name: getattr(self, name) for name in _SECTIONS},
                            section: _section(section, _SECTIONS[section], merged)})
 
 
-def _section(name: str, kind, values: dict):
+def _section(name: str, kind: type[_SectionSettings], values: Mapping[str, Any]) -> _SectionSettings:
     known = {f.name for f in fields(kind)}
     unknown = sorted(set(values) - known)
     if unknown:

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..atomic import write_atomically
 from ..errors import SettingError
@@ -33,7 +34,7 @@ class Champion:
     champion passed on (into a stored run, say) keeps every key it came with; compare
     champions by it (a genome array has no single truth value, so `==` is identity)."""
 
-    genome: np.ndarray  # (genes,), finite
+    genome: NDArray[np.float64]  # (genes,), finite
     fitness: float  # over the flights its run scored each genome by (trials.flight_count)
     generation: int
     settings: RunSettings
@@ -51,7 +52,7 @@ class Champion:
         return float(self.document.get("closest", math.nan))
 
     @classmethod
-    def new(cls, genome: np.ndarray, fitness: float, generation: int, settings: RunSettings, seed: int, *,
+    def new(cls, genome: NDArray[np.float64], fitness: float, generation: int, settings: RunSettings, seed: int, *,
             creature: str, airborne: bool, closest: float, versions: dict[str, str]) -> "Champion":
         """A champion just found by a run, with champion.json's content: enough to replay it
         anywhere (floats round-trip exactly)."""
@@ -62,7 +63,7 @@ class Champion:
         return cls(np.array(document["genome"]), fitness, generation, settings, seed, document)
 
     @classmethod
-    def from_document(cls, document: Any, where: str) -> "Champion":
+    def from_document(cls, document: object, where: str) -> "Champion":
         """A champion from its JSON form, or a SettingError naming `where` and what is wrong."""
         if not isinstance(document, dict) or document.get("format") != FORMAT:
             raise SettingError(f"{where} is not a Flap champion")

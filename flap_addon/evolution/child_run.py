@@ -12,11 +12,12 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import BinaryIO
 
 import mujoco
 import numpy as np
 
-from .history import read_history
+from .history import HistoryRow, read_history
 
 ENGINE_ROOT = Path(__file__).resolve().parents[2]  # holds flap_addon/
 LOG = "worker.log"
@@ -25,15 +26,15 @@ LOG = "worker.log"
 class ChildRun:
     """One `python -m flap_addon evolve` child and the directory it writes."""
 
-    def __init__(self, directory: Path, process: subprocess.Popen, log):
+    def __init__(self, directory: Path, process: subprocess.Popen[bytes], log: BinaryIO):
         self.directory, self.process, self._log = directory, process, log
         self._seen = 0
-        self._history_stamp = None
+        self._history_stamp: tuple[int, int] | None = None
         self.cancelled = False
 
     @classmethod
-    def start(cls, directory, generations: int, *, settings_file=None, seed: int = 0, creature_file=None,
-              resume: bool = False, threads: int = 0) -> "ChildRun":
+    def start(cls, directory: Path | str, generations: int, *, settings_file: Path | str | None = None, seed: int = 0,
+              creature_file: Path | str | None = None, resume: bool = False, threads: int = 0) -> "ChildRun":
         """Start evolving into `directory` (or resume the run in it) up to `generations`."""
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
@@ -66,7 +67,7 @@ class ChildRun:
     def returncode(self) -> int | None:
         return self.process.poll()
 
-    def new_generations(self) -> list[dict]:
+    def new_generations(self) -> list[HistoryRow]:
         """History rows written since the last call (none if history.csv is unchanged)."""
         path = self.directory / "history.csv"
         try:
@@ -118,12 +119,14 @@ class ChildRun:
         return f"the evolution process failed (exit code {code})" + (f": {tail}" if tail else "")
 
 
-def _child_environment() -> dict:
+def _child_environment() -> dict[str, str]:
     """This interpreter's environment, with the engine and its packages importable.
 
     Inside Blender, numpy and mujoco live in Blender's and the extension's own
     site-packages, which a plain interpreter would not search."""
-    paths = [str(ENGINE_ROOT)] + [str(Path(module.__file__).resolve().parent.parent) for module in (mujoco, np)]
+    # A module's __file__ may be None; these two are packages on disk, so theirs is set.
+    paths = [str(ENGINE_ROOT)] + [str(Path(module.__file__).resolve().parent.parent)  # type: ignore[arg-type]
+                                  for module in (mujoco, np)]
     environment = dict(os.environ)
     environment["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(paths))
     return environment

@@ -8,9 +8,12 @@ and so never wins a tournament. All randomness comes from the GA's own
 """
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any, TypedDict
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ..errors import SettingError, require_non_negative, require_positive, require_whole
 
@@ -60,6 +63,15 @@ class EvolutionSettings:
                                f"not '{self.trial_fitness}'")
 
 
+class GAState(TypedDict):
+    """What RealCodedGA.state() gives: arrays and JSON-ready values."""
+
+    generation: int
+    population: NDArray[np.float64]
+    fitness: NDArray[np.float64]
+    rng: Mapping[str, Any]  # the bit generator's state
+
+
 class RealCodedGA:
     """ask() gives the genomes to evaluate; tell() their fitness, in the same order."""
 
@@ -72,11 +84,12 @@ class RealCodedGA:
                                            (settings.population, genes))
         self.fitness = np.full(settings.population, np.nan)  # nan: not evaluated yet
 
-    def ask(self) -> np.ndarray:
+    def ask(self) -> NDArray[np.float64]:
         """The members of the current population that need an evaluation."""
-        return self.population[self.pending()]
+        asked: NDArray[np.float64] = self.population[self.pending()]
+        return asked
 
-    def tell(self, fitness) -> tuple[np.ndarray, np.ndarray]:
+    def tell(self, fitness: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Score the asked genomes and breed the next population.
 
         Returns the generation just scored: its genomes and their fitness.
@@ -90,9 +103,10 @@ class RealCodedGA:
         self._breed()
         return scored
 
-    def pending(self) -> np.ndarray:
+    def pending(self) -> NDArray[np.bool_]:
         """Which members of the current population still need an evaluation (a mask)."""
-        return np.isnan(self.fitness)
+        unscored: NDArray[np.bool_] = np.isnan(self.fitness)
+        return unscored
 
     def _breed(self) -> None:
         settings = self.settings
@@ -108,18 +122,19 @@ class RealCodedGA:
         self.fitness = np.concatenate([kept, np.full(children, np.nan)])
         self.generation += 1
 
-    def _tournament(self, count: int) -> np.ndarray:
+    def _tournament(self, count: int) -> NDArray[np.int64]:
         """Indices of `count` winners, each the fittest of tournament_size drawn at random."""
         entrants = self.rng.integers(0, self.settings.population, (count, self.settings.tournament_size))
-        return entrants[np.arange(count), np.argmax(self.fitness[entrants], axis=1)]
+        winners: NDArray[np.int64] = entrants[np.arange(count), np.argmax(self.fitness[entrants], axis=1)]
+        return winners
 
-    def state(self) -> dict:
+    def state(self) -> GAState:
         """Everything needed to continue exactly: arrays and JSON-ready values."""
         return {"generation": self.generation, "population": self.population.copy(),
                 "fitness": self.fitness.copy(), "rng": self.rng.bit_generator.state}
 
     @classmethod
-    def from_state(cls, settings: EvolutionSettings, state: dict) -> "RealCodedGA":
+    def from_state(cls, settings: EvolutionSettings, state: Mapping[str, Any]) -> "RealCodedGA":
         ga = cls.__new__(cls)
         ga.settings = settings
         ga.rng = np.random.default_rng()
@@ -130,13 +145,17 @@ class RealCodedGA:
         return ga
 
 
-def blend_crossover(mothers: np.ndarray, fathers: np.ndarray, alpha: float, rng: np.random.Generator):
+def blend_crossover(mothers: NDArray[np.float64], fathers: NDArray[np.float64], alpha: float,
+                    rng: np.random.Generator) -> NDArray[np.float64]:
     """BLX-α: each gene uniform on the parents' interval widened by α of its length each side."""
     low, high = np.minimum(mothers, fathers), np.maximum(mothers, fathers)
     reach = alpha * (high - low)
-    return rng.uniform(low - reach, high + reach)
+    children: NDArray[np.float64] = rng.uniform(low - reach, high + reach)
+    return children
 
 
-def gaussian_mutation(genomes: np.ndarray, probability: float, scale: float, rng: np.random.Generator):
+def gaussian_mutation(genomes: NDArray[np.float64], probability: float, scale: float,
+                      rng: np.random.Generator) -> NDArray[np.float64]:
     mutated = rng.random(genomes.shape) < probability
-    return genomes + mutated * rng.normal(0.0, scale, genomes.shape)
+    mutants: NDArray[np.float64] = genomes + mutated * rng.normal(0.0, scale, genomes.shape)
+    return mutants

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+from numpy.typing import NDArray
 
 from ..atomic import write_atomically
 from ..creature.build import build_creature
@@ -35,13 +36,13 @@ _CHECKPOINTED = ("fitness", "generation", "airborne", "closest")  # the champion
 _MANIFEST = Path(__file__).resolve().parents[2] / "blender_manifest.toml"
 
 
-def versions() -> dict:
+def versions() -> dict[str, str]:
     """The versions a result depends on, recorded with it."""
     return dict(_versions())
 
 
 @functools.cache
-def _versions() -> tuple:
+def _versions() -> tuple[tuple[str, str], ...]:
     """Read once a process: every generation's save records them twice."""
     flap = "unknown"
     if _MANIFEST.is_file():
@@ -57,7 +58,7 @@ def builtin_creature(settings: RunSettings) -> CreatureSpec:
 class EvolutionRun:
     """One seed's evolution in one directory."""
 
-    def __init__(self, directory, spec: CreatureSpec, settings: RunSettings, seed: int, threads: int = 0):
+    def __init__(self, directory: Path | str, spec: CreatureSpec, settings: RunSettings, seed: int, threads: int = 0):
         self.directory = Path(directory)
         self.spec, self.settings, self.seed = spec, settings, seed
         genes = controller.genes(settings.flight)
@@ -67,7 +68,8 @@ class EvolutionRun:
         self.trials = Trials(spec, settings, seed, settings.evolution.population, threads)
 
     @classmethod
-    def start(cls, directory, spec: CreatureSpec, settings: RunSettings, seed: int, threads: int = 0):
+    def start(cls, directory: Path | str, spec: CreatureSpec, settings: RunSettings, seed: int,
+              threads: int = 0) -> "EvolutionRun":
         directory = Path(directory)
         if (directory / "checkpoint.npz").exists():
             raise SettingError(f"'{directory}' already holds a run: pass --resume to continue it, "
@@ -77,7 +79,7 @@ class EvolutionRun:
         return cls(directory, spec, settings, seed, threads)
 
     @classmethod
-    def resume(cls, directory, threads: int = 0) -> "EvolutionRun":
+    def resume(cls, directory: Path | str, threads: int = 0) -> "EvolutionRun":
         directory = Path(directory)
         path = directory / "checkpoint.npz"
         if not path.is_file():
@@ -97,6 +99,7 @@ class EvolutionRun:
         except TypeError as error:
             raise SettingError(f"'{path}' has a history this Flap cannot read ({error})") from error
         if header["champion"] is not None:
+            assert champion_genome is not None  # saved with every champion
             run.champion = run._champion(champion_genome, **header["champion"])
         return run
 
@@ -146,7 +149,7 @@ class EvolutionRun:
         history = history_csv([stats.__dict__ for stats in self.history]).encode()
         write_atomically(self.directory / "history.csv", lambda stream: stream.write(history))
 
-    def _champion(self, genome: np.ndarray, fitness: float, generation: int, airborne: bool,
+    def _champion(self, genome: NDArray[np.float64], fitness: float, generation: int, airborne: bool,
                   closest: float) -> Champion:
         return Champion.new(genome, fitness, generation, self.settings, self.seed, creature=self.spec.name,
                             airborne=airborne, closest=closest, versions=versions())

@@ -11,17 +11,18 @@ import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..creature.spec import CreatureSpec
 from ..flight.simulator import Evaluation, FlightSimulator
 from ..presets import RunSettings
 from .champion import Champion
-from .ga import FAILED
+from .ga import FAILED, EvolutionSettings
 
 _STREAM = 0x5747  # the trial starts' own stream of the seed: the GA's numbers are untouched
 
 
-def trial_starts(settings, seed: int) -> np.ndarray:
+def trial_starts(settings: EvolutionSettings, seed: int) -> NDArray[np.float64]:
     """(start_trials, 6) start perturbations of a run (EvolutionSettings): none for the
     first, each axis of the rest uniform within the jitters."""
     starts = np.zeros((settings.start_trials, 6))
@@ -36,16 +37,18 @@ class TrialsEvaluation:
     """Per genome over its trials: the aggregated fitness, failed if any trial failed,
     airborne if every trial was, and the worst trial's closest approach."""
 
-    fitness: np.ndarray
-    failed: np.ndarray
-    airborne: np.ndarray
-    closest: np.ndarray
+    fitness: NDArray[np.float64]
+    failed: NDArray[np.bool_]
+    airborne: NDArray[np.bool_]
+    closest: NDArray[np.float64]
 
     @classmethod
     def of(cls, evaluations: list[Evaluation], trials: int, rule: str) -> "TrialsEvaluation":
         """From one evaluation per drag rule, each of every genome `trials` times in a row."""
-        def per_genome(field):
-            return np.concatenate([np.asarray(getattr(e, field)).reshape(-1, trials) for e in evaluations], axis=1)
+        def per_genome(field: str) -> NDArray[np.float64] | NDArray[np.bool_]:
+            rows: NDArray[np.float64] | NDArray[np.bool_] = np.concatenate(
+                [np.asarray(getattr(e, field)).reshape(-1, trials) for e in evaluations], axis=1)
+            return rows
 
         fitness = per_genome("fitness")
         failed = per_genome("failed").any(axis=1)
@@ -65,7 +68,7 @@ class Trials:
         self.simulators = [FlightSimulator(spec, dataclasses.replace(settings.flight, drag=drag),
                                            capacity * len(self.starts), threads) for drag in self.drags]
 
-    def evaluate(self, genomes: np.ndarray) -> TrialsEvaluation:
+    def evaluate(self, genomes: NDArray[np.float64]) -> TrialsEvaluation:
         count = len(self.starts)
         flown = np.repeat(np.atleast_2d(genomes), count, axis=0)
         starts = None if count == 1 else np.tile(self.starts, (len(flown) // count, 1))
