@@ -6,7 +6,7 @@ creature produces, so that role detection and body building run without Blender.
 Beside them, what the engine makes of a rig for the Blender side: the creature
 (`creature`), the inspection's lines, the MuJoCo export, and the paper creature's
 asset for `flap.add_creature`. With `flap_addon.run_record` (the engine into the
-.blend), this is all of the engine the glue uses; see the README's architecture section.
+.blend), this is all of the engine the glue uses; see docs/architecture.md.
 """
 
 from dataclasses import dataclass, field

@@ -10,8 +10,7 @@ The Blender side keeps records and asks them for what it shows and keys: the
 champion, the creature it was evolved on, the baked flight (`RunRecord.bake`). It
 evolves through `EvolutionHere` (in this process, a record after every generation)
 or `evolve_in_child` (a child process it follows). With `flap_addon.rig` (the scene
-into the engine), this is all of the engine the glue uses; see the README's
-architecture section.
+into the engine), this is all of the engine the glue uses; see docs/architecture.md.
 """
 
 import base64
