@@ -21,9 +21,11 @@ reaches Blender.
 """
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ..creature.spec import CreatureSpec
 from ..errors import FlapError
@@ -44,9 +46,9 @@ class BakedMotion:
     """Per scene frame: the armature object's world matrix and the root bones' rotations."""
 
     fps: float
-    times: np.ndarray  # (frames,) s, k/fps
-    armature: np.ndarray  # (frames, 4, 4) the armature object's world matrix
-    bones: dict[str, np.ndarray]  # root bone -> (frames, 4) pose rotation w x y z, sign-continuous
+    times: NDArray[np.float64]  # (frames,) s, k/fps
+    armature: NDArray[np.float64]  # (frames, 4, 4) the armature object's world matrix
+    bones: dict[str, NDArray[np.float64]]  # root bone -> (frames, 4) pose rotation w x y z, sign-continuous
     rest_bones: tuple[str, ...]  # the creature's other bones: keyed at rest
     evaluation: Evaluation  # the flight flown again (fitness, airborne, steps)
 
@@ -55,8 +57,8 @@ class BakedMotion:
         return len(self.times)
 
 
-def bake_motion(spec: CreatureSpec, settings: RunSettings, genome, fps: float, armature_world,
-                bone_rest: dict, threads: int = 1) -> BakedMotion:
+def bake_motion(spec: CreatureSpec, settings: RunSettings, genome: ArrayLike, fps: float, armature_world: ArrayLike,
+                bone_rest: Mapping[str, ArrayLike], threads: int = 1) -> BakedMotion:
     """Fly `genome` once under `settings` and sample the rig's motion at `fps`.
 
     `armature_world` is the armature's world matrix at rest (as when the creature was
@@ -72,6 +74,7 @@ def bake_motion(spec: CreatureSpec, settings: RunSettings, genome, fps: float, a
     if evaluation.failed[0]:
         raise BakeError(f"The champion's flight failed in the simulation (its state or controls stopped "
                         f"being finite after {int(evaluation.steps[0])} control steps): nothing to bake")
+    assert evaluation.poses is not None  # flown with poses=True
     positions, orientations = sample_poses(evaluation.poses, 0, fps)
     armature, bones = rig_motion(spec, positions, orientations, armature_world, bone_rest)
     rest = tuple(bone for body in spec.bodies for bone in body.bones if bone not in bones)
@@ -83,7 +86,7 @@ def frame_count(duration: float, fps: float) -> int:
     return int(math.floor(duration * fps + _ON_GRID)) + 1
 
 
-def sample_poses(poses: Poses, creature: int, fps: float) -> tuple[np.ndarray, np.ndarray]:
+def sample_poses(poses: Poses, creature: int, fps: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """One creature's body poses at k/fps over the samples it flew: (frames, bodies, 3), (…, 4)."""
     flown = int(poses.samples[creature])
     position = poses.position[:flown, creature]
@@ -107,8 +110,9 @@ def sample_poses(poses: Poses, creature: int, fps: float) -> tuple[np.ndarray, n
     return sampled_position, sampled_orientation
 
 
-def rig_motion(spec: CreatureSpec, positions: np.ndarray, orientations: np.ndarray, armature_world,
-               bone_rest: dict) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def rig_motion(spec: CreatureSpec, positions: NDArray[np.float64], orientations: NDArray[np.float64],
+               armature_world: ArrayLike,
+               bone_rest: Mapping[str, ArrayLike]) -> tuple[NDArray[np.float64], dict[str, NDArray[np.float64]]]:
     """(armature world matrices (frames, 4, 4), root bone -> pose rotations (frames, 4)).
 
     `positions`, `orientations`: world poses of the spec's bodies, (frames, bodies, 3|4).
@@ -136,7 +140,8 @@ def rig_motion(spec: CreatureSpec, positions: np.ndarray, orientations: np.ndarr
     return armature, bones
 
 
-def armature_to_creature(spec: CreatureSpec, armature_world, bone_rest: dict) -> np.ndarray:
+def armature_to_creature(spec: CreatureSpec, armature_world: ArrayLike,
+                         bone_rest: Mapping[str, ArrayLike]) -> NDArray[np.float64]:
     """A, the map from armature space to the creature frame (4x4, may scale uniformly).
 
     creature_to_world⁻¹ · armature_world while the armature stands where it stood when
@@ -158,10 +163,10 @@ def armature_to_creature(spec: CreatureSpec, armature_world, bone_rest: dict) ->
     joints = np.array([spec.body_origin(spec.body(body)) for body in roots])
     size = max(float(np.ptp(joints, axis=0).max()), 1e-9)
 
-    def misfit(a: np.ndarray) -> float:
+    def misfit(a: NDArray[np.float64]) -> float:
         return float(np.abs(heads @ a[:3, :3].T + a[:3, 3] - joints).max())
 
-    candidate = np.linalg.inv(np.asarray(spec.creature_to_world, float)) @ armature_world
+    candidate: NDArray[np.float64] = np.linalg.inv(np.asarray(spec.creature_to_world, float)) @ armature_world
     if misfit(candidate) <= 1e-6 * size:
         return candidate
     fitted = _similarity(heads, joints)
@@ -173,7 +178,7 @@ def armature_to_creature(spec: CreatureSpec, armature_world, bone_rest: dict) ->
     return fitted
 
 
-def _similarity(source: np.ndarray, target: np.ndarray) -> np.ndarray | None:
+def _similarity(source: NDArray[np.float64], target: NDArray[np.float64]) -> NDArray[np.float64] | None:
     """The rotation, uniform scale and translation taking source points nearest to target
     points (Umeyama), as 4x4; None if the source points lie on a line."""
     source_mean, target_mean = source.mean(axis=0), target.mean(axis=0)
@@ -190,7 +195,7 @@ def _similarity(source: np.ndarray, target: np.ndarray) -> np.ndarray | None:
     return result
 
 
-def _require_finite(what: str, *arrays) -> None:
+def _require_finite(what: str, *arrays: ArrayLike) -> None:
     for array in arrays:
         if not np.isfinite(array).all():
             raise BakeError(f"{what} is not finite: nothing was keyed")

@@ -27,10 +27,15 @@ start's transient left out):
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..flight.controller import WINGBEAT_NAMES
+
+if TYPE_CHECKING:  # the simulation (mujoco) is imported only by what flies
+    from ..flight.simulator import Evaluation
 
 SETTLE = 1.0  # s left out at the start
 AZIMUTH = 1  # the target azimuth's column among the network inputs (controller.INPUT_NAMES)
@@ -58,7 +63,7 @@ class Modulation:
                 f"{self.azimuth_correlation:.2f} (per beat, {self.beats} beats: {self.beat_azimuth_correlation:.2f})")
 
 
-def measure(evaluation, control_step: float, creature: int = 0, settle: float = SETTLE) -> Modulation:
+def measure(evaluation: "Evaluation", control_step: float, creature: int = 0, settle: float = SETTLE) -> Modulation:
     """The modulation of creature `creature` of a traced evaluation."""
     trace = evaluation.trace
     if trace is None:
@@ -85,13 +90,13 @@ def measure(evaluation, control_step: float, creature: int = 0, settle: float = 
                       _std(means[:, -2]), _correlation(means[:, -2], means[:, -1]))
 
 
-def _mean(name: str, values: np.ndarray) -> float:
+def _mean(name: str, values: NDArray[np.float64]) -> float:
     if name in PHASES:
         return math.atan2(float(np.sin(values).mean()), float(np.cos(values).mean()))
     return float(values.mean())
 
 
-def _spread(name: str, values: np.ndarray) -> float:
+def _spread(name: str, values: NDArray[np.float64]) -> float:
     """The standard deviation of a wingbeat parameter, circular for a phase."""
     if name not in PHASES or not len(values) or values.min() == values.max():
         return _std(values)
@@ -99,14 +104,14 @@ def _spread(name: str, values: np.ndarray) -> float:
     return math.sqrt(-2 * math.log(min(length, 1.0))) if length > 0 else math.inf
 
 
-def _std(values: np.ndarray) -> float:
+def _std(values: NDArray[np.float64]) -> float:
     """The standard deviation; exactly 0 for a constant (np.std's mean would leave rounding noise)."""
     if not len(values):
         return math.nan
     return 0.0 if values.min() == values.max() else float(np.std(values))
 
 
-def _correlation(a: np.ndarray, b: np.ndarray) -> float:
+def _correlation(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
     """Pearson's r, NaN when there are fewer than two values or either does not vary."""
     if len(a) < 2 or a.min() == a.max() or b.min() == b.max():
         return math.nan

@@ -23,8 +23,8 @@ def load_champion(directory: Path | str) -> tuple[Champion, CreatureSpec]:
     return Champion.of_run(directory), CreatureSpec.load(Path(directory) / "creature.npz")
 
 
-def replay(directory, drag: str | None = None, drag_coefficient: float | None = None,
-           threads: int = 1) -> tuple[dict, Evaluation]:
+def replay(directory: Path | str, drag: str | None = None, drag_coefficient: float | None = None,
+           threads: int = 1) -> tuple[Champion, Evaluation]:
     """Fly the champion alone under its own settings, or with the drag rule or Cd changed."""
     champion, spec = load_champion(directory)
     settings = champion.settings
@@ -36,8 +36,9 @@ def replay(directory, drag: str | None = None, drag_coefficient: float | None = 
     return champion, simulator.evaluate(champion.genome, trace=True)
 
 
-def write_trace(evaluation: Evaluation, path) -> Path:
+def write_trace(evaluation: Evaluation, path: Path | str) -> Path:
     """The trace of the first creature as CSV, with a header row."""
+    assert evaluation.trace is not None  # flown with trace=True, as replay does
     trace = {name: values[:, 0] for name, values in evaluation.trace.items()}
     roll, pitch, yaw = roll_pitch_yaw(trace["orientation"])
     columns = [trace["time"], *trace["head"].T, *trace["com"].T, *trace["orientation"].T, roll, pitch, yaw,

@@ -27,12 +27,13 @@ From history.csv come the generations (and wall seconds) to the first best fitne
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ..animation.quaternions import roll_pitch_yaw
 from ..creature.spec import CreatureSpec
@@ -77,19 +78,20 @@ class RecordedFlight:
     radians, TARGET_NAMES order) and per physics substep (`body_time` from 0, the torso's
     `body_orientation`, w x y z, its `roll`, unwrapped, and `pitch`, degrees)."""
 
-    time: np.ndarray
-    head: np.ndarray
-    target_angles: np.ndarray
-    angles: np.ndarray
-    body_time: np.ndarray
-    body_orientation: np.ndarray
-    roll: np.ndarray
-    pitch: np.ndarray
+    time: NDArray[np.float64]
+    head: NDArray[np.float64]
+    target_angles: NDArray[np.float64]
+    angles: NDArray[np.float64]
+    body_time: NDArray[np.float64]
+    body_orientation: NDArray[np.float64]
+    roll: NDArray[np.float64]
+    pitch: NDArray[np.float64]
 
     @classmethod
     def of(cls, evaluation: Evaluation, index: int) -> "RecordedFlight":
         """Creature `index` of an evaluation flown with trace and poses (a batch's series go on
         for its longest flight, the others repeating their last values: those are cut)."""
+        assert evaluation.trace is not None and evaluation.poses is not None  # flown with trace and poses
         steps = max(int(evaluation.steps[index]), 1)
         trace = {name: values[:steps, index] for name, values in evaluation.trace.items()}
         poses = evaluation.poses
@@ -154,20 +156,21 @@ class Robustness:
         perturbed = self.flight("perturbed", drag)
         return sum(f.airborne and f.reached for f in perturbed), len(perturbed)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """Plain JSON values: non-finite numbers (a failed flight, no wingbeat) become None."""
         values = asdict(self)
         del values["recorded_flight"]
         for flight, record in zip(self.flights, values["flights"]):
             record["reached"] = flight.reached
         values["robust"] = {drag: list(self.robust_count(drag)) for drag in DRAG_RULES}
-        return _finite(values)
+        finite: dict[str, Any] = _finite(values)
+        return finite
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=1, allow_nan=False)
 
 
-def assess(directory, starts: int = 10, seed: int = 0, threads: int = 1,
+def assess(directory: Path | str, starts: int = 10, seed: int = 0, threads: int = 1,
            position_jitter: float = POSITION_JITTER, velocity_jitter: float = VELOCITY_JITTER) -> Robustness:
     """The champion of the run in `directory`, with its history's milestones."""
     directory = Path(directory)
@@ -177,7 +180,7 @@ def assess(directory, starts: int = 10, seed: int = 0, threads: int = 1,
                            name=str(directory))
 
 
-def assess_champion(champion: Champion, spec: CreatureSpec, history: Sequence[dict[str, Any]] = (),
+def assess_champion(champion: Champion, spec: CreatureSpec, history: Sequence[Mapping[str, float]] = (),
                     starts: int = 10, seed: int = 0, threads: int = 1,
                     position_jitter: float = POSITION_JITTER, velocity_jitter: float = VELOCITY_JITTER,
                     name: str = "") -> Robustness:
@@ -212,21 +215,22 @@ def assess_champion(champion: Champion, spec: CreatureSpec, history: Sequence[di
 
 
 def perturbed_starts(count: int, seed: int, position_jitter: float = POSITION_JITTER,
-                     velocity_jitter: float = VELOCITY_JITTER) -> np.ndarray:
+                     velocity_jitter: float = VELOCITY_JITTER) -> NDArray[np.float64]:
     """(count, 6) starts: position offset and velocity, each axis uniform in ±its jitter."""
     rng = np.random.default_rng([seed, _STREAM])
     jitter = np.repeat([position_jitter, velocity_jitter], 3)
-    return rng.uniform(-1.0, 1.0, (count, 6)) * jitter
+    starts: NDArray[np.float64] = rng.uniform(-1.0, 1.0, (count, 6)) * jitter
+    return starts
 
 
-def roll_pitch(quaternions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def roll_pitch(quaternions: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Roll (unwrapped: continuous through ±180, so samples must be under half a turn apart)
     and pitch, degrees, of a series of torso orientations (w x y z)."""
     roll, pitch, _ = roll_pitch_yaw(np.asarray(quaternions))
     return np.degrees(np.unwrap(np.radians(roll))), pitch
 
 
-def wingbeat_frequency(time: np.ndarray, angle: np.ndarray) -> float:
+def wingbeat_frequency(time: NDArray[np.float64], angle: NDArray[np.float64]) -> float:
     """Cycles per second of a flapping angle: upward crossings of its mean, counted with a
     hysteresis of a quarter of its standard deviation (servo ripple is not a wingbeat),
     interpolated between samples; (crossings - 1) / (last - first). nan under two crossings."""
@@ -243,10 +247,11 @@ def wingbeat_frequency(time: np.ndarray, angle: np.ndarray) -> float:
             armed = False
     if len(crossings) < 2:
         return math.nan
-    return (len(crossings) - 1) / (crossings[-1] - crossings[0])
+    frequency: float = (len(crossings) - 1) / (crossings[-1] - crossings[0])
+    return frequency
 
 
-def measure(flight: RecordedFlight, control_step: float, target) -> FlightMeasures:
+def measure(flight: RecordedFlight, control_step: float, target: ArrayLike) -> FlightMeasures:
     """Wingbeat, roll and pitch ranges, time upside down and above the floor, arrival at
     `target` and turns of one flight."""
     roll, pitch = flight.roll, flight.pitch
@@ -261,7 +266,7 @@ def measure(flight: RecordedFlight, control_step: float, target) -> FlightMeasur
                           path_turns(flight.time, flight.head))
 
 
-def path_turns(time: np.ndarray, head: np.ndarray, chord: float = TURN_CHORD) -> float:
+def path_turns(time: NDArray[np.float64], head: NDArray[np.float64], chord: float = TURN_CHORD) -> float:
     """Whole turns of a path seen from above, positive to the left (anticlockwise): the
     unwrapped change of the heading of its successive `chord`-second chords, over 360°.
     Chords of a creature hovering in place point anywhere: read it as rough. 0 under two chords."""
@@ -275,7 +280,7 @@ def path_turns(time: np.ndarray, head: np.ndarray, chord: float = TURN_CHORD) ->
     return float((heading[-1] - heading[0]) / (2 * math.pi))
 
 
-def milestones(history: list[dict], fitness: float = FITNESS_MILESTONE,
+def milestones(history: Sequence[Mapping[str, float]], fitness: float = FITNESS_MILESTONE,
                reach: float = REACH) -> tuple[Milestone | None, Milestone | None]:
     """The first generation whose best-so-far fitness is at least `fitness`, and the first
     whose `closest` (the nearest approach of any creature flown that generation) is under
@@ -290,7 +295,8 @@ def milestones(history: list[dict], fitness: float = FITNESS_MILESTONE,
             first_milestone(history, lambda row: row["closest"] < reach and row.get("champion_airborne", 0) == 1))
 
 
-def first_milestone(history: list[dict], condition) -> Milestone | None:
+def first_milestone(history: Sequence[Mapping[str, float]],
+                    condition: Callable[[Mapping[str, float]], bool]) -> Milestone | None:
     """The first row of a history that meets `condition`, with the wall time up to it."""
     seconds = np.cumsum([row["seconds"] for row in history])
     index = next((i for i, row in enumerate(history) if condition(row)), None)
@@ -337,7 +343,7 @@ def format_milestone(milestone: Milestone | None) -> str:
     return f"generation {milestone.generation} ({milestone.seconds / 60:.1f} min)"
 
 
-def _finite(value):
+def _finite(value: object) -> Any:
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     if isinstance(value, dict):
