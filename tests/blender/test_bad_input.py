@@ -1,9 +1,12 @@
 """Bad input gets a clear message naming what is at fault and changes nothing."""
 
-import time
+import importlib
+from pathlib import Path
 
 import bpy
 import pytest
+
+from tests.line_count import LineCount
 
 
 def counts():
@@ -106,15 +109,23 @@ def test_negative_mesh_scale_keeps_solids_solid():
     assert "Dropped: nothing" in [line.text for line in bpy.context.scene.flap.inspection]
 
 
-def test_a_dense_mesh_is_handled_with_a_warning():
-    """About 500k triangles (simple subdivision, level 5): inspected in seconds, with a drag-cost warning."""
+def test_a_dense_mesh_is_handled_with_a_warning(extension_module):
+    """About 500k triangles (simple subdivision, level 5), inspected with a drag-cost warning. The
+    engine runs the Python lines of 7.8k triangles (level 2) on them: no loop per triangle (counted,
+    not timed; `make bench` times it). The glue reads the weights vertex by vertex: bpy has no bulk read."""
     _armature, mesh = creature()
     dense = mesh.modifiers.new("Dense", "SUBSURF")
-    dense.subdivision_type, dense.levels = "SIMPLE", 5
+    dense.subdivision_type, dense.levels = "SIMPLE", 2
     mesh.modifiers.move(1, 0)  # before the Armature modifier, as an artist's stack would be
-    start = time.perf_counter()
-    assert inspected_mass() == pytest.approx(2.07, abs=1e-3)
-    assert time.perf_counter() - start < 30
+    engine = Path(importlib.import_module(f"{extension_module}.flap_addon").__file__).parent
+    inspected_mass()  # what inspecting imports, imported before the lines are counted
+    engine_lines = {}
+    for levels in (2, 5):
+        dense.levels = levels
+        with LineCount(under=engine) as count:
+            assert inspected_mass() == pytest.approx(2.07, abs=1e-3)
+        engine_lines[levels] = count.lines
+    assert engine_lines[5] < 2 * engine_lines[2], engine_lines  # a loop per triangle: 64 times
     lines = [line.text for line in bpy.context.scene.flap.inspection]
     assert "Warning: 499712 drag triangles: drag will be slow; decimate the mesh or lower the drag resolution" in lines
 

@@ -5,8 +5,6 @@ solids, spheres, plates), so the expected values never come from the code
 under test.
 """
 
-import time
-
 import numpy as np
 import pytest
 
@@ -17,6 +15,7 @@ from flap_addon.creature.mass_properties import (
     shell_properties,
     solid_properties,
 )
+from tests.line_count import LineCount
 
 DENSITY = 100.0  # kg/m³, the paper's balsa
 
@@ -648,27 +647,26 @@ def test_degenerate_triangles_in_a_shell_weigh_nothing():
     assert_close(props.inertia, reference.inertia, rel=1e-12)
 
 
-# --- speed --------------------------------------------------------------------------------
+# --- cost ---------------------------------------------------------------------------------
 
 
-def best_of(repeats, function, *args):
-    best = np.inf
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function(*args)
-        best = min(best, time.perf_counter() - start)
-    return best
-
-
-def test_200k_triangles_run_fast():
-    """A guard against per-triangle Python loops (those take many seconds); the bound is generous."""
-    vertices, triangles = uv_sphere(0.5, segments=500, rings=201)
-    assert len(triangles) == 200_000
-    piece = triangles[triangle_centroids(vertices, triangles)[:, 2] > 0.1]
-    bound_seconds = 1.0
-    assert best_of(3, closed_triangles, triangles) < bound_seconds
-    assert best_of(3, solid_properties, vertices, triangles, DENSITY) < bound_seconds
-    assert best_of(3, solid_properties, vertices, piece, DENSITY) < bound_seconds
-    assert best_of(3, shell_properties, vertices, triangles, DENSITY, 0.002) < bound_seconds
-    assert closed_triangles(triangles).all()
-    assert not closed_triangles(piece).any()
+def test_200k_triangles_run_the_python_of_2k():
+    """A guard against Python loops per triangle, vertex or edge: 100 times the triangles run
+    about the same Python lines (counted, not timed: `make bench` times 200k triangles)."""
+    lines = {}
+    for size, (vertices, triangles) in (("2k", uv_sphere(0.5, segments=50, rings=21)),
+                                        ("200k", uv_sphere(0.5, segments=500, rings=201))):
+        piece = triangles[triangle_centroids(vertices, triangles)[:, 2] > 0.1]
+        calls = {"closed_triangles": (closed_triangles, triangles),
+                 "solid_properties": (solid_properties, vertices, triangles, DENSITY),
+                 "solid_properties of a piece": (solid_properties, vertices, piece, DENSITY),
+                 "shell_properties": (shell_properties, vertices, triangles, DENSITY, 0.002)}
+        for name, (function, *arguments) in calls.items():
+            with LineCount() as count:
+                function(*arguments)
+            lines.setdefault(name, {})[size] = count.lines
+        assert len(triangles) == {"2k": 2_000, "200k": 200_000}[size]
+        assert closed_triangles(triangles).all() and not closed_triangles(piece).any()
+    for name, counts in lines.items():
+        # A loop per triangle would run 100 times the lines; the union-find's rounds grow a little.
+        assert counts["200k"] < 2 * counts["2k"], (name, counts)
