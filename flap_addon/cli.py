@@ -52,7 +52,8 @@ def main(argv=None) -> int:
     robust.add_argument("--threads", type=int, default=1, help="simulation threads (default 1); "
                         "results do not depend on it")
 
-    bench = commands.add_parser("bench", help="time a generation against bare MuJoCo stepping")
+    bench = commands.add_parser("bench", help="time a generation against bare MuJoCo stepping, then "
+                                "what an animator waits for (Inspect on dense meshes, Cancel)")
     bench.add_argument("--quick", action="store_true", help="fewer repeats and sizes (a smoke run)")
 
     args = parser.parse_args(argv)
@@ -64,7 +65,9 @@ def main(argv=None) -> int:
         if args.command == "robustness":
             return _robustness(args)
         from .study.bench import run_bench
+        from .study.bench_interactive import run_interactive_bench
         run_bench(quick=args.quick)
+        run_interactive_bench(quick=args.quick)
         return 0
     except FlapError as error:
         print(f"flap: {error}", file=sys.stderr)
