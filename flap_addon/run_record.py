@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .animation.quaternions import continuous
 from .atomic import write_atomically
@@ -137,7 +138,8 @@ class RunRecord:
         directory.mkdir(parents=True, exist_ok=True)
         for name in BINARY_FILES:
             data = self._binary(name)
-            write_atomically(directory / name, lambda stream, data=data: stream.write(data))
+            # (mypy cannot infer a lambda's type from a default argument, which keeps this loop's data)
+            write_atomically(directory / name, lambda stream, data=data: stream.write(data))  # type: ignore[misc]
         if self.champion_document is not None:
             text = json.dumps(self.champion_document, indent=1).encode()
             write_atomically(directory / "champion.json", lambda stream: stream.write(text))
@@ -160,7 +162,7 @@ class RunRecord:
             raise SettingError("The stored run has no champion yet: evolve at least one generation")
         return Champion.from_document(self.champion_document, self.where)
 
-    def bake(self, fps: float, armature_world: np.ndarray, bone_rest: dict[str, np.ndarray],
+    def bake(self, fps: float, armature_world: NDArray[np.float64], bone_rest: dict[str, NDArray[np.float64]],
              threads: int = 1) -> "BakedMotion":
         """The champion flown again on the creature as evolved and sampled at `fps`: the rig's
         motion (see animation.bake), everything finite."""
