@@ -29,40 +29,54 @@ def test_source_imports_no_blender_module(path):
     assert imported & BLENDER_MODULES == set()
 
 
-IMPORT_ALL = f"""
-import importlib, pkgutil, sys
-import flap_addon
-for module in pkgutil.walk_packages(flap_addon.__path__, "flap_addon."):
-    if not module.name.endswith(".__main__"):  # running it would start the command line
-        importlib.import_module(module.name)
-loaded = {sorted(BLENDER_MODULES)!r} & sys.modules.keys()
-assert not loaded, f"the engine imported {{sorted(loaded)}}"
-"""
-
-
-def test_importing_every_engine_module_loads_no_bpy():
-    result = subprocess.run(
-        [sys.executable, "-c", IMPORT_ALL], cwd=ROOT, capture_output=True, text=True
-    )
-    assert result.returncode == 0, result.stderr
-
-
-ENGINE_TESTS_WITHOUT_BLENDER = f"""
+# Installed first in a fresh interpreter: an import of a Blender module fails there.
+WITHOUT_BLENDER = f"""
 import sys
 class NoBlender:
     def find_spec(self, name, path=None, target=None):
         if name.partition(".")[0] in {sorted(BLENDER_MODULES)!r}:
-            raise ImportError(f"{{name}} is blocked: engine tests run without Blender")
+            raise ImportError(f"{{name}} is blocked: the engine runs without Blender")
 sys.meta_path.insert(0, NoBlender())
+"""
+
+IMPORT_ALL = WITHOUT_BLENDER + """
+import importlib, importlib.util, pkgutil, sys
+from pathlib import Path
+import flap_addon
+for module in pkgutil.walk_packages(flap_addon.__path__, "flap_addon."):
+    if not module.name.endswith(".__main__"):  # running it would start the command line
+        importlib.import_module(module.name)
+for path in sorted(Path("tests/engine").glob("test_*.py")):
+    spec = importlib.util.spec_from_file_location(f"engine_tests.{path.stem}", path)
+    spec.loader.exec_module(importlib.util.module_from_spec(spec))
+"""
+
+# One test per engine package, run where Blender cannot be imported (pytest also imports
+# the repository root's __init__.py, the extension's).
+REPRESENTATIVE_TESTS = [
+    "tests/engine/test_build.py::test_totals_and_span",  # creature
+    "tests/engine/test_flight_physics.py::test_centre_of_mass_falls_at_g_when_the_wings_hold_still",  # flight
+    "tests/engine/test_evolution.py::test_failures_are_counted_and_the_run_goes_on",  # evolution
+    "tests/engine/test_robustness.py::test_the_other_drag_rule_is_flown_too",  # study
+    "tests/engine/test_bake_motion.py::test_the_rig_motion_puts_every_body_where_the_simulation_had_it",  # animation
+]
+RUN_REPRESENTATIVES = WITHOUT_BLENDER + f"""
 import pytest
-sys.exit(pytest.main(["tests/engine", "-q", "-p", "no:cacheprovider",
-                      "--deselect", "tests/engine/test_engine_is_bpy_free.py::test_engine_tests_pass_without_blender"]))
+sys.exit(pytest.main([*{REPRESENTATIVE_TESTS!r}, "-q", "-p", "no:cacheprovider"]))
 """
 
 
-def test_engine_tests_pass_without_blender():
-    """The engine suite where bpy cannot be imported (pytest also imports the root __init__.py)."""
-    result = subprocess.run(
-        [sys.executable, "-c", ENGINE_TESTS_WITHOUT_BLENDER], cwd=ROOT, capture_output=True, text=True
-    )
+def _without_blender(script):
+    return subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True)
+
+
+def test_every_engine_module_and_engine_test_module_imports_without_blender():
+    result = _without_blender(IMPORT_ALL)
+    assert result.returncode == 0, result.stderr[-3000:]
+
+
+def test_a_test_of_each_engine_package_passes_without_blender():
+    """A cheaper proof than the whole engine suite run twice: the imports above, and these."""
+    result = _without_blender(RUN_REPRESENTATIVES)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    assert " skipped" not in result.stdout, result.stdout[-3000:]
