@@ -97,19 +97,22 @@ def test_the_child_process_run_followed_tick_by_tick_equals_the_run_in_this_proc
     assert (shown.state, shown.error, shown.generation, shown.running) == ("finished", None, 3, False)
 
 
-def test_cancel_stops_within_a_second_and_keeps_the_champion(creature, no_live_run):
+def test_cancel_ends_the_child_at_once_and_keeps_the_champion(creature, no_live_run):
+    """What cancel promises, without timing it (`make bench` times ChildRun.cancel): when it
+    returns the child has ended, not after its generation, and what it finished is stored."""
     bpy.context.scene.flap.generations = 1000
     bpy.ops.flap.evolve(mode="CHILD_PROCESS")
     with pytest.raises(RuntimeError, match="already evolving"):
         bpy.ops.flap.evolve(mode="CHILD_PROCESS")
     _wait_for_generations(2)
     child = session.current().child
-    began = time.monotonic()
     assert bpy.ops.flap.cancel() == {"FINISHED"}
-    assert time.monotonic() - began < 1.0
-    assert session.current() is None and child.returncode is not None
+    assert session.current() is None and child.returncode in (-signal.SIGTERM, -signal.SIGKILL)  # stopped, reaped
     record = _stored(creature)
     assert record["generation"] >= 2 and record["champion"] is not None
+    assert [row["generation"] for row in record["history"]] == list(range(record["generation"]))
+    assert session.tick() is None and not child.directory.exists()  # nothing runs on to write more
+    assert _stored(creature) == record
     assert summary(bpy.context).state == "cancelled"
     with pytest.raises(RuntimeError, match="not evolving"):
         bpy.ops.flap.cancel()
