@@ -14,10 +14,13 @@ import os
 import statistics
 import time
 from collections import defaultdict
+from collections.abc import Callable, Sequence
+from typing import ParamSpec, TypeVar
 
 import mujoco
 import mujoco.batch
 import numpy as np
+from numpy.typing import NDArray
 
 from .. import presets
 from ..creature.build import build_creature
@@ -34,6 +37,10 @@ POPULATION = 40
 TARGETS = {"held": 2.0, "substep": 3.0}  # generation ÷ bare physics
 MERGE_ANGLE = 5.0  # degrees, the merged variant of the triangle scaling
 SEED = 0
+# One step() call of a generation: the rows stepped, their ctrl and xfrc_applied, nstep.
+_StepCall = tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64], int]
+_Parameters = ParamSpec("_Parameters")
+_Result = TypeVar("_Result")
 
 
 def subdivide(spec: CreatureSpec, segments: int) -> CreatureSpec:
@@ -85,7 +92,8 @@ def subdivide_body(body: BodySpec, segments: int) -> BodySpec:
     return dataclasses.replace(body, vertices=vertices, faces=new_faces, surface=surface)
 
 
-def wrench_errors(bodies, surfaces, twists: np.ndarray, chunk: int = 64) -> tuple[float, float]:
+def wrench_errors(bodies: tuple[BodySpec, ...], surfaces: Sequence[DragSurface], twists: NDArray[np.float64],
+                  chunk: int = 64) -> tuple[float, float]:
     """Worst body's RMS force and torque error of `surfaces` against exact per-triangle drag,
     relative to the exact RMS, over (n, bodies, 6) body twists (in chunks: dense meshes are big)."""
     exact = NumpyDrag(DragSurfaces.from_bodies(bodies, 1.0, 1.0), chunk)
@@ -117,15 +125,17 @@ def run_bench(quick: bool = False) -> None:
     print(f"threads: 0 = all CPUs ({simulators['held'].air.batch.nthread} threads; os.cpu_count() "
           f"{os.cpu_count()}) for bare and full alike; medians of {repeats} interleaved rounds; "
           f"load average {os.getloadavg()[0]:.1f} at the start\n")
-    cases = {"one step() call": _bare_case(model, substeps, substeps),
-             "per control step": _bare_case(model, substeps, flight.substeps),
-             "per substep": _bare_case(model, substeps, 1)}
-    failures, identical, twists = {}, {}, {}
+    cases: dict[str, Callable[[], object]] = {"one step() call": _bare_case(model, substeps, substeps),
+                                              "per control step": _bare_case(model, substeps, flight.substeps),
+                                              "per substep": _bare_case(model, substeps, 1)}
+    failures: dict[str, int] = {}
+    identical: dict[str, bool] = {}
+    twists: dict[str, NDArray[np.float64]] = {}
     for drag, simulator in simulators.items():
         calls, twists[drag], failures[drag] = _record(simulator, genomes)  # also a warm-up
         cases[drag] = functools.partial(simulator.evaluate, genomes, early_stop=False)
         cases[f"{drag} replayed"], identical[drag] = _replay_case(simulator, calls)
-    times = {name: [] for name in cases}
+    times: dict[str, list[float]] = {name: [] for name in cases}
     for _ in range(repeats):
         for name, case in cases.items():
             times[name].append(_timed(case))
@@ -160,18 +170,19 @@ def _verdict(ratio: float, drag: str) -> str:
     return f"target ≤ {TARGETS[drag]:.1f}: {'ok' if ratio <= TARGETS[drag] else 'over'}"
 
 
-def _genomes(settings, count: int) -> np.ndarray:
+def _genomes(settings: presets.RunSettings, count: int) -> NDArray[np.float64]:
     genes = controller.genes(settings.flight)
     spread = settings.evolution.initial_range
     return np.random.default_rng(SEED).uniform(-spread, spread, (count, genes))
 
 
-def _bare_case(model, substeps: int, chunk: int, population: int = POPULATION):
+def _bare_case(model: mujoco.MjModel, substeps: int, chunk: int,
+               population: int = POPULATION) -> Callable[[], None]:
     """Bare stepping of `population` simulations from the start, `chunk` substeps a call."""
     batch = mujoco.batch.Batch(model, population, 0, persistent=True)
     ctrl = batch.bind("ctrl")
 
-    def fly():
+    def fly() -> None:
         batch.reset(stage=VELOCITY_STAGE)
         ctrl[:] = 0.1
         for _ in range(substeps // chunk):
@@ -179,14 +190,17 @@ def _bare_case(model, substeps: int, chunk: int, population: int = POPULATION):
     return fly
 
 
-def _record(simulator: FlightSimulator, genomes: np.ndarray, every: int = 100):
+def _record(simulator: FlightSimulator, genomes: NDArray[np.float64],
+            every: int = 100) -> tuple[list[_StepCall], NDArray[np.float64], int]:
     """One generation's step() calls with the ctrl and xfrc_applied each started from, body
     twists met in flight by creatures that did not fail (every `every`-th call, for the panel
     errors: a state blowing up would swamp them) and how many failed."""
-    air, calls, samples = simulator.air, [], []
+    air = simulator.air
+    calls: list[_StepCall] = []
+    samples: list[tuple[NDArray[np.intp], NDArray[np.float64]]] = []
     step = air.batch.step
 
-    def recording(ids, nstep, stage):
+    def recording(ids: NDArray[np.intp], nstep: int, stage: int) -> None:
         if len(calls) % every == every - 1:
             samples.append((ids.copy(), air.sensors[ids].reshape(len(ids), len(air.bodies), 6).copy()))
         calls.append((ids.copy(), air.ctrl[ids].copy(), air.xfrc[ids].copy(), nstep))
@@ -201,13 +215,14 @@ def _record(simulator: FlightSimulator, genomes: np.ndarray, every: int = 100):
     return calls, twists, int(failed.sum())
 
 
-def _replay_case(simulator: FlightSimulator, calls):
+def _replay_case(simulator: FlightSimulator,
+                 calls: list[_StepCall]) -> tuple[Callable[[], None], bool]:
     """The recorded flights on a bare batch of the same model, and whether they end where
     the simulator's did (they should, bit for bit: same model, same inputs)."""
     batch = mujoco.batch.Batch(simulator.air.model, simulator.capacity, 0, persistent=True)
     ctrl, xfrc, qpos = batch.bind("ctrl"), batch.bind("xfrc_applied"), batch.bind("qpos")
 
-    def fly():
+    def fly() -> None:
         batch.reset(stage=VELOCITY_STAGE)
         xfrc[:] = 0.0
         for ids, controls, forces, nstep in calls:
@@ -221,11 +236,11 @@ def _replay_case(simulator: FlightSimulator, calls):
 class _Timers:
     """Seconds spent in wrapped callables, by name."""
 
-    def __init__(self):
-        self.seconds = defaultdict(float)
+    def __init__(self) -> None:
+        self.seconds: defaultdict[str, float] = defaultdict(float)
 
-    def wrap(self, name, function):
-        def timed(*args, **kwargs):
+    def wrap(self, name: str, function: Callable[_Parameters, _Result]) -> Callable[_Parameters, _Result]:
+        def timed(*args: _Parameters.args, **kwargs: _Parameters.kwargs) -> _Result:
             start = time.perf_counter()
             try:
                 return function(*args, **kwargs)
@@ -234,7 +249,8 @@ class _Timers:
         return timed
 
 
-def _profile(simulators: dict, genomes: np.ndarray, physics: float, bare_calls: dict, replays: dict) -> None:
+def _profile(simulators: dict[str, FlightSimulator], genomes: NDArray[np.float64], physics: float,
+             bare_calls: dict[str, float], replays: dict[str, float]) -> None:
     """Where a generation's time goes beyond bare physics, held and per-substep drag side by side.
 
     bare_calls: bare stepping in the calls each drag rule makes (nstep=4 or 1); replays: its
@@ -255,8 +271,8 @@ def _profile(simulators: dict, genomes: np.ndarray, physics: float, bare_calls: 
     print(f"  {'total ÷ bare physics':<72}" + "".join(f"{totals[d] / physics:>16.2f}" for d in columns))
 
 
-def _profile_rows(simulator: FlightSimulator, genomes: np.ndarray, physics: float, bare_calls: float,
-                  replay: float):
+def _profile_rows(simulator: FlightSimulator, genomes: NDArray[np.float64], physics: float, bare_calls: float,
+                  replay: float) -> list[tuple[str, float]]:
     air, timers = simulator.air, _Timers()
     air.batch.step = timers.wrap("step", air.batch.step)
     air.drag.wrenches = timers.wrap("wrenches", air.drag.wrenches)
@@ -286,7 +302,8 @@ def _profile_rows(simulator: FlightSimulator, genomes: np.ndarray, physics: floa
             ("total", total)]
 
 
-def _triangle_scaling(spec, settings, model, twists, quick: bool) -> None:
+def _triangle_scaling(spec: CreatureSpec, settings: presets.RunSettings, model: mujoco.MjModel,
+                      twists: NDArray[np.float64], quick: bool) -> None:
     """Per-substep cost as triangles and population grow, exact and with merged panels."""
     flight = settings.replace("flight", drag="substep").flight
     segment_counts, populations, rounds = ((1, 2), (POPULATION,), 1) if quick else ((1, 2, 5, 10),
@@ -320,7 +337,7 @@ def _triangle_scaling(spec, settings, model, twists, quick: bool) -> None:
                   f"{100 * force_error:>8.2f}% {100 * torque_error:>9.2f}%")
 
 
-def _timed(function) -> float:
+def _timed(function: Callable[[], object]) -> float:
     start = time.perf_counter()
     function()
     return time.perf_counter() - start
