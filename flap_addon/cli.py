@@ -4,6 +4,7 @@ import argparse
 import os
 import sys
 import threading
+from collections.abc import Sequence
 from pathlib import Path
 
 from . import presets
@@ -13,7 +14,7 @@ from .evolution.run import EvolutionRun, builtin_creature
 from .flight.task import DRAG_RULES
 
 
-def main(argv=None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m flap_addon", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True)
 
@@ -74,7 +75,7 @@ def main(argv=None) -> int:
         return 2
 
 
-def _evolve(args) -> int:
+def _evolve(args: argparse.Namespace) -> int:
     if args.watch_stdin:
         threading.Thread(target=_exit_at_end_of_input, daemon=True).start()
     if args.low_priority and hasattr(os, "nice"):  # Windows: the parent sets the priority class
@@ -111,7 +112,7 @@ def _exit_at_end_of_input() -> None:
     os._exit(3)
 
 
-def _replay(args) -> int:
+def _replay(args: argparse.Namespace) -> int:
     from .study.replay import describe, replay, write_trace
     champion, evaluation = replay(args.run, drag=args.drag, drag_coefficient=args.cd)
     write_trace(evaluation, args.out)
@@ -119,7 +120,7 @@ def _replay(args) -> int:
     return 0
 
 
-def _robustness(args) -> int:
+def _robustness(args: argparse.Namespace) -> int:
     from .study.robustness import assess, describe
     if args.starts < 0:
         raise SettingError("--starts must be 0 or more")
