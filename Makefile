@@ -1,5 +1,6 @@
 # Development and test entry points. `make test` builds .venv from
-# requirements.txt on first use (and again whenever requirements.txt changes).
+# requirements.txt on first use (and again whenever requirements.txt changes), then
+# type-checks the engine (mypy, strict: pyproject.toml) and runs the tests.
 
 PYTHON ?= python3.11
 VENV := .venv
@@ -8,6 +9,7 @@ STAMP := $(VENV)/.stamp
 .PHONY: test demo venv bench extension reproduction
 
 test: $(STAMP)
+	$(VENV)/bin/python -m mypy
 	$(VENV)/bin/python -m pytest
 
 demo: $(STAMP)
