@@ -45,7 +45,7 @@ def ticks(seconds: float, busy) -> tuple[list[float], list[float]]:
     return lateness, redraws
 
 
-def in_thread(seconds: float, directory: Path) -> list[float]:
+def in_thread(seconds: float, directory: Path) -> tuple[list[float], list[float]]:
     settings = presets.settings("default")
     run = EvolutionRun.start(directory, builtin_creature(settings), settings, seed=1, threads=1)
     stop = threading.Event()
@@ -63,7 +63,7 @@ def in_thread(seconds: float, directory: Path) -> list[float]:
         worker.join()
 
 
-def in_child(seconds: float, directory: Path) -> list[float]:
+def in_child(seconds: float, directory: Path) -> tuple[list[float], list[float]]:
     settings_file = presets.PRESETS_DIR / "default.json"
     child = ChildRun.start(directory, 10_000, settings_file=settings_file, seed=1, threads=1)
     try:
@@ -73,7 +73,7 @@ def in_child(seconds: float, directory: Path) -> list[float]:
         child.cancel()
 
 
-def crash(kind: str) -> int:
+def crash(kind: str) -> tuple[int, str]:
     """Exit code of a process whose evolution worker dies of a fatal error (os.abort)."""
     script = {"thread": "import os, threading, time; threading.Thread(target=os.abort).start(); "
                         "time.sleep(2); print('parent survived')",
@@ -83,12 +83,18 @@ def crash(kind: str) -> int:
     return result.returncode, result.stdout.strip()
 
 
-def describe(name: str, measured: tuple[list[float], list[float]]) -> str:
+def p99(values: list[float]) -> float:
+    return sorted(values)[int(0.99 * (len(values) - 1))]
+
+
+def describe(name: str, measured: tuple[list[float], list[float]], idle: tuple[list[float], list[float]]) -> str:
+    """Each measure in ms, and its p99 against idle's, measured in the same session: a ratio, as
+    machines and their load differ."""
     parts = []
-    for what, values in zip(("tick late", "redraw"), measured):
+    for what, values, baseline in zip(("tick late", "redraw"), measured, idle):
         ms = sorted(x * 1000 for x in values)
-        p99 = ms[int(0.99 * (len(ms) - 1))]
-        parts.append(f"{what}: median {statistics.median(ms):6.2f} p99 {p99:7.2f} worst {ms[-1]:7.2f} ms")
+        parts.append(f"{what}: median {statistics.median(ms):6.2f} p99 {p99(ms):7.2f} worst {ms[-1]:7.2f} ms "
+                     f"(p99 ÷ idle {p99(values) / p99(baseline):5.1f})")
     return f"{name:14s} ticks {len(measured[0]):5d}  " + "  ".join(parts)
 
 
@@ -100,9 +106,8 @@ def main() -> None:
         idle = ticks(min(args.seconds, 5.0), lambda: True)
         thread = in_thread(args.seconds, Path(scratch) / "thread")
         child = in_child(args.seconds, Path(scratch) / "child")
-    print(describe("idle", idle))
-    print(describe("worker thread", thread))
-    print(describe("child process", child))
+    for name, measured in (("idle", idle), ("worker thread", thread), ("child process", child)):
+        print(describe(name, measured, idle))
     for kind in ("thread", "child"):
         code, out = crash(kind)
         print(f"fatal error in a worker {kind}: host process exit code {code}, output {out!r}")
