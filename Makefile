@@ -48,7 +48,7 @@ extension: $(STAMP)
 # The real Blender: Debian's Blender 4.3 (Python 3.13) in a Debian root outside the
 # checkout, made on first use by tools/blender_root.sh (needs root; FLAP_BLENDER_ROOT).
 # The Linux zip is installed with Blender's own command line into build/blender-user, then
-# the Blender, engine and UI tests run in that Blender's Python (tests/run.py); test-ui runs
+# the Blender, engine, tools and UI tests run in that Blender's Python (tests/run.py); test-ui runs
 # the UI test alone, from this venv.
 .PHONY: test-blender test-ui blender-install
 BLENDER_USER := $(CURDIR)/build/blender-user
@@ -56,7 +56,7 @@ IN_BLENDER := tools/blender_root.sh run env BLENDER_USER_RESOURCES=$(BLENDER_USE
 BLENDER_PYTEST := build/blender-pytest/.stamp
 
 test-blender: blender-install
-	$(IN_BLENDER) -b --factory-startup --python tests/run.py -- tests/blender tests/engine tests/ui -p no:cacheprovider
+	$(IN_BLENDER) -b --factory-startup --python tests/run.py -- tests/blender tests/engine tests/tools tests/ui -p no:cacheprovider
 
 test-ui: blender-install
 	$(VENV)/bin/python -m pytest tests/ui -p no:cacheprovider
