@@ -10,7 +10,6 @@ import numpy as np
 
 from ..flap_addon import rig
 from ..flap_addon.errors import MeshError, RigError
-from ..flap_addon.presets import CreatureSettings
 
 
 class ReadsCreature:
@@ -50,6 +49,10 @@ def skinned_meshes(context, armature):
 
 def _check_scale(armature):
     scale = np.array(armature.matrix_world.to_scale())
+    if not (np.isfinite(np.array(armature.matrix_world)).all() and scale.min() > 0):
+        shown = tuple(scale.tolist())
+        raise RigError(f"Armature '{armature.name}' has a scale of {shown} (on it or a parent): its bones "
+                       "have no size or direction; give it a scale above zero")
     if np.linalg.det(np.array(armature.matrix_world)[:3, :3]) < 0:
         raise RigError(f"Armature '{armature.name}' is mirrored (a negative scale on it or a parent): "
                        "apply the scale first (Object ▸ Apply ▸ Scale)")
@@ -135,9 +138,11 @@ def _read_mesh(obj, depsgraph, bone_index) -> rig.SkinnedMesh:
 
 
 def creature_from_scene(context):
-    """(armature, CreatureSpec) for the scene's creature with the panel's settings and overrides."""
+    """(armature, CreatureSpec) for the scene's creature: built with the run's own creature settings
+    (the preset's `creature` section with the panel's values on top, as the command line builds
+    from the preset) and the panel's bone overrides."""
     settings = context.scene.flap
     armature = find_armature(context)
-    build = CreatureSettings(density=settings.density, shell_thickness=settings.shell_thickness,
-                             motor_force_limit=settings.motor_force_limit)
-    return armature, rig.creature(read_rig(context, armature), build, settings.overrides())
+    rig_read = read_rig(context, armature)
+    build = settings.run_settings(context, use_target_object=False).creature
+    return armature, rig.creature(rig_read, build, settings.overrides())

@@ -1,14 +1,25 @@
 """flap.add_creature, flap.inspect and flap.export_mjcf on the real extension."""
 
 import importlib
+import json
+from dataclasses import asdict
 
 import bpy
 import mujoco
 import numpy as np
 import pytest
 
+from flap_addon import presets
 from flap_addon.creature.build import build_creature
 from flap_addon.creature.paper_creature import paper_rig
+from flap_addon.creature.spec import CreatureSpec
+from flap_addon.evolution.run import builtin_creature
+from flap_addon.run_record import RunRecord
+
+# A preset whose creature section is not the panel's: slow servos, a small flap range, and a
+# dense-mesh warning at 100 triangles (the creature has 488).
+OWN_CREATURE = {"creature": {"servo_frequency": 5.0, "flap_range": 0.5, "dense_mesh_triangles": 100},
+                "flight": {"duration": 0.5}, "evolution": {"population": 6}}
 
 
 @pytest.fixture
@@ -107,3 +118,54 @@ def test_one_undo_removes_the_added_creature():
     bpy.ops.ed.undo()
     assert (len(bpy.data.objects), len(bpy.data.meshes), len(bpy.data.armatures)) == (0, 0, 0)
     assert bpy.context.scene.flap.armature is None
+
+
+def _servos_and_joints(spec):
+    return ([(s.name, s.kp, s.kv, s.force_limit) for s in spec.servos],
+            [(j.name, j.range, j.stiffness, j.damping, j.armature) for j in spec.joints])
+
+
+def _assert_same_creature(a, b):
+    """The same creature up to Blender's float32 vertices."""
+    assert a.settings == b.settings
+    (servos_a, joints_a), (servos_b, joints_b) = _servos_and_joints(a), _servos_and_joints(b)
+    assert [s[0] for s in servos_a] == [s[0] for s in servos_b] and [j[0] for j in joints_a] == [j[0] for j in joints_b]
+    np.testing.assert_allclose([s[1:] for s in servos_a], [s[1:] for s in servos_b], rtol=1e-5)
+    np.testing.assert_allclose([(*j[1], *j[2:]) for j in joints_a], [(*j[1], *j[2:]) for j in joints_b], rtol=1e-5)
+    assert a.total_mass == pytest.approx(b.total_mass, rel=1e-6)
+
+
+def test_blender_evolves_the_creature_the_command_line_builds_from_the_same_preset(tmp_path):
+    """The preset's creature section is the run's: Evolve Flight builds the creature as
+    `python -m flap_addon evolve --preset <file>` does (its built-in creature, the same geometry)."""
+    preset = tmp_path / "own_creature.json"
+    preset.write_text(json.dumps(OWN_CREATURE), encoding="utf-8")
+    bpy.ops.flap.add_creature()
+    flap = bpy.context.scene.flap
+    flap.preset, flap.generations = str(preset), 1
+    assert bpy.ops.flap.evolve() == {"FINISHED"}
+    record = RunRecord.loads(flap.armature.flap_run.as_string())
+    evolved, command_line = record.creature(), builtin_creature(presets.settings(str(preset)))
+    _assert_same_creature(evolved, command_line)
+    assert evolved.settings == asdict(record.champion().settings.creature)  # flown as recorded
+    assert evolved.settings["servo_frequency"] == 5.0 and evolved.settings["flap_range"] == 0.5
+    flap_joint = next(j for j in evolved.joints if j.kind == "flap")
+    assert flap_joint.range == (-0.5, 0.5)
+    default_servos = builtin_creature(presets.settings("default")).servos
+    assert evolved.servos[0].kp == pytest.approx(default_servos[0].kp / 16, rel=1e-5)  # (5 Hz / 20 Hz)²
+
+
+def test_inspect_and_export_build_the_creature_evolve_builds(tmp_path):
+    preset = tmp_path / "own_creature.json"
+    preset.write_text(json.dumps(OWN_CREATURE), encoding="utf-8")
+    bpy.ops.flap.add_creature()
+    flap = bpy.context.scene.flap
+    flap.preset, flap.generations = str(preset), 1
+    bpy.ops.flap.evolve()
+    evolved = RunRecord.loads(flap.armature.flap_run.as_string()).creature()
+    bpy.ops.flap.export_mjcf(filepath=str(tmp_path / "creature.xml"))
+    exported = CreatureSpec.load(tmp_path / "creature.creature.npz")
+    assert _servos_and_joints(exported) == _servos_and_joints(evolved) and exported.settings == evolved.settings
+    bpy.ops.flap.inspect()
+    assert "Warning: 488 drag triangles: drag will be slow; decimate the mesh or lower the drag resolution" in [
+        line.text for line in flap.inspection]
