@@ -14,10 +14,22 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import MeshError, RigError, require_non_negative, require_positive
-from ..rig import ROLE_LABELS, ROLES, Rig
+from ..rig import ROLE_LABELS, ROLES, Rig, SkinnedMesh
 from . import mass_properties
 from .roles import RoleAssignment, detect_roles
 from .spec import BodySpec, CreatureSpec, DragSurface, JointSpec, ServoSpec
+
+# The creature's size (the largest side of the box around the vertices its triangles use)
+# that MuJoCo simulates sensibly: a body's inertia shrinks with the fifth power of its size
+# and MuJoCo takes values under MUJOCO_SMALLEST for zero (mjMINVAL: the paper creature's
+# head fails at 1.2 cm across), and MuJoCo declares a simulation diverged when a position,
+# speed or acceleration passes 1e10 (mjMAXVAL), which a flapping creature's grow towards with size.
+SMALLEST_SIZE = 1e-3  # m
+LARGEST_SIZE = 1e3  # m
+MUJOCO_SMALLEST = 1e-15  # mjMINVAL: MuJoCo refuses a body whose mass or principal inertia is below it
+# A triangle whose height is below this fraction of its longest edge is a line or a point:
+# its normal is round-off. Judged by the triangle's own size, so no other vertex changes it.
+_DEGENERATE_HEIGHT = 1e-14
 
 
 @dataclass(frozen=True)
@@ -66,10 +78,12 @@ def build_creature(rig: Rig, settings: CreatureSettings = CreatureSettings(),
     if not rig.meshes:
         raise MeshError(f"Armature '{rig.name}' has no skinned mesh: give a mesh an Armature modifier "
                         "pointing at it, with vertex groups named after its bones")
+    _check_geometry(rig)
     roles = detect_roles(rig, overrides)
     warnings: list[str] = []
     pieces, degenerate = _split_meshes(rig, roles, warnings)
     properties = {role: _mass(pieces[role], settings) for role in ROLES}
+    _check_simulable(rig, properties)
     for role in ROLES:
         if properties[role].mass > 0 or role not in roles.bones:
             continue
@@ -111,6 +125,51 @@ def _mesh_names(rig: Rig) -> str:
     return ", ".join(f"mesh '{m.name}'" for m in rig.meshes)
 
 
+def _used_vertices(mesh: SkinnedMesh) -> NDArray[np.float64]:
+    """The vertices its triangles use: a loose vertex is no part of the creature."""
+    used: NDArray[np.float64] = np.asarray(mesh.vertices, float)[np.unique(np.asarray(mesh.triangles, np.int64))]
+    return used
+
+
+def _check_geometry(rig: Rig) -> None:
+    """Refuse, before any work, a mesh with no finite triangle and a creature MuJoCo cannot size."""
+    lowest, highest = np.full(3, np.inf), np.full(3, -np.inf)
+    for mesh in rig.meshes:
+        if len(mesh.triangles) == 0:
+            continue
+        used = _used_vertices(mesh)
+        finite = np.isfinite(used).all(axis=1)
+        corners_finite = np.isfinite(np.asarray(mesh.vertices, float)[mesh.triangles]).all(axis=(1, 2))
+        if not corners_finite.any():
+            raise MeshError(f"Mesh '{mesh.name}': {np.count_nonzero(~finite)} of the {len(used)} vertices its faces "
+                            "use have non-finite coordinates (NaN or infinite), so it has no triangle to build "
+                            "from: fix or re-create the mesh")
+        if finite.any():
+            lowest = np.minimum(lowest, used[finite].min(axis=0))
+            highest = np.maximum(highest, used[finite].max(axis=0))
+    size = float(np.max(highest - lowest, initial=0.0))
+    if np.isfinite(size) and size > 0 and not SMALLEST_SIZE <= size <= LARGEST_SIZE:
+        raise RigError(f"Armature '{rig.name}' makes a creature {size:.3g} m across ({_mesh_names(rig)}), "
+                       f"outside {SMALLEST_SIZE * 1e3:g} mm to {LARGEST_SIZE * 1e-3:g} km: smaller, its bodies' "
+                       f"inertias fall under MuJoCo's smallest value ({MUJOCO_SMALLEST:g}, taken for zero); larger, "
+                       "its speeds and accelerations head for MuJoCo's largest (1e10, where it declares the "
+                       "flight diverged). Check the armature's and the meshes' scale (Object ▸ Apply ▸ Scale) "
+                       "and that no vertex strays far from the mesh")
+
+
+def _check_simulable(rig: Rig, properties: dict[str, mass_properties.MassProperties]) -> None:
+    """Every body heavy enough for MuJoCo (a tiny creature, or a tiny density)."""
+    for role, body in properties.items():
+        if body.mass <= 0:
+            continue
+        smallest_moment = float(np.linalg.eigvalsh(body.inertia).min())
+        if not (body.mass >= MUJOCO_SMALLEST and smallest_moment >= MUJOCO_SMALLEST):
+            raise MeshError(f"{ROLE_LABELS[role]} of armature '{rig.name}' weighs {body.mass:.3g} kg with a smallest "
+                            f"moment of inertia of {smallest_moment:.3g} kg·m²: MuJoCo takes masses and inertias "
+                            f"under {MUJOCO_SMALLEST:g} for zero and refuses the body; raise the density or make "
+                            "the creature bigger")
+
+
 def _split_meshes(rig: Rig, roles: RoleAssignment, warnings: list[str]) -> tuple[dict[str, list[_Piece]], int]:
     """Each mesh's valid triangles, grouped by the role whose bones dominate their corners."""
     role_of_bone = roles.role_of_bone()
@@ -127,9 +186,14 @@ def _split_meshes(rig: Rig, roles: RoleAssignment, warnings: list[str]) -> tuple
         triangles = np.asarray(mesh.triangles, np.int64)
         corners = vertices[triangles]
         finite = np.isfinite(corners).all(axis=(1, 2))
-        scale = np.ptp(vertices[np.isfinite(vertices).all(axis=1)], axis=0).max(initial=0.0)
-        doubled = np.linalg.norm(mass_properties.area_vectors(corners), axis=1)
-        valid = finite & (doubled > (1e-7 * scale) ** 2)
+        non_finite = np.count_nonzero(~np.isfinite(_used_vertices(mesh)).all(axis=1))
+        if non_finite:
+            warnings.append(f"Mesh '{mesh.name}': {non_finite} vertices have non-finite coordinates (NaN or "
+                            f"infinite): their {np.count_nonzero(~finite)} triangles are left out")
+        with np.errstate(invalid="ignore", over="ignore"):
+            doubled = np.linalg.norm(mass_properties.area_vectors(corners), axis=1)
+            longest = np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2).max(axis=1)
+            valid = finite & (doubled > _DEGENERATE_HEIGHT * longest**2)
         degenerate += int(np.count_nonzero(~valid))
         triangles = triangles[valid]
         if len(triangles) == 0:
@@ -153,8 +217,11 @@ def _split_meshes(rig: Rig, roles: RoleAssignment, warnings: list[str]) -> tuple
         role_of_triangle = np.argmax(weights[triangles].sum(axis=1), axis=1)
         # Copies of one corner (flat shading, Edge Split, glTF) are one point: a box split
         # per face is still a closed solid.
-        points, welded = np.unique(vertices, axis=0, return_inverse=True)
-        triangles = welded.reshape(-1)[triangles]
+        kept = np.unique(triangles)
+        points, welded = np.unique(vertices[kept], axis=0, return_inverse=True)
+        renumbered = np.zeros(len(vertices), np.int64)
+        renumbered[kept] = welded.reshape(-1)
+        triangles = renumbered[triangles]
         closed = mass_properties.closed_triangles(triangles)
         for index, role in enumerate(ROLES):
             mine = role_of_triangle == index

@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..creature.spec import CreatureSpec
+from ..errors import SpecError
 from .task import INTEGRATORS as FLIGHT_INTEGRATORS
 from .task import FlightSettings
 
@@ -86,7 +87,17 @@ def build_mjspec(spec: CreatureSpec, position: ArrayLike = (0.0, 0.0, 0.0), time
 
 
 def compile_model(spec: CreatureSpec, **options: Unpack[ModelOptions]) -> mujoco.MjModel:
-    return build_mjspec(spec, **options).compile()
+    return _compiled(build_mjspec(spec, **options), spec)
+
+
+def _compiled(model: mujoco.MjSpec, spec: CreatureSpec) -> mujoco.MjModel:
+    """The compiled model, or a SpecError naming the creature and what MuJoCo refused (a creature
+    read from a file has not been through the build's checks)."""
+    try:
+        return model.compile()
+    except ValueError as refusal:
+        reason = " ".join(str(refusal).split())
+        raise SpecError(f"Creature '{spec.name}' cannot be simulated: MuJoCo refuses it ({reason})") from refusal
 
 
 def export_model(spec: CreatureSpec, xml_path: Path | str) -> dict[str, Path]:
@@ -95,7 +106,7 @@ def export_model(spec: CreatureSpec, xml_path: Path | str) -> dict[str, Path]:
     xml_path = Path(xml_path)
     stem = xml_path.with_suffix("")
     model = build_mjspec(spec)
-    model.compile()
+    _compiled(model, spec)
     xml_path.write_text(model.to_xml())
     drag_path = stem.with_name(stem.name + ".drag.npz")
     drag: dict[str, NDArray[np.float64] | NDArray[np.bool_]] = {}

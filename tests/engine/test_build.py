@@ -2,13 +2,14 @@
 
 import dataclasses
 import math
+import re
 
 import numpy as np
 import pytest
 
 from flap_addon.creature.build import CreatureSettings, build_creature
 from flap_addon.creature.paper_creature import paper_rig
-from flap_addon.errors import MeshError, SettingError
+from flap_addon.errors import MeshError, RigError, SettingError, SpecError
 from flap_addon.rig import SkinnedMesh
 
 DENSITY = 100.0
@@ -220,3 +221,93 @@ def test_corners_split_per_face_still_make_solids(paper):
     for body, original in zip(spec.bodies, paper.bodies):
         assert body.mass_model == "solid"
         assert body.mass == pytest.approx(original.mass, rel=1e-9)
+
+
+def with_loose_vertex(rig, position):
+    """The rig with one more vertex, used by no triangle and weighted to no bone."""
+    mesh = rig.meshes[0]
+    return with_mesh(rig, vertices=np.vstack([mesh.vertices, [position]]))
+
+
+def body_masses(spec):
+    return {body.name: (body.mass, body.mass_model) for body in spec.bodies}
+
+
+# Blender stores an infinite coordinate as the largest 32-bit float.
+@pytest.mark.parametrize("x", [1e6, 1e7, np.finfo(np.float32).max, math.inf, math.nan])
+def test_a_loose_vertex_far_away_changes_nothing(paper, x):
+    spec = build_creature(with_loose_vertex(paper_rig(), [x, 0.0, 0.0]))
+    assert spec.dropped == {"degenerate triangles": 0}
+    assert spec.triangle_count == paper.triangle_count
+    for body, original in zip(spec.bodies, paper.bodies):
+        assert (body.name, body.mass_model) == (original.name, original.mass_model)
+        assert body.mass == pytest.approx(original.mass, rel=1e-9)
+        np.testing.assert_allclose(body.inertia, original.inertia, rtol=1e-9, atol=1e-15)
+
+
+def test_a_small_triangle_is_judged_by_its_own_size(paper):
+    """A real triangle a micrometre across, in a creature 2.4 m across, is kept."""
+    rig = paper_rig()
+    mesh = rig.meshes[0]
+    corner = mesh.vertices[mesh.triangles[0, 0]]
+    vertices = np.vstack([mesh.vertices, corner + [[1e-6, 0, 0], [0, 1e-6, 0]]])
+    n = len(mesh.vertices)
+    spec = build_creature(with_mesh(rig, vertices=vertices,
+                                    triangles=np.vstack([mesh.triangles, [[mesh.triangles[0, 0], n, n + 1]]])))
+    assert spec.dropped == {"degenerate triangles": 0}
+    assert spec.triangle_count == paper.triangle_count + 1
+
+
+def test_a_triangle_reaching_far_away_makes_the_creature_too_big():
+    rig = paper_rig()
+    mesh = rig.meshes[0]
+    stretched = mesh.vertices.copy()
+    stretched[mesh.triangles[0, 0]] = [1e7, 0.0, 0.0]
+    with pytest.raises(RigError, match=r"Armature 'FlapCreatureRig' makes a creature 1e\+07 m across "
+                                       r"\(mesh 'FlapCreature'\), outside 1 mm to 1 km: .* no vertex strays far"):
+        build_creature(with_mesh(rig, vertices=stretched))
+
+
+def test_non_finite_vertices_are_named():
+    rig = paper_rig()
+    mesh = rig.meshes[0]
+    with pytest.raises(MeshError, match=r"Mesh 'FlapCreature': 254 of the 254 vertices its faces use have "
+                                        r"non-finite coordinates \(NaN or infinite\)"):
+        build_creature(with_mesh(rig, vertices=np.full_like(mesh.vertices, np.nan)))
+    some = mesh.vertices.copy()
+    some[mesh.triangles[0]] = math.inf
+    spec = build_creature(with_mesh(rig, vertices=some))
+    assert spec.dropped["degenerate triangles"] > 0
+    assert any(w.startswith("Mesh 'FlapCreature': 3 vertices have non-finite coordinates (NaN or infinite): "
+                            "their ") for w in spec.warnings)
+
+
+@pytest.mark.parametrize("scale, size", [(1e-6, "2.4e-06"), (1e-4, "0.00024"), (1e4, "2.4e+04"), (1e38, "2.4e+38")])
+def test_a_creature_too_small_or_too_big_for_mujoco_is_refused(scale, size):
+    rig = transformed(paper_rig(), np.eye(3), np.zeros(3), scale=scale)
+    with pytest.raises(RigError, match=rf"Armature 'FlapCreatureRig' makes a creature {re.escape(size)} m across "
+                                       r"\(mesh 'FlapCreature'\), outside 1 mm to 1 km: smaller, its bodies' "
+                                       r"inertias fall under MuJoCo's smallest value"):
+        build_creature(rig)
+
+
+def test_a_body_too_light_for_mujoco_is_refused():
+    """In the size bounds, but a centimetre creature of balsa has a head MuJoCo takes for massless."""
+    rig = transformed(paper_rig(), np.eye(3), np.zeros(3), scale=0.005)
+    with pytest.raises(MeshError, match=r"Head of armature 'FlapCreatureRig' weighs 2e-08 kg with a smallest "
+                                        r"moment of inertia of 8.33e-16 kg·m²: MuJoCo takes masses and inertias "
+                                        r"under 1e-15 for zero"):
+        build_creature(rig)
+    with pytest.raises(MeshError, match=r"weighs .* raise the density or make the creature bigger"):
+        build_creature(paper_rig(), CreatureSettings(density=1e-12))
+
+
+def test_a_creature_mujoco_refuses_is_named(paper):
+    """A spec read from a file has not been through the build's checks: MuJoCo's refusal is a SpecError."""
+    from flap_addon.flight.mujoco_model import compile_model
+
+    broken = dataclasses.replace(paper, bodies=(dataclasses.replace(paper.bodies[0], inertia=np.zeros((3, 3))),)
+                                 + paper.bodies[1:])
+    with pytest.raises(SpecError, match=r"Creature 'FlapCreatureRig' cannot be simulated: MuJoCo refuses it "
+                                        r"\(Error: .*inertia.*Element name 'body'"):
+        compile_model(broken)
