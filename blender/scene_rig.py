@@ -49,7 +49,7 @@ def skinned_meshes(context, armature):
 
 def _check_scale(armature):
     scale = np.array(armature.matrix_world.to_scale())
-    if not (np.isfinite(np.array(armature.matrix_world)).all() and scale.min() > 0):
+    if not (np.isfinite(np.array(armature.matrix_world)).all() and np.abs(scale).min() > 0):
         shown = tuple(scale.tolist())
         raise RigError(f"Armature '{armature.name}' has a scale of {shown} (on it or a parent): its bones "
                        "have no size or direction; give it a scale above zero")

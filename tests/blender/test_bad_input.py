@@ -1,6 +1,7 @@
 """Bad input gets a clear message naming what is at fault and changes nothing."""
 
 import importlib
+import math
 from pathlib import Path
 
 import bpy
@@ -149,3 +150,47 @@ def test_a_mesh_in_an_excluded_collection_is_not_read():
     hidden.objects.link(mesh)
     bpy.context.view_layer.layer_collection.children["Hidden"].exclude = True
     refused("Armature 'FlapCreatureRig' has no skinned mesh")
+
+
+def built(extension_module):
+    """The creature the scene makes, as the operators build it."""
+    scene_rig = importlib.import_module(f"{extension_module}.blender.scene_rig")
+    return scene_rig.creature_from_scene(bpy.context)[1]
+
+
+@pytest.mark.parametrize("x", [1e6, 1e7, math.inf])  # Blender stores inf as the largest 32-bit float
+def test_a_loose_vertex_far_away_changes_nothing(extension_module, x):
+    _armature, mesh = creature()
+    before = built(extension_module)
+    mesh.data.vertices.add(1)
+    mesh.data.vertices[-1].co = (x, 0.0, 0.0)
+    mesh.data.update()
+    after = built(extension_module)
+    assert after.dropped == {"degenerate triangles": 0}
+    assert [(b.name, b.mass_model, len(b.faces)) for b in after.bodies] == \
+        [(b.name, b.mass_model, len(b.faces)) for b in before.bodies]
+    for body, original in zip(after.bodies, before.bodies):
+        assert body.mass == pytest.approx(original.mass, rel=1e-9)
+
+
+def test_an_all_nan_mesh_is_refused_by_name():
+    _armature, mesh = creature()
+    mesh.data.vertices.foreach_set("co", [math.nan] * 3 * len(mesh.data.vertices))
+    mesh.data.update()
+    refused(r"Mesh 'FlapCreature': (\d+) of the \1 vertices its faces use have non-finite coordinates "
+            r"\(NaN or infinite\)")
+
+
+@pytest.mark.parametrize("scale, size", [(1e-6, r"2\.4e-06"), (1e4, r"2\.4e\+04")])
+def test_an_armature_scaled_out_of_mujocos_bounds_is_refused_by_name(scale, size):
+    armature, _mesh = creature()
+    armature.scale = (scale,) * 3
+    refused(rf"Armature 'FlapCreatureRig' makes a creature {size} m across \(mesh 'FlapCreature'\), outside 1 mm "
+            r"to 1 km: smaller, its bodies' inertias fall under MuJoCo's smallest value")
+
+
+def test_an_armature_scaled_to_nothing_is_refused_by_name():
+    armature, _mesh = creature()
+    armature.scale = (0.0, 0.0, 0.0)
+    refused(r"Armature 'FlapCreatureRig' has a scale of \(0.0, 0.0, 0.0\) \(on it or a parent\): its bones have "
+            "no size or direction")
