@@ -9,7 +9,7 @@ A missing key keeps its default; an unknown one is refused by name.
 import json
 import re
 from collections.abc import Mapping
-from dataclasses import Field, asdict, dataclass, field, fields
+from dataclasses import Field, asdict, dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar, Protocol, TypeVar
 
@@ -18,6 +18,7 @@ from .creature.build import CreatureSettings
 from .errors import SettingError
 from .evolution.ga import EvolutionSettings
 from .flight.task import FlightSettings
+from .schema import TEXT, Anything, Kind, Record, check, sequence_fields
 
 PRESETS_DIR = Path(__file__).resolve().parent.parent / "presets"
 
@@ -26,6 +27,7 @@ class _Section(Protocol):
     """A section's settings: a dataclass that checks its own values."""
 
     __dataclass_fields__: ClassVar[dict[str, Field[Any]]]
+    FIELDS: ClassVar[dict[str, Kind]]
 
     def validate(self) -> None: ...
 
@@ -48,9 +50,7 @@ class RunSettings:
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> "RunSettings":
-        unknown = sorted(set(values) - set(_SECTIONS) - {"description"})
-        if unknown:
-            raise SettingError(f"Unknown preset section(s): {', '.join(unknown)}")
+        check(values, _DOCUMENT, "The settings")
         # Each section's settings are of its field's type (_SECTIONS), which mypy cannot follow through **.
         return cls(**{name: _section(name, kind, values.get(name, {}))  # type: ignore[arg-type]
                       for name, kind in _SECTIONS.items()})
@@ -63,14 +63,20 @@ class RunSettings:
 
 
 def _section(name: str, kind: type[_SectionSettings], values: Mapping[str, Any]) -> _SectionSettings:
-    known = {f.name for f in fields(kind)}
-    unknown = sorted(set(values) - known)
+    unknown = sorted(set(values) - set(kind.FIELDS))
     if unknown:
         raise SettingError(f"Unknown {name} setting(s) in preset: {', '.join(unknown)}")
-    values = {key: tuple(value) if isinstance(value, list) else value for key, value in values.items()}
-    settings = kind(**values)
+    lists = sequence_fields(kind.FIELDS)  # a JSON list read into a tuple; any other value as it is, for validate
+    settings = kind(**{key: tuple(value) if key in lists and isinstance(value, list) else value
+                       for key, value in values.items()})
     settings.validate()
     return settings
+
+
+# A preset file, or the settings in a champion or a checkpoint: sections of settings each
+# section's class checks field by field (Kind), and a preset's description.
+_DOCUMENT = Record({"description": TEXT, **dict.fromkeys(_SECTIONS, Anything(wanted="an object of settings"))},
+                   optional=("description", *_SECTIONS), name="settings")
 
 
 class PresetLibrary:

@@ -9,11 +9,12 @@ from the torso's long axis (or the head), up from those two.
 
 import math
 from dataclasses import asdict, dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import MeshError, RigError, require_non_negative, require_positive
+from ..errors import MeshError, RigError
 from ..rig import ROLE_LABELS, ROLES, Rig, SkinnedMesh
 from . import mass_properties
 from .roles import RoleAssignment, detect_roles
@@ -56,11 +57,16 @@ class CreatureSettings:
     feather_range: float = math.pi / 4
     dense_mesh_triangles: int = 50_000  # above this, warn that drag gets slow
 
+    FIELDS: ClassVar[dict[str, Kind]] = {
+        **dict.fromkeys(("density", "shell_thickness", "servo_frequency", "elastic_frequency", "elastic_range",
+                         "flap_range", "feather_range"), POSITIVE),
+        **dict.fromkeys(("motor_force_limit", "servo_damping_ratio", "servo_armature", "elastic_damping_ratio"),
+                        NON_NEGATIVE),
+        "dense_mesh_triangles": Number(0, whole=True),
+    }
+
     def validate(self) -> None:
-        require_positive(self, "density", "shell_thickness", "servo_frequency", "elastic_frequency",
-                         "flap_range", "feather_range", "elastic_range")
-        require_non_negative(self, "motor_force_limit", "servo_damping_ratio", "servo_armature",
-                             "elastic_damping_ratio")
+        check_settings(self, self.FIELDS)
 
 
 @dataclass

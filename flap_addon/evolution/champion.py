@@ -19,6 +19,7 @@ from ..atomic import write_atomically
 from ..errors import SettingError
 from ..flight import controller
 from ..presets import PRESETS_DIR, RunSettings
+from ..schema import COUNT, NUMBERS, OBJECT, REAL, TEXT, Flag, Record, check
 
 FORMAT = "flap-champion"
 VERSION = 1
@@ -70,13 +71,13 @@ class Champion:
         if document.get("version") != VERSION:
             raise SettingError(f"{where} has champion version {document.get('version')}; this Flap reads "
                                f"version {VERSION}")
+        check(document, _DOCUMENT, where)
         try:
             settings = RunSettings.from_dict(document["settings"])
-            genome = np.array(document["genome"], dtype=float)
-            fitness, generation = float(document["fitness"]), int(document["generation"])
-            seed = int(document.get("seed", 0))
-        except (KeyError, TypeError, ValueError) as error:
-            raise SettingError(f"{where} lacks part of a champion ({error!r})") from error
+        except SettingError as error:
+            raise SettingError(f"{where}: {error}") from error
+        genome = np.array(document["genome"], dtype=float)
+        fitness, generation, seed = float(document["fitness"]), document["generation"], document.get("seed", 0)
         wanted = controller.genes(settings.flight)
         if genome.shape != (wanted,):
             raise SettingError(f"The champion's genome in {where} has {genome.size} genes, not the {wanted} "
@@ -111,6 +112,13 @@ class Champion:
         """As champion.json (atomically)."""
         text = json.dumps(self.document, indent=1).encode()
         write_atomically(path, lambda stream: stream.write(text))
+
+
+# What champion.json holds (besides what a newer Flap may add, kept as it is).
+_DOCUMENT = Record({"format": TEXT, "version": COUNT, "creature": TEXT, "seed": COUNT, "generation": COUNT,
+                    "fitness": REAL, "airborne": Flag(), "closest": REAL, "genome": NUMBERS, "settings": OBJECT,
+                    "versions": OBJECT}, optional=("creature", "seed", "airborne", "closest", "versions"), open=True,
+                   name="a champion")
 
 
 def example_path(name: str = EXAMPLE) -> Path:

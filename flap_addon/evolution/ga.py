@@ -10,12 +10,15 @@ and so never wins a tournament. All randomness comes from the GA's own
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, TypedDict
+from typing import Any, ClassVar, TypedDict
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import SettingError, require_non_negative, require_positive, require_whole
+from ..errors import SettingError
+from ..flight.task import DRAG_RULES
+from ..limits import LIMITS
+from ..schema import NON_NEGATIVE, Flag, Kind, Listing, Number, Text, check_settings
 
 FAILED = -math.inf
 TRIAL_FITNESS = ("mean", "min")
@@ -41,26 +44,36 @@ class EvolutionSettings:
     # Drag rules every trial start is flown under ("substep", "held"); empty: the flight's own.
     trial_drags: tuple[str, ...] = ()
 
+    FIELDS: ClassVar[dict[str, Kind]] = {
+        "population": Number(2, whole=True), "elites": Number(0, whole=True), "tournament_size": Number(1, whole=True),
+        "blx_alpha": Number(0, limit=LIMITS["blx_alpha"]), "mutation_probability": Number(0, 1),
+        "mutation_scale": NON_NEGATIVE, "initial_range": Number(0, above=True, limit=LIMITS["initial_range"]),
+        "reevaluate_elites": Flag(), "start_trials": Number(1, whole=True), "start_position_jitter": NON_NEGATIVE,
+        "start_velocity_jitter": NON_NEGATIVE, "trial_fitness": Text(TRIAL_FITNESS),
+        "trial_drags": Listing(Text(DRAG_RULES), distinct=True, wanted="a list of drag rules (substep, held)"),
+    }
+
     def validate(self) -> None:
-        require_whole(self, "population", minimum=2)
-        if not (isinstance(self.elites, int) and 0 <= self.elites < self.population):
-            raise SettingError(f"Setting 'elites' must be a whole number from 0 to population - 1, not {self.elites}")
-        if not (isinstance(self.tournament_size, int) and 1 <= self.tournament_size <= self.population):
-            raise SettingError(f"Setting 'tournament_size' must be from 1 to the population, "
-                               f"not {self.tournament_size}")
-        require_non_negative(self, "blx_alpha", "mutation_scale")
-        if not 0 <= self.mutation_probability <= 1:
-            raise SettingError(f"Setting 'mutation_probability' must be from 0 to 1, not {self.mutation_probability}")
-        require_positive(self, "initial_range")
-        require_whole(self, "start_trials")
-        require_non_negative(self, "start_position_jitter", "start_velocity_jitter")
-        unknown = [rule for rule in self.trial_drags if rule not in ("substep", "held")]
-        if unknown or len(set(self.trial_drags)) != len(self.trial_drags):
-            raise SettingError(f"Setting 'trial_drags' must list distinct drag rules (substep, held), "
-                               f"not {list(self.trial_drags)}")
-        if self.trial_fitness not in TRIAL_FITNESS:
-            raise SettingError(f"Setting 'trial_fitness' must be one of {', '.join(TRIAL_FITNESS)}, "
-                               f"not '{self.trial_fitness}'")
+        check_settings(self, self.FIELDS)
+        # The population is what the panel shows: say what it needs in its terms.
+        needed = max(self.elites + 1, self.tournament_size)
+        if self.population < needed:
+            raise SettingError(f"Setting 'population' must be at least {needed}, not {self.population}: every "
+                               f"generation keeps its {self.elites} best creatures unchanged (setting 'elites') "
+                               f"and breeds at least one new one from tournaments of {self.tournament_size} "
+                               "(setting 'tournament_size'); raise the population or lower those settings")
+        flights = self.population * self.flights_per_genome
+        limit = LIMITS["flights_per_generation"]
+        if flights > limit.value:
+            raise SettingError(f"A population of {self.population:,} flying {self.flights_per_genome} "
+                               "flight(s) each (start_trials × trial drag rules) is "
+                               f"{flights:,} flights a generation; at most {limit.value:,} "
+                               f"({limit.reason}): lower the population or the flights per genome")
+
+    @property
+    def flights_per_genome(self) -> int:
+        """Every trial start under every trial drag rule (the flight's own when there are none)."""
+        return self.start_trials * max(1, len(self.trial_drags))
 
 
 class GAState(TypedDict):

@@ -85,4 +85,4 @@ def reproduces(champion: Champion, spec: CreatureSpec, threads: int = 1) -> bool
 
 def flight_count(settings: RunSettings) -> int:
     """How many flights its run scores a genome by."""
-    return settings.evolution.start_trials * max(1, len(settings.evolution.trial_drags))
+    return settings.evolution.flights_per_genome

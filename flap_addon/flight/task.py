@@ -6,8 +6,11 @@ preset file can change it.
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
-from ..errors import SettingError, require_non_negative, require_positive, require_whole
+from ..errors import SettingError
+from ..limits import LIMITS
+from ..schema import FINITE, NON_NEGATIVE, POINT, POSITIVE, Flag, Kind, Number, Text, check_settings, number_text
 
 DRAG_RULES = ("substep", "held")
 INTEGRATORS = ("rk4", "implicitfast", "implicit", "euler")
@@ -48,30 +51,30 @@ class FlightSettings:
     # champions tumble; a creature that flips over has failed, as a bird would.
     tilt_limit: float = 0.0
 
+    FIELDS: ClassVar[dict[str, Kind]] = {
+        "control_step": POSITIVE, "substeps": Number(1, whole=True), "integrator": Text(INTEGRATORS),
+        "gravity": NON_NEGATIVE, "air_density": NON_NEGATIVE, "drag_coefficient": NON_NEGATIVE,
+        "drag": Text(DRAG_RULES), "duration": Number(0, above=True, limit=LIMITS["duration"]),
+        "start": POINT, "target": POINT, "floor": FINITE, "flap_amplitude": POSITIVE,
+        "feather_amplitude": POSITIVE, "hidden_units": Number(1, whole=True, limit=LIMITS["hidden_units"]),
+        "drag_merge_angle": Number(0, 90, below=True), "controller": Text(CONTROLLERS), "roll_input": Flag(),
+        "tilt_limit": Number(0, 180, below=True),
+    }
+
     def validate(self) -> None:
-        require_positive(self, "control_step", "duration", "flap_amplitude", "feather_amplitude")
-        require_non_negative(self, "gravity", "air_density", "drag_coefficient", "drag_merge_angle", "tilt_limit")
-        if self.tilt_limit >= 180:
-            raise SettingError(f"Setting 'tilt_limit' must be below 180 degrees, not {self.tilt_limit}")
-        require_whole(self, "substeps", "hidden_units")
-        if self.drag_merge_angle >= 90:
-            raise SettingError(f"Setting 'drag_merge_angle' must be below 90 degrees, not {self.drag_merge_angle}")
-        if self.integrator not in INTEGRATORS:
-            raise SettingError(f"Setting 'integrator' must be one of {', '.join(INTEGRATORS)}, "
-                               f"not '{self.integrator}'")
-        if self.controller not in CONTROLLERS:
-            raise SettingError(f"Setting 'controller' must be one of {', '.join(CONTROLLERS)}, "
-                               f"not '{self.controller}'")
-        if self.drag not in DRAG_RULES:
-            raise SettingError(f"Setting 'drag' must be one of {', '.join(DRAG_RULES)}, not '{self.drag}'")
-        for name in ("start", "target"):
-            point = getattr(self, name)
-            if len(point) != 3 or not all(math.isfinite(x) for x in point):
-                raise SettingError(f"Setting '{name}' must be three finite numbers (x, y, z), not {point}")
-        if not math.isfinite(self.floor):
-            raise SettingError(f"Setting 'floor' must be a finite height, not {self.floor}")
+        check_settings(self, self.FIELDS)
         if self.start[2] <= self.floor:
             raise SettingError(f"The start height {self.start[2]} m must be above the floor ({self.floor} m)")
+        steps = self.duration / self.control_step * self.substeps
+        limit = LIMITS["physics_steps"]
+        if steps > limit.value:
+            raise SettingError(f"A flight of {self.duration:g} s at a control step of {self.control_step:g} s "
+                               f"and {self.substeps} substeps is {number_text(steps)} physics steps; at most "
+                               f"{number_text(limit.value)} ({limit.reason}): shorten 'duration' or lengthen "
+                               "'control_step'")
+        if self.control_steps < 1:
+            raise SettingError(f"Setting 'duration' must be at least one control step ({self.control_step:g} s), "
+                               f"not {self.duration:g}")
 
     @property
     def timestep(self) -> float:

@@ -211,8 +211,8 @@ def test_state_round_trip_continues_bit_identically():
 
 
 @pytest.mark.parametrize("name, value", [
-    ("population", 1), ("population", 2.5), ("elites", -1), ("elites", 40), ("tournament_size", 0),
-    ("tournament_size", 41), ("blx_alpha", -0.1), ("blx_alpha", math.inf), ("mutation_scale", math.nan),
+    ("population", 1), ("population", 2.5), ("elites", -1), ("elites", 1.5), ("tournament_size", 0),
+    ("tournament_size", "4"), ("blx_alpha", -0.1), ("blx_alpha", math.inf), ("mutation_scale", math.nan),
     ("mutation_probability", 1.5), ("mutation_probability", math.nan), ("initial_range", 0.0),
 ])
 def test_bad_settings_are_named(name, value):
