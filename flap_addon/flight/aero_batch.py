@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..creature.spec import CreatureSpec
 from .drag import DragModel, DragSurfaces, NumpyDrag
 from .drag_merge import merged_surfaces
-from .mujoco_model import build_mjspec
+from .mujoco_model import compile_model
 from .task import FlightSettings
 
 VELOCITY_STAGE = int(mujoco.mjtStage.mjSTAGE_VEL)
@@ -55,8 +55,8 @@ class AeroBatch:
         flight.validate()
         mujoco.set_mju_user_warning(RECENT_MUJOCO_WARNINGS.append)
         self.spec, self.flight, self.capacity = spec, flight, capacity
-        self.model = build_mjspec(spec, position=position, timestep=flight.timestep,
-                                  gravity=flight.gravity, integrator=flight.integrator).compile()
+        self.model = compile_model(spec, position=position, timestep=flight.timestep,
+                                   gravity=flight.gravity, integrator=flight.integrator)
         self.batch = mujoco.batch.Batch(self.model, capacity, threads, persistent=True)
         # triangles merged into panels when drag_merge_angle > 0
         self.surfaces = DragSurfaces.from_bodies(spec.bodies, flight.air_density, flight.drag_coefficient,

@@ -304,10 +304,15 @@ def test_a_body_too_light_for_mujoco_is_refused():
 
 def test_a_creature_mujoco_refuses_is_named(paper):
     """A spec read from a file has not been through the build's checks: MuJoCo's refusal is a SpecError."""
+    from flap_addon.flight.aero_batch import AeroBatch
     from flap_addon.flight.mujoco_model import compile_model
+    from flap_addon.flight.task import FlightSettings
 
     broken = dataclasses.replace(paper, bodies=(dataclasses.replace(paper.bodies[0], inertia=np.zeros((3, 3))),)
                                  + paper.bodies[1:])
-    with pytest.raises(SpecError, match=r"Creature 'FlapCreatureRig' cannot be simulated: MuJoCo refuses it "
-                                        r"\(Error: .*inertia.*Element name 'body'"):
+    refusal = (r"Creature 'FlapCreatureRig' cannot be simulated: MuJoCo refuses it "
+               r"\(Error: .*inertia.*Element name 'body'")
+    with pytest.raises(SpecError, match=refusal):
         compile_model(broken)
+    with pytest.raises(SpecError, match=refusal):  # what a run flies
+        AeroBatch(broken, FlightSettings(), capacity=1)
