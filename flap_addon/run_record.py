@@ -35,6 +35,7 @@ from .presets import RunSettings
 
 if TYPE_CHECKING:  # the simulation (mujoco) is imported only by what flies
     from .animation.bake import BakedMotion
+    from .animation.bake_child import BakeInChild
     from .evolution.child_run import ChildRun
 
 __all__ = ["RunRecord", "NewRun", "EvolutionHere", "evolve_in_child", "continuous"]
@@ -163,14 +164,23 @@ class RunRecord:
         return Champion.from_document(self.champion_document, self.where)
 
     def bake(self, fps: float, armature_world: NDArray[np.float64], bone_rest: dict[str, NDArray[np.float64]],
-             threads: int = 1) -> "BakedMotion":
+             threads: int = 1, first_frame: int = 0) -> "BakedMotion":
         """The champion flown again on the creature as evolved and sampled at `fps`: the rig's
-        motion (see animation.bake), everything finite."""
+        motion (see animation.bake), everything finite, its size within the bake's limits."""
         from .animation.bake import bake_motion
 
         champion = self.champion()
         return bake_motion(self.creature(), champion.settings, champion.genome, fps, armature_world, bone_rest,
-                           threads)
+                           threads, first_frame)
+
+    def bake_in_child(self, fps: float, armature_world: NDArray[np.float64],
+                      bone_rest: dict[str, NDArray[np.float64]], first_frame: int = 0) -> "BakeInChild":
+        """`bake` in a child process, its limits checked here first (animation.bake_child)."""
+        from .animation.bake import check_bake_size
+        from .animation.bake_child import BakeInChild
+
+        check_bake_size(self.creature(), self.champion().settings, fps, first_frame)
+        return BakeInChild.start(self.dumps(), fps, armature_world, bone_rest, first_frame)
 
     def _binary(self, name: str) -> bytes:
         try:

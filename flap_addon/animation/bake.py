@@ -17,12 +17,14 @@ The rig moves as the bodies do:
   of each body stay at rest and follow their root.
 
 Nothing here imports bpy; anything not finite is refused (`BakeError`), so a NaN never
-reaches Blender.
+reaches Blender. A bake's size is bounded and checked before anything is flown
+(`check_bake_size`): the flight's duration, the frames times the bodies keyed, and the
+last frame, which Blender must be able to have.
 """
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -35,6 +37,16 @@ from .quaternions import conjugate, continuous, matrix_quaternion, multiply, nor
 
 TORSO = "body"
 _ON_GRID = 1e-6  # substeps: a frame time this close to a substep is that substep
+
+# The limits of a bake, each with its reason (README, "Limits").
+MAX_FRAME = 1_048_574  # Blender's last frame (MAXFRAME): no key, scene or timeline goes past it
+# Every body's pose is kept after every physics substep (56 bytes a body, 240 times a
+# second) and the flight is flown on the UI's side of Blender: 10 min of flight is
+# about 60 MB of poses for the paper's creature and a minute of simulation.
+MAX_BAKE_DURATION = 600.0  # s
+# A body-frame is about five keyframes (some 400 bytes in Blender and in the .blend):
+# 300,000 of them is 120 MB, 12 min of the paper's creature at 60 fps.
+MAX_BODY_FRAMES = 300_000
 
 
 class BakeError(FlapError):
@@ -50,7 +62,8 @@ class BakedMotion:
     armature: NDArray[np.float64]  # (frames, 4, 4) the armature object's world matrix
     bones: dict[str, NDArray[np.float64]]  # root bone -> (frames, 4) pose rotation w x y z, sign-continuous
     rest_bones: tuple[str, ...]  # the creature's other bones: keyed at rest
-    evaluation: Evaluation  # the flight flown again (fitness, airborne, steps)
+    evaluation: Evaluation  # the flight flown again (fitness, airborne, steps); without its poses
+    flown: float  # s flown above the floor (the whole duration when airborne)
 
     @property
     def frames(self) -> int:
@@ -58,14 +71,14 @@ class BakedMotion:
 
 
 def bake_motion(spec: CreatureSpec, settings: RunSettings, genome: ArrayLike, fps: float, armature_world: ArrayLike,
-                bone_rest: Mapping[str, ArrayLike], threads: int = 1) -> BakedMotion:
-    """Fly `genome` once under `settings` and sample the rig's motion at `fps`.
+                bone_rest: Mapping[str, ArrayLike], threads: int = 1, first_frame: int = 0) -> BakedMotion:
+    """Fly `genome` once under `settings` and sample the rig's motion at `fps`, the first
+    sample keyed at `first_frame` (checked with `check_bake_size` before flying).
 
     `armature_world` is the armature's world matrix at rest (as when the creature was
     read), `bone_rest` each root bone's rest `matrix_local` (armature space), 4x4 each.
     """
-    if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
-        raise BakeError(f"The frame rate must be a positive number, not {fps}")
+    check_bake_size(spec, settings, fps, first_frame)
     genome = np.asarray(genome, float)
     if not np.isfinite(genome).all():
         raise BakeError("The champion's genome is not finite")
@@ -74,11 +87,43 @@ def bake_motion(spec: CreatureSpec, settings: RunSettings, genome: ArrayLike, fp
     if evaluation.failed[0]:
         raise BakeError(f"The champion's flight failed in the simulation (its state or controls stopped "
                         f"being finite after {int(evaluation.steps[0])} control steps): nothing to bake")
-    assert evaluation.poses is not None  # flown with poses=True
-    positions, orientations = sample_poses(evaluation.poses, 0, fps)
+    poses = evaluation.poses
+    assert poses is not None  # flown with poses=True
+    positions, orientations = sample_poses(poses, 0, fps)
     armature, bones = rig_motion(spec, positions, orientations, armature_world, bone_rest)
     rest = tuple(bone for body in spec.bodies for bone in body.bones if bone not in bones)
-    return BakedMotion(float(fps), np.arange(len(positions)) / fps, armature, bones, rest, evaluation)
+    flown = (int(poses.samples[0]) - 1) * poses.timestep
+    return BakedMotion(float(fps), np.arange(len(positions)) / fps, armature, bones, rest,
+                       replace(evaluation, poses=None), flown)
+
+
+def check_bake_size(spec: CreatureSpec, settings: RunSettings, fps: float, first_frame: int = 0) -> None:
+    """Refuse a bake past the limits above, before anything is flown: a whole flight's
+    frames (one that falls early has fewer) from `first_frame` at `fps`."""
+    if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
+        raise BakeError(f"The frame rate must be a positive number, not {fps}")
+    duration = settings.flight.duration
+    if not duration <= MAX_BAKE_DURATION:
+        raise BakeError(f"The champion's flight lasts {duration:g} s; at most {MAX_BAKE_DURATION:g} s are baked "
+                        "(every body's pose is kept after every physics substep, 240 a second): "
+                        "bake a champion evolved with a shorter flight duration")
+    frames = frame_count(duration, fps)
+    bodies = len(spec.bodies)
+    if frames * bodies > MAX_BODY_FRAMES:
+        raise BakeError(f"A {duration:g} s flight at the scene's {fps:g} fps is {frames} frames of {bodies} bodies; "
+                        f"at most {MAX_BODY_FRAMES} body-frames are baked (each is about five keyframes, some "
+                        f"400 bytes in Blender and in the .blend): lower the scene's frame rate to at most "
+                        f"{_fps_for(MAX_BODY_FRAMES // bodies, duration):g} fps")
+    last = first_frame + frames - 1
+    if last > MAX_FRAME:
+        raise BakeError(f"A {duration:g} s flight at {fps:g} fps from frame {first_frame} would end at frame "
+                        f"{last}, past Blender's last frame {MAX_FRAME}: set the scene's start frame to at most "
+                        f"{MAX_FRAME - frames + 1}")
+
+
+def _fps_for(frames: int, duration: float) -> float:
+    """The highest whole frame rate giving at most `frames` frames over `duration`."""
+    return float(max(math.floor((frames - 1) / duration), 1))
 
 
 def frame_count(duration: float, fps: float) -> int:

@@ -6,6 +6,8 @@ simulation had it: armature world matrix × bone rest × pose rotation × bone r
 applied to a point of the body at rest, is the simulated body pose applied to it.
 """
 
+import dataclasses
+import json
 import math
 
 import numpy as np
@@ -14,9 +16,11 @@ import pytest
 from flap_addon import presets
 from flap_addon.animation import bake as bm
 from flap_addon.animation import quaternions
+from flap_addon.errors import FlapError
 from flap_addon.evolution.run import builtin_creature
 from flap_addon.flight import controller
 from flap_addon.flight.simulator import FlightSimulator, Poses
+from flap_addon.run_record import RunRecord
 
 SETTINGS = presets.settings("quick").replace("flight", duration=1.5)
 GRID_RATES = (24, 30, 48, 60, 120)
@@ -194,7 +198,7 @@ def test_bake_ends_when_the_creature_falls(spec):
     motion = bm.bake_motion(spec, settings, genome, 24, armature_world, rig_for(spec, armature_world))
     evaluation = motion.evaluation
     assert not evaluation.airborne[0], "this genome was chosen because it falls"
-    flown_seconds = (evaluation.poses.samples[0] - 1) * settings.flight.timestep
+    flown_seconds = motion.flown
     assert flown_seconds < settings.flight.duration
     assert motion.frames == bm.frame_count(flown_seconds, 24) < 4.0 * 24 + 1
     assert motion.times[-1] <= flown_seconds + 1e-12
@@ -245,3 +249,86 @@ def test_quaternion_helpers_against_plain_references():
                                atol=1e-12)
     flipped = q[:10] * np.array([1, -1] * 5)[:, None]
     assert (np.einsum("ij,ij->i", quaternions.continuous(flipped)[1:], quaternions.continuous(flipped)[:-1]) >= 0).all()
+
+
+def edited_example(genome=None, **flight):
+    """The shipped example champion's run with its flight settings (or genome) edited, as a
+    user could edit the stored Text."""
+    record = RunRecord.example()
+    document = json.loads(json.dumps(record.champion_document))
+    document["settings"]["flight"].update(flight)
+    if genome is not None:
+        document["genome"] = genome
+    return dataclasses.replace(record, champion_document=document)
+
+
+def example_rig(record):
+    spec = record.creature()
+    return spec.creature_to_world, rig_for(spec, spec.creature_to_world)
+
+
+def test_a_bake_flown_in_a_child_process_is_the_bake_flown_here_bit_for_bit():
+    record = edited_example(duration=1.5)
+    world, rest = example_rig(record)
+    here = record.bake(25.0, world, rest, first_frame=7)
+    child = record.bake_in_child(25.0, world, rest, first_frame=7).wait()
+    assert child.fps == here.fps and child.flown == here.flown and child.rest_bones == here.rest_bones
+    for name in ("times", "armature"):
+        assert getattr(child, name).tobytes() == getattr(here, name).tobytes()
+    assert list(child.bones) == list(here.bones)
+    assert all(child.bones[bone].tobytes() == here.bones[bone].tobytes() for bone in here.bones)
+    for name in ("fitness", "failed", "steps", "closest"):
+        assert getattr(child.evaluation, name).tobytes() == getattr(here.evaluation, name).tobytes()
+    assert child.evaluation.duration_steps == here.evaluation.duration_steps
+    assert here.evaluation.poses is None  # the poses of every substep are not kept with the motion
+
+
+def test_a_cancelled_child_bake_is_stopped_and_leaves_nothing():
+    record = edited_example(duration=300.0)
+    child = record.bake_in_child(24.0, *example_rig(record))
+    child.cancel()
+    assert child.process.returncode is not None and not child.path.exists()
+
+
+def test_a_refusal_in_the_child_process_comes_back_in_its_words():
+    record = edited_example(duration=1.0)
+    world, rest = example_rig(record)
+    child = record.bake_in_child(24.0, world, {**rest, "tail": np.full((4, 4), np.nan)})
+    with pytest.raises(bm.BakeError, match="^Bone 'tail''s rest matrix is not finite: nothing was keyed$"):
+        child.wait()
+    assert not child.path.exists()
+
+
+@pytest.mark.parametrize("flight, fps, first_frame, refusal", [
+    ({"duration": 1800.0}, 24.0, 1, "lasts 1800 s; at most 600 s are baked"),
+    ({"duration": 1e308}, 24.0, 1, "'duration' must be a positive number"),  # the settings' own limit
+    ({"duration": float("nan")}, 24.0, 1, "'duration' must be a positive number"),
+    ({}, 32767 / 0.001, 1, r"is 655340001 frames of 5 bodies; at most 300000 body-frames .* at most 2999 fps"),
+    ({}, 240.0, 1_048_000, "would end at frame 1052800, past Blender's last frame 1048574: set the scene's start "
+                           "frame to at most 1043774"),
+    ({}, float("inf"), 1, "frame rate must be a positive number"),
+    ({}, 0.0, 1, "frame rate must be a positive number"),
+])
+def test_a_bake_past_its_limits_is_refused_before_anything_is_flown(monkeypatch, flight, fps, first_frame, refusal):
+    record = edited_example(**flight)
+    world, rest = example_rig(record)
+
+    def flown(*args, **kwargs):
+        raise AssertionError("a refused bake was flown")
+
+    monkeypatch.setattr(bm, "FlightSimulator", flown)
+    with pytest.raises(FlapError, match=refusal):
+        record.bake(fps, world, rest, first_frame=first_frame)
+    with pytest.raises(FlapError, match=refusal):
+        record.bake_in_child(fps, world, rest, first_frame=first_frame)
+
+
+def test_a_bake_at_its_limits_is_not_refused():
+    record = edited_example(duration=bm.MAX_BAKE_DURATION)
+    spec = record.creature()
+    frames = bm.MAX_BODY_FRAMES // len(spec.bodies)
+    fps = (frames - 1) / bm.MAX_BAKE_DURATION  # the frames at the limit, exactly
+    assert bm.frame_count(bm.MAX_BAKE_DURATION, fps) == frames
+    bm.check_bake_size(spec, record.champion().settings, fps, bm.MAX_FRAME - frames + 1)
+    example = RunRecord.example()
+    bm.check_bake_size(example.creature(), example.champion().settings, 240.0, 1)  # 20 s at 240 fps
