@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from ..errors import MeshError, RigError
 from ..rig import ROLE_LABELS, ROLES, Rig, SkinnedMesh
+from ..schema import NON_NEGATIVE, POSITIVE, Kind, Number, check_settings
 from . import mass_properties
 from .roles import RoleAssignment, detect_roles
 from .spec import BodySpec, CreatureSpec, DragSurface, JointSpec, ServoSpec
@@ -84,7 +85,7 @@ def build_creature(rig: Rig, settings: CreatureSettings = CreatureSettings(),
     if not rig.meshes:
         raise MeshError(f"Armature '{rig.name}' has no skinned mesh: give a mesh an Armature modifier "
                         "pointing at it, with vertex groups named after its bones")
-    _check_geometry(rig)
+    mesh_box = _check_geometry(rig)
     roles = detect_roles(rig, overrides)
     warnings: list[str] = []
     pieces, degenerate = _split_meshes(rig, roles, warnings)
@@ -108,6 +109,7 @@ def build_creature(rig: Rig, settings: CreatureSettings = CreatureSettings(),
                             "(the creature would fly upside down): check the side names")
     origin = properties["body"].com
     anchors = {role: _bone_head(rig, roles.roots[role]) for role in present if role != "body"}
+    _check_joints(rig, roles, anchors, mesh_box)
     anchors["body"] = origin
 
     bodies = tuple(_body(role, roles, pieces[role], properties[role], anchors, origin, rotation)
@@ -137,8 +139,14 @@ def _used_vertices(mesh: SkinnedMesh) -> NDArray[np.float64]:
     return used
 
 
-def _check_geometry(rig: Rig) -> None:
-    """Refuse, before any work, a mesh with no finite triangle and a creature MuJoCo cannot size."""
+_SIZE_BOUNDS = (f"outside {SMALLEST_SIZE * 1e3:g} mm to {LARGEST_SIZE * 1e-3:g} km: smaller, its bodies' inertias "
+                f"fall under MuJoCo's smallest value ({MUJOCO_SMALLEST:g}, taken for zero); larger, its speeds and "
+                "accelerations head for MuJoCo's largest (1e10, where it declares the flight diverged)")
+
+
+def _check_geometry(rig: Rig) -> NDArray[np.float64]:
+    """Refuse, before any work, a mesh with no finite triangle and a creature MuJoCo cannot size;
+    the box (lowest, highest corner) around the finite vertices the meshes' faces use."""
     lowest, highest = np.full(3, np.inf), np.full(3, -np.inf)
     for mesh in rig.meshes:
         if len(mesh.triangles) == 0:
@@ -156,11 +164,23 @@ def _check_geometry(rig: Rig) -> None:
     size = float(np.max(highest - lowest, initial=0.0))
     if np.isfinite(size) and size > 0 and not SMALLEST_SIZE <= size <= LARGEST_SIZE:
         raise RigError(f"Armature '{rig.name}' makes a creature {size:.3g} m across ({_mesh_names(rig)}), "
-                       f"outside {SMALLEST_SIZE * 1e3:g} mm to {LARGEST_SIZE * 1e-3:g} km: smaller, its bodies' "
-                       f"inertias fall under MuJoCo's smallest value ({MUJOCO_SMALLEST:g}, taken for zero); larger, "
-                       "its speeds and accelerations head for MuJoCo's largest (1e10, where it declares the "
-                       "flight diverged). Check the armature's and the meshes' scale (Object ▸ Apply ▸ Scale) "
+                       f"{_SIZE_BOUNDS}. Check the armature's and the meshes' scale (Object ▸ Apply ▸ Scale) "
                        "and that no vertex strays far from the mesh")
+    return np.array([lowest, highest])
+
+
+def _check_joints(rig: Rig, roles: RoleAssignment, anchors: dict[str, NDArray[np.float64]],
+                  mesh_box: NDArray[np.float64]) -> None:
+    """Each joint (its role's root bone's head) a point of the creature: finite, and near enough its
+    mesh that the two together stay within MuJoCo's sizes."""
+    for role, anchor in anchors.items():
+        bone = f"Bone '{roles.roots[role]}' of armature '{rig.name}', the {ROLE_LABELS[role].lower()}'s joint,"
+        if not np.isfinite(anchor).all():
+            raise RigError(f"{bone} has a non-finite head (NaN or infinite): fix or re-create the bone")
+        size = float(np.max(np.maximum(mesh_box[1], anchor) - np.minimum(mesh_box[0], anchor)))
+        if size > LARGEST_SIZE:
+            raise RigError(f"{bone} lies so far from the mesh that the creature would be {size:.3g} m across, "
+                           f"{_SIZE_BOUNDS}. Move the bone to the mesh")
 
 
 def _check_simulable(rig: Rig, properties: dict[str, mass_properties.MassProperties]) -> None:

@@ -316,3 +316,15 @@ def test_a_creature_mujoco_refuses_is_named(paper):
         compile_model(broken)
     with pytest.raises(SpecError, match=refusal):  # what a run flies
         AeroBatch(broken, FlightSettings(), capacity=1)
+
+
+@pytest.mark.parametrize("head, match", [
+    ([math.nan, 0.0, 0.0], r"has a non-finite head \(NaN or infinite\): fix or re-create the bone"),
+    ([1e6, 0.0, 0.0], r"lies so far from the mesh that the creature would be 1e\+06 m across, outside 1 mm to 1 km"),
+])
+def test_a_joint_that_is_no_point_of_the_creature_is_refused(head, match):
+    """The left wing hinges at its root bone's head: a NaN or far-away head is no joint MuJoCo can fly."""
+    rig = paper_rig()
+    bones = tuple(dataclasses.replace(b, head=np.array(head)) if b.name == "wing.L" else b for b in rig.bones)
+    with pytest.raises(RigError, match=r"Bone 'wing.L' of armature 'FlapCreatureRig', the left wing's joint, " + match):
+        build_creature(dataclasses.replace(rig, bones=bones))
