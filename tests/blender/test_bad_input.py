@@ -173,6 +173,14 @@ def test_a_loose_vertex_far_away_changes_nothing(extension_module, x):
         assert body.mass == pytest.approx(original.mass, rel=1e-9)
 
 
+def test_a_face_reaching_far_away_is_refused_by_name():
+    _armature, mesh = creature()
+    mesh.data.vertices[0].co = (1e6, 0.0, 0.0)
+    mesh.data.update()
+    refused(r"Armature 'FlapCreatureRig' makes a creature 1e\+06 m across \(mesh 'FlapCreature'\), outside 1 mm to "
+            r"1 km: .* and that no vertex strays far from the mesh")
+
+
 def test_an_all_nan_mesh_is_refused_by_name():
     _armature, mesh = creature()
     mesh.data.vertices.foreach_set("co", [math.nan] * 3 * len(mesh.data.vertices))
