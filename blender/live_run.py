@@ -5,12 +5,14 @@ interpreter never competes with Blender's UI for the GIL, and a crash in it is r
 here, not suffered. A `bpy.app.timers` callback (`tick`) reads the run directory the
 child writes, and after every generation copies the whole run into the armature's Text
 (`run_storage.store_run`), so the .blend holds it even if Blender dies next. Esc cancels
-it (a keymap item for flap.cancel).
+it (a keymap item for flap.cancel). A timer that raises is dropped without a word, so
+`tick` never does: whatever goes wrong ends the run, says why, and keeps what was stored.
 
-Nothing here holds a Blender ID between ticks (undo and file loads replace them):
-the Text and the armature are looked up by name each time. Opening another file
-stops the run, so nothing is ever written into the wrong file. No modal operator
-runs meanwhile, so autosave and saving go on as usual.
+Nothing here holds a Blender ID between ticks (undo and file loads replace them): the
+armature and the Text are found again each time by their session id (`ID.session_uid`,
+kept through renames and undo steps), so renaming either during the run changes
+nothing. Opening another file stops the run, so nothing is ever written into the
+wrong file. No modal operator runs meanwhile, so autosave and saving go on as usual.
 """
 
 import shutil
@@ -18,6 +20,7 @@ import time
 
 import bpy
 
+from ..flap_addon.errors import FlapError
 from ..flap_addon.run_record import RunRecord
 from .run_storage import store_run
 
@@ -27,12 +30,42 @@ POLL_INTERVAL = 0.2  # s between looks at the run directory
 class LiveRun:
     """An evolution in a child process, seen from Blender."""
 
-    def __init__(self, child, armature_name: str, text_name: str | None, generations: int, done: int):
-        self.child, self.armature_name, self.text_name = child, armature_name, text_name
+    def __init__(self, child, armature, text, generations: int, done: int):
+        self.child = child
+        self._armature = (armature.session_uid, armature.name)
+        self._text = (text.session_uid, text.name) if text is not None else None  # None: no Text yet
         self.generations, self.resumed_at = generations, done
         self.history = []  # every generation of the run, those before a resume included
+        self.record = None  # the last RunRecord stored, written again after an undo
         self.started = time.monotonic()
         self.ended = None  # how the run ended, in words, once it has
+
+    def armature(self):
+        """The run's armature as it is now (renamed or not), None if it is gone."""
+        found = _find(bpy.data.objects, self._armature)
+        if found is not None:
+            self._armature = (found.session_uid, found.name)
+        return found
+
+    @property
+    def armature_name(self) -> str:
+        """Its name now, or the last it had."""
+        self.armature()
+        return self._armature[1]
+
+    def text(self):
+        """The run's Text as it is now, None before the first generation or if an undo took it away."""
+        found = _find(bpy.data.texts, self._text)
+        if found is not None:
+            self._text = (found.session_uid, found.name)
+        return found
+
+    def store(self, record: RunRecord) -> None:
+        """The record into the run's Text (a new one if it has none), the armature pointing at it."""
+        text = store_run(self.armature(), record, self.text())
+        if text is not None:
+            self._text = (text.session_uid, text.name)
+        self.record = record
 
     @property
     def generation(self) -> int:
@@ -51,6 +84,18 @@ class LiveRun:
         return per_generation * max(self.generations - self.generation, 0)
 
 
+def _find(blend_data, known):
+    """The ID of `blend_data` with the session id of `known` (session id, last name): by its
+    last name first, else by looking through them all."""
+    if known is None:
+        return None
+    uid, name = known
+    named = blend_data.get(name)
+    if named is not None and named.session_uid == uid:
+        return named
+    return next((item for item in blend_data if item.session_uid == uid), None)
+
+
 _live: LiveRun | None = None
 
 
@@ -59,10 +104,10 @@ def current() -> LiveRun | None:
     return _live
 
 
-def begin(child, armature, text_name: str | None, generations: int, done: int) -> LiveRun:
-    """Follow `child`, storing into the Text `text_name` (None: a new Text at the first generation)."""
+def begin(child, armature, text, generations: int, done: int) -> LiveRun:
+    """Follow `child`, storing into the Text `text` (None: a new Text at the first generation)."""
     global _live
-    _live = LiveRun(child, armature.name, text_name, generations, done)
+    _live = LiveRun(child, armature, text, generations, done)
     if not bpy.app.timers.is_registered(tick):
         bpy.app.timers.register(tick, first_interval=POLL_INTERVAL)
     _redraw()
@@ -75,18 +120,22 @@ def tick() -> float | None:
     live = _live
     if live is None:
         return None
-    running = live.child.running  # read first: whatever it wrote before it ended is read below
-    fresh = live.child.new_generations()
-    live.history.extend(fresh)
-    if fresh:
-        print(f"Flap: {live.armature_name}: generation {live.generation}/{live.generations}, "
-              f"best {fresh[-1]['best']:.1f}", flush=True)
-    if running:
+    try:
+        running = live.child.running  # read first: whatever it wrote before it ended is read below
+        fresh = live.child.new_generations()
+        live.history.extend(fresh)
         if fresh:
-            _store(live)
-        _redraw(plot=bool(fresh))
-        return POLL_INTERVAL
-    ended = "finished" if live.child.returncode == 0 else live.child.describe_end()
+            print(f"Flap: {live.armature_name}: generation {live.generation}/{live.generations}, "
+                  f"best {fresh[-1]['best']:.1f}", flush=True)
+        if running:
+            if fresh:
+                _store(live)
+            _redraw(plot=bool(fresh))
+            return POLL_INTERVAL
+        ended = "finished" if live.child.returncode == 0 else live.child.describe_end()
+    except Exception as error:  # anything at all: the run ends, saying why
+        _end(live, _failure(error), readable=False)
+        return None
     _end(live, ended)
     return None
 
@@ -97,7 +146,6 @@ def cancel() -> LiveRun | None:
     if live is None:
         return None
     live.child.cancel()
-    live.history.extend(live.child.new_generations())
     _end(live, "cancelled")
     return live
 
@@ -115,16 +163,31 @@ def abandon(reason: str) -> None:
     shutil.rmtree(live.child.directory, ignore_errors=True)
 
 
-def _end(live: LiveRun, how: str) -> None:
+def _failure(error: Exception) -> str:
+    """How a run ends that Blender could not follow (a run file it cannot read, say), in words."""
+    detail = str(error) if isinstance(error, FlapError) else f"{type(error).__name__}: {error}"
+    return f"stopped: Flap could not follow the run ({detail})"
+
+
+def _end(live: LiveRun, how: str, readable: bool = True) -> None:
     """The run's last state into its Text, with how it ended (the panel says so, also after
-    the file is saved and opened again)."""
+    the file is saved and opened again). When the run's files cannot be read (`readable`
+    False, or found so here), the Text keeps the last generations stored, with how it ended."""
     global _live
+    _live = None  # first: whatever happens below, Flap is no longer evolving
+    if live.child.running:
+        live.child.cancel()  # a run Blender cannot follow must not go on unseen
     live.child.close()
-    _live = None
+    if readable:
+        try:
+            live.history.extend(live.child.new_generations())  # what it wrote before it stopped
+            _store(live, how)
+        except Exception as error:  # anything at all: what was stored stays, with why it ended
+            how, readable = _failure(error), False
+    if not readable and live.record is not None:
+        live.store(live.record.with_ended(how))
     live.ended = how
-    if live.history:
-        _store(live)
-    if (live.text_name and bpy.data.texts.get(live.text_name) is not None) or not live.history:
+    if readable and (live.text() is not None or not live.history):
         shutil.rmtree(live.child.directory, ignore_errors=True)  # all of it is in the Text now
     else:
         how += f"; its files are in {live.child.directory}"
@@ -136,21 +199,19 @@ def _end(live: LiveRun, how: str) -> None:
     _redraw()
 
 
-def _store(live: LiveRun) -> None:
+def _store(live: LiveRun, ended: str | None = None) -> None:
     """The run directory, whole, into the run's Text (made anew if an undo removed it)."""
     try:
-        record = RunRecord.pack(live.child.directory, live.generations, live.ended)
+        record = RunRecord.pack(live.child.directory, live.generations, ended)
     except FileNotFoundError:  # the child has not written its first generation yet
         return
-    text = store_run(bpy.data.objects.get(live.armature_name), record, live.text_name)
-    if text is not None:
-        live.text_name = text.name
+    live.store(record)
 
 
 def restore_after_undo() -> None:
-    """An undo put back an older Text: write the live run's newest state again."""
-    if _live is not None and _live.history:
-        _store(_live)
+    """An undo put back an older Text (or none): write the live run's newest stored state again."""
+    if _live is not None and _live.record is not None:
+        _live.store(_live.record)
 
 
 _last_redraw = [0.0]

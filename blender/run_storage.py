@@ -44,13 +44,13 @@ def required_record(armature) -> RunRecord:
     return record
 
 
-def store_run(armature, record: RunRecord, text_name: str | None = None):
-    """Write the record into the run's Text, the one named `text_name` (a new Text when None,
-    or when an undo took it away), and make it the armature's run; returns the Text. A new
-    run gets a Text of its own, so the armature's previous run stays in the file. With the
-    armature gone (None: deleted during the run) only the run's own Text is written, if any."""
-    text = bpy.data.texts.get(text_name) if text_name else None
-    if text is None:
+def store_run(armature, record: RunRecord, text=None):
+    """Write the record into the run's Text `text` (a new Text when None, or when it is linked
+    from another .blend and would not be saved), and make it the armature's run; returns the
+    Text. A new run gets a Text of its own, so the armature's previous run stays in the file.
+    With the armature gone (None: deleted during the run) only the run's own Text is written,
+    if any."""
+    if text is None or text.library is not None:
         if armature is None:
             return None
         text = bpy.data.texts.new(new_text_name(armature.name))

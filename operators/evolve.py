@@ -96,8 +96,7 @@ class FLAP_OT_evolve(ReadsCreature, bpy.types.Operator):
         except OSError as error:
             raise SettingError(f"Cannot start the evolution process: {error}") from error
         # A new run gets its own Text once its first generation is done; the old run's stays.
-        text_name = armature.flap_run.name if new is None else None
-        live_run.begin(child, armature, text_name, generations, done)
+        live_run.begin(child, armature, armature.flap_run if new is None else None, generations, done)
         what = f"Resuming '{armature.name}' at generation {done}" if done else f"Evolving '{armature.name}'"
         self.report({"INFO"}, f"{what} to {generations} generations in the background; Esc cancels")
         return {"FINISHED"}
@@ -105,19 +104,19 @@ class FLAP_OT_evolve(ReadsCreature, bpy.types.Operator):
     def _evolve_here(self, context, armature, evolution, generations):
         window_manager = context.window_manager
         # A new run gets its own Text; a resumed one goes on in its run's.
-        text_name = armature.flap_run.name if self.resume else None
+        text = armature.flap_run if self.resume else None
         print(f"Flap: evolving '{armature.name}' to {generations} generations (seed {evolution.seed})", flush=True)
         window_manager.progress_begin(evolution.generation, generations)
         try:
             for line, record in evolution:
                 print(line, flush=True)
-                text_name = store_run(armature, record, text_name).name
+                text = store_run(armature, record, text)
                 window_manager.progress_update(evolution.generation)
         finally:
             window_manager.progress_end()
         champion = record.champion()
         self.report({"INFO"}, f"Evolved '{armature.name}' to {evolution.generation} generations: champion fitness "
-                    f"{champion.fitness:.1f} (generation {champion.generation}), stored in Text '{text_name}'")
+                    f"{champion.fitness:.1f} (generation {champion.generation}), stored in Text '{text.name}'")
         return {"FINISHED"}
 
 

@@ -201,7 +201,7 @@ def test_an_undo_during_the_run_is_repaired_at_once(creature, no_live_run):
     _wait_for_generations(2)
     live = session.current()
     bpy.ops.ed.undo()  # back to before the run: the run's Text is gone with it
-    text = bpy.data.texts.get(live.text_name)
+    text = live.text()
     assert text is not None and json.loads(text.as_string())["generation"] >= live.generation >= 2
     assert bpy.data.objects["FlapCreatureRig"].flap_run == text
 
