@@ -11,6 +11,8 @@ rest. `creature_to_world` maps it to the Blender scene the rig came from.
 """
 
 import json
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO
@@ -20,6 +22,7 @@ from numpy.typing import NDArray
 
 from ..atomic import write_atomically
 from ..errors import SpecError
+from ..schema import COUNT, FINITE, NON_NEGATIVE, OBJECT, POINT, POSITIVE, TEXT, TEXTS, Listing, Nullable, Record, check
 
 SPEC_VERSION = 1
 SPEC_FORMAT = "flap-creature"
@@ -155,32 +158,105 @@ class CreatureSpec:
 
     @classmethod
     def load(cls, path: Path | str | BinaryIO) -> "CreatureSpec":
+        """A spec file, checked whole (its header field by field, every array's type, shape and
+        finiteness), or a SpecError saying what is wrong with it."""
+        named = f"'{path}'" if isinstance(path, (str, Path)) else "(the stored one)"
         try:
             with np.load(path, allow_pickle=False) as data:
                 arrays = {key: data[key] for key in data.files}
-        except (OSError, ValueError) as error:
-            raise SpecError(f"Cannot read creature spec '{path}': {error}") from error
-        if "header" not in arrays:
-            raise SpecError(f"'{path}' is not a Flap creature spec (no header)")
-        header = json.loads(str(arrays["header"]))
-        if header.get("format") != SPEC_FORMAT:
-            raise SpecError(f"'{path}' is not a Flap creature spec")
+            header = json.loads(str(arrays["header"])) if "header" in arrays else None
+        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as error:
+            # a truncated or garbled file: not a zip, a member cut short, a header that is not JSON
+            raise SpecError(f"Cannot read creature spec {named} ({type(error).__name__}: {error}): export it "
+                            "again") from error
+        if header is None:
+            raise SpecError(f"{named} is not a Flap creature spec (no header)")
+        if not isinstance(header, dict) or header.get("format") != SPEC_FORMAT:
+            raise SpecError(f"{named} is not a Flap creature spec")
         if header.get("version") != SPEC_VERSION:
-            raise SpecError(f"Creature spec '{path}' has version {header.get('version')}; this Flap "
+            raise SpecError(f"Creature spec {named} has version {header.get('version')}; this Flap "
                             f"reads version {SPEC_VERSION}: export it again from Blender")
+        where = f"Creature spec {named}"
+        check(header, _HEADER, f"{where}:", SpecError)
+        found = _Arrays(arrays, where)
         bodies = []
         for body in header["bodies"]:
             prefix = f"body/{body['name']}/"
-            surface = DragSurface(*(arrays[prefix + k] for k in ("centroids", "normals", "areas", "closed")))
+            triangles = len(found.get(prefix + "areas", (None,), "f"))
+            surface = DragSurface(found.get(prefix + "centroids", (triangles, 3), "f"),
+                                  found.get(prefix + "normals", (triangles, 3), "f"),
+                                  found.get(prefix + "areas", (triangles,), "f"),
+                                  found.get(prefix + "closed", (triangles,), "b"))
+            vertices = found.get(prefix + "vertices", (None, 3), "f")
+            faces = found.get(prefix + "faces", (None, 3), "i")
+            if faces.size and not (0 <= faces.min() and faces.max() < len(vertices)):
+                raise SpecError(f"{where}: the faces of body '{body['name']}' name vertices it "
+                                "does not have")
             bodies.append(BodySpec(name=body["name"], bones=tuple(body["bones"]), parent=body["parent"],
-                                   pos=arrays[prefix + "pos"], mass=body["mass"], com=arrays[prefix + "com"],
-                                   inertia=arrays[prefix + "inertia"], mass_model=body["mass_model"],
-                                   vertices=arrays[prefix + "vertices"], faces=arrays[prefix + "faces"],
-                                   surface=surface))
-        joints = tuple(JointSpec(**{**j, "axis": np.array(j["axis"]), "range": tuple(j["range"])})
+                                   pos=found.get(prefix + "pos", (3,), "f"), mass=body["mass"],
+                                   com=found.get(prefix + "com", (3,), "f"),
+                                   inertia=found.get(prefix + "inertia", (3, 3), "f"), mass_model=body["mass_model"],
+                                   vertices=vertices, faces=faces, surface=surface))
+        joints = tuple(JointSpec(**{**j, "axis": np.array(j["axis"], dtype=float), "range": tuple(j["range"])})
                        for j in header["joints"])
-        return cls(name=header["name"], bodies=tuple(bodies), joints=joints,
+        spec = cls(name=header["name"], bodies=tuple(bodies), joints=joints,
                    servos=tuple(ServoSpec(**s) for s in header["servos"]),
-                   creature_to_world=arrays["creature_to_world"], settings=header["settings"],
+                   creature_to_world=found.get("creature_to_world", (4, 4), "f"), settings=header["settings"],
                    source=header["source"], dropped=header["dropped"], warnings=tuple(header["warnings"]),
                    version=header["version"])
+        _check_links(spec, where)
+        return spec
+
+
+class _Arrays:
+    """A spec file's arrays, each taken only with the dtype kind and shape it must have, finite."""
+
+    def __init__(self, arrays: dict[str, NDArray[Any]], where: str):
+        self.arrays, self.where = arrays, where
+
+    def get(self, key: str, shape: tuple[int | None, ...], kind: str) -> NDArray[Any]:
+        array = self.arrays.get(key)
+        if array is None:
+            raise SpecError(f"{self.where} lacks its array '{key}'")
+        fits = array.ndim == len(shape) and all(want is None or have == want for have, want in zip(array.shape, shape))
+        if array.dtype.kind != kind and not (kind == "f" and array.dtype.kind == "i"):
+            fits = False
+        if not fits:
+            wanted = " × ".join("any" if want is None else str(want) for want in shape)
+            raise SpecError(f"{self.where}: array '{key}' must be {wanted} of {_KINDS[kind]}, not {array.shape} "
+                            f"of {array.dtype}")
+        if kind == "f" and not np.isfinite(array).all():
+            raise SpecError(f"{self.where}: array '{key}' is not finite")
+        return array
+
+
+def _check_links(spec: CreatureSpec, where: str) -> None:
+    """Every parent, joint body and servo joint names one the spec has, the torso first."""
+    bodies = [body.name for body in spec.bodies]
+    joints = {joint.name for joint in spec.joints}
+    if not bodies or spec.bodies[0].parent is not None or len(set(bodies)) != len(bodies):
+        raise SpecError(f"{where}: its bodies must be distinct, the first (the torso) without a parent")
+    for at, body in enumerate(spec.bodies[1:], 1):
+        if body.parent not in bodies[:at]:
+            raise SpecError(f"{where}: body '{body.name}' has parent '{body.parent}', which is not a body before it")
+    for joint in spec.joints:
+        if joint.body not in bodies:
+            raise SpecError(f"{where}: joint '{joint.name}' moves body '{joint.body}', which it does not have")
+    for servo in spec.servos:
+        if servo.joint not in joints:
+            raise SpecError(f"{where}: servo '{servo.name}' drives joint '{servo.joint}', which it does not have")
+
+
+_KINDS = {"f": "numbers", "i": "whole numbers", "b": "booleans"}
+_HEADER = Record({
+    "format": TEXT, "version": COUNT, "name": TEXT,
+    "bodies": Listing(Record({"name": TEXT, "bones": TEXTS, "parent": Nullable(TEXT), "mass": POSITIVE,
+                              "mass_model": TEXT}, name="a body"), wanted="a list of bodies"),
+    "joints": Listing(Record({"name": TEXT, "body": TEXT, "kind": TEXT, "axis": POINT,
+                              "range": Listing(FINITE, length=2, wanted="two finite numbers (low, high)"),
+                              "stiffness": NON_NEGATIVE, "damping": NON_NEGATIVE, "armature": NON_NEGATIVE},
+                             name="a joint"), wanted="a list of joints"),
+    "servos": Listing(Record({"name": TEXT, "joint": TEXT, "kp": NON_NEGATIVE, "kv": NON_NEGATIVE,
+                              "force_limit": NON_NEGATIVE}, name="a servo"), wanted="a list of servos"),
+    "settings": OBJECT, "source": OBJECT, "dropped": OBJECT, "warnings": TEXTS,
+}, name="a creature spec header")

@@ -6,10 +6,14 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..schema import COUNT, REAL, Record
+
 HISTORY_COLUMNS = ("generation", "best", "mean", "worst", "seconds", "failures", "airborne", "closest",
                    "champion_airborne")
 _COUNTS = {"generation", "failures", "airborne", "champion_airborne"}
 HistoryRow = dict[str, float]  # a row by HISTORY_COLUMNS: the counts are ints, the rest floats
+# A row as a checkpoint's header or a stored run holds it (JSON): every column, the counts whole.
+HISTORY_ROW = Record({column: COUNT if column in _COUNTS else REAL for column in HISTORY_COLUMNS}, name="a history row")
 
 
 @dataclass(frozen=True)

@@ -10,9 +10,14 @@ would have produced (the `seconds` column aside, which is wall time).
 
 import functools
 import json
+import tempfile
 import time
 import tomllib
+import zipfile
+import zlib
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -25,9 +30,10 @@ from ..creature.spec import CreatureSpec
 from ..errors import SettingError
 from ..flight import controller
 from ..presets import RunSettings
+from ..schema import COUNT, OBJECT, REAL, TEXT, Flag, Listing, Nullable, Record, check
 from .champion import Champion
 from .ga import RealCodedGA
-from .history import GenerationStats, history_csv
+from .history import HISTORY_ROW, GenerationStats, history_csv
 from .trials import Trials
 
 CHECKPOINT_FORMAT = "flap-checkpoint"
@@ -55,6 +61,95 @@ def builtin_creature(settings: RunSettings) -> CreatureSpec:
     return build_creature(paper_rig(), settings.creature)
 
 
+def run_directory(directory: Path | str, create: bool = False) -> Path:
+    """A run's directory, made if `create`, refused before any work if it is a file or cannot be
+    written (a generation's files are written when it ends: finding out then would lose it)."""
+    directory = Path(directory)
+    if directory.exists() and not directory.is_dir():
+        raise SettingError(f"'{directory}' is a file, not a run directory: choose a folder (--out)")
+    if not directory.is_dir():
+        if not create:
+            raise SettingError(f"No run to resume in '{directory}' (no such folder)")
+        try:
+            directory.mkdir(parents=True)
+        except OSError as error:
+            raise SettingError(f"Cannot make the run directory '{directory}' ({error.strerror}): choose a "
+                               "folder you can write to (--out)") from error
+    try:
+        with tempfile.TemporaryFile(dir=directory):
+            pass
+    except OSError as error:
+        raise SettingError(f"Cannot write in the run directory '{directory}' ({error.strerror}): choose a "
+                           "folder you can write to (--out)") from error
+    return directory
+
+
+@dataclass(frozen=True)
+class Checkpoint:
+    """checkpoint.npz read and checked whole, before a run resumes from it: its header field by
+    field, its settings, and arrays the shape those settings need (one place for all of it)."""
+
+    seed: int
+    settings: RunSettings
+    ga: dict[str, Any]  # RealCodedGA.from_state's state
+    history: list[GenerationStats]
+    champion: dict[str, Any] | None  # the champion's header fields (_CHECKPOINTED)
+    champion_genome: NDArray[np.float64] | None
+
+    @classmethod
+    def read(cls, path: Path) -> "Checkpoint":
+        if not path.is_file():
+            raise SettingError(f"No run to resume in '{path.parent}' (no checkpoint.npz)")
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                arrays = {key: data[key] for key in data.files}
+            header = json.loads(str(arrays["header"]))
+        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as error:
+            raise SettingError(f"Cannot read the checkpoint '{path}' ({type(error).__name__}: {error}): the run "
+                               "cannot resume from it") from error
+        if not isinstance(header, dict) or header.get("format") != CHECKPOINT_FORMAT or \
+                header.get("version") != CHECKPOINT_VERSION:
+            raise SettingError(f"'{path}' is not a Flap checkpoint of version {CHECKPOINT_VERSION}")
+        check(header, _CHECKPOINT_HEADER, f"The checkpoint '{path}':")
+        try:
+            settings = RunSettings.from_dict(header["settings"])
+        except SettingError as error:
+            raise SettingError(f"The checkpoint '{path}': {error}") from error
+        population, genes = settings.evolution.population, controller.genes(settings.flight)
+        shapes = {"population": (population, genes), "fitness": (population,)}
+        if header["champion"] is not None:
+            shapes["champion_genome"] = (genes,)
+        for name, shape in shapes.items():
+            array = arrays.get(name)
+            if array is None or array.dtype.kind != "f" or array.shape != shape:
+                found = "none" if array is None else f"{array.dtype} of shape {array.shape}"
+                raise SettingError(f"The checkpoint '{path}': its array '{name}' must be numbers of shape {shape} "
+                                   f"(population {population}, {genes} genes, as its settings say), not {found}")
+        if not (np.isfinite(arrays["population"]).all() and np.isfinite(arrays.get("champion_genome", 0)).all()):
+            raise SettingError(f"The checkpoint '{path}': its genomes are not finite")
+        generation = header["ga"]["generation"]
+        if len(header["history"]) != generation:
+            raise SettingError(f"The checkpoint '{path}': its history has {len(header['history'])} rows, not one "
+                               f"a generation ({generation})")
+        try:
+            np.random.default_rng().bit_generator.state = header["ga"]["rng"]
+        except (KeyError, TypeError, ValueError, OverflowError) as error:
+            raise SettingError(f"The checkpoint '{path}': its random state cannot be restored ({error!r})") from error
+        return cls(header["seed"], settings, {**header["ga"], "population": arrays["population"],
+                                              "fitness": arrays["fitness"]},
+                   [GenerationStats(**row) for row in header["history"]], header["champion"],
+                   arrays.get("champion_genome"))
+
+
+_CHECKPOINT_HEADER = Record({
+    "format": TEXT, "version": COUNT, "seed": COUNT, "settings": OBJECT, "versions": OBJECT,
+    "ga": Record({"generation": COUNT, "rng": OBJECT}, name="the GA's state"),
+    "history": Listing(HISTORY_ROW, wanted="a list of history rows"),
+    "champion": Nullable(Record({"fitness": REAL, "generation": COUNT, "airborne": Flag(), "closest": REAL},
+                                name="a champion")),
+}, optional=("versions",), name="a checkpoint header")
+
+
 class EvolutionRun:
     """One seed's evolution in one directory."""
 
@@ -70,37 +165,24 @@ class EvolutionRun:
     @classmethod
     def start(cls, directory: Path | str, spec: CreatureSpec, settings: RunSettings, seed: int,
               threads: int = 0) -> "EvolutionRun":
-        directory = Path(directory)
+        directory = run_directory(directory, create=True)
         if (directory / "checkpoint.npz").exists():
             raise SettingError(f"'{directory}' already holds a run: pass --resume to continue it, "
                                "or choose another --out")
-        directory.mkdir(parents=True, exist_ok=True)
         spec.save(directory / "creature.npz")
         return cls(directory, spec, settings, seed, threads)
 
     @classmethod
     def resume(cls, directory: Path | str, threads: int = 0) -> "EvolutionRun":
-        directory = Path(directory)
-        path = directory / "checkpoint.npz"
-        if not path.is_file():
-            raise SettingError(f"No run to resume in '{directory}' (no checkpoint.npz)")
-        with np.load(path, allow_pickle=False) as data:
-            header = json.loads(str(data["header"]))
-            population, fitness = data["population"], data["fitness"]
-            champion_genome = data["champion_genome"] if "champion_genome" in data.files else None
-        if header.get("format") != CHECKPOINT_FORMAT or header.get("version") != CHECKPOINT_VERSION:
-            raise SettingError(f"'{path}' is not a Flap checkpoint of version {CHECKPOINT_VERSION}")
-        settings = RunSettings.from_dict(header["settings"])
-        run = cls(directory, CreatureSpec.load(directory / "creature.npz"), settings, header["seed"], threads)
-        run.ga = RealCodedGA.from_state(settings.evolution, {**header["ga"], "population": population,
-                                                             "fitness": fitness})
-        try:
-            run.history = [GenerationStats(**row) for row in header["history"]]
-        except TypeError as error:
-            raise SettingError(f"'{path}' has a history this Flap cannot read ({error})") from error
-        if header["champion"] is not None:
-            assert champion_genome is not None  # saved with every champion
-            run.champion = run._champion(champion_genome, **header["champion"])
+        directory = run_directory(directory)
+        checkpoint = Checkpoint.read(directory / "checkpoint.npz")
+        run = cls(directory, CreatureSpec.load(directory / "creature.npz"), checkpoint.settings, checkpoint.seed,
+                  threads)
+        run.ga = RealCodedGA.from_state(checkpoint.settings.evolution, checkpoint.ga)
+        run.history = checkpoint.history
+        if checkpoint.champion is not None:
+            assert checkpoint.champion_genome is not None  # Checkpoint.read saw to it
+            run.champion = run._champion(checkpoint.champion_genome, **checkpoint.champion)
         return run
 
     @property
