@@ -17,6 +17,8 @@ import base64
 import binascii
 import io
 import json
+import zipfile
+import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -30,8 +32,9 @@ from .atomic import write_atomically
 from .creature.spec import CreatureSpec
 from .errors import SettingError, SpecError
 from .evolution.champion import EXAMPLE, Champion
-from .evolution.history import history_csv, read_history
+from .evolution.history import HISTORY_ROW, history_csv, read_history
 from .presets import RunSettings
+from .schema import COUNT, OBJECT, TEXT, TEXTS, Listing, Nullable, Record, check
 
 if TYPE_CHECKING:  # the simulation (mujoco) is imported only by what flies
     from .animation.bake import BakedMotion
@@ -102,11 +105,15 @@ class RunRecord:
         files = record.get("files")
         if not isinstance(files, dict) or "creature.npz" not in files:
             raise SettingError(f"{where} lacks its creature (creature.npz)")
-        try:
-            return cls(int(record["generation"]), record["generations"], record["champion"],
-                       list(record["history"]), files, record.get("ended"), where)
-        except (KeyError, TypeError, ValueError) as error:
-            raise SettingError(f"{where} lacks part of a run record ({error!r}): was the text edited?") from error
+        check(record, _RECORD, where)
+        if record["generation"] != len(record["history"]):
+            raise SettingError(f"{where} is at generation {record['generation']} with {len(record['history'])} "
+                               "history rows, not one a generation: was the text edited?")
+        loaded = cls(record["generation"], record["generations"], record["champion"], record["history"], files,
+                     record.get("ended"), where)
+        for name in files:
+            loaded._binary(name)  # whole: a truncated or garbled file is refused now, not when used
+        return loaded
 
     def dumps(self) -> str:
         document: dict[str, Any] = {"format": RECORD_FORMAT, "version": RECORD_VERSION,
@@ -153,9 +160,9 @@ class RunRecord:
         data = io.BytesIO(self._binary("creature.npz"))
         try:
             return CreatureSpec.load(data)
-        except (SpecError, KeyError, TypeError, ValueError) as error:  # not a spec, or one without its arrays
-            raise SettingError(f"{self.where}: its creature.npz cannot be read ({type(error).__name__}): "
-                               "was the text edited?") from error
+        except SpecError as error:
+            raise SettingError(f"{self.where}: its creature.npz cannot be read ({error}): was the text "
+                               "edited?") from error
 
     def champion(self) -> Champion:
         """The best genome so far, checked (format, finite genome of the right length)."""
@@ -183,10 +190,26 @@ class RunRecord:
         return BakeInChild.start(self.dumps(), fps, armature_world, bone_rest, first_frame)
 
     def _binary(self, name: str) -> bytes:
+        """A stored file's bytes, checked to be a whole zip (every member's CRC)."""
         try:
-            return base64.b64decode("".join(self.files[name]), validate=True)
-        except (binascii.Error, TypeError, ValueError) as error:
-            raise SettingError(f"{self.where}: its {name} cannot be read ({error}): was the text edited?") from error
+            data = base64.b64decode("".join(self.files[name]), validate=True)
+            with zipfile.ZipFile(io.BytesIO(data)) as archive:
+                damaged = archive.testzip()
+        except (binascii.Error, zipfile.BadZipFile, EOFError, zlib.error, OSError, ValueError) as error:
+            raise SettingError(f"{self.where}: its {name} cannot be read ({type(error).__name__}: {error}): was "
+                               "the text edited?") from error
+        if damaged is not None:
+            raise SettingError(f"{self.where}: its {name} is damaged (member {damaged}): was the text edited?")
+        return data
+
+
+# The record's JSON, field by field (its champion is checked as a champion when used).
+_RECORD = Record({
+    "format": TEXT, "version": COUNT, "generation": COUNT, "generations": Nullable(COUNT),
+    "champion": Nullable(OBJECT), "history": Listing(HISTORY_ROW, wanted="a list of history rows"),
+    "files": Record(dict.fromkeys(BINARY_FILES, TEXTS), optional=BINARY_FILES, name="the run's files"),
+    "ended": Nullable(TEXT),
+}, optional=("ended",), name="a run record")
 
 
 def _lines(data: bytes) -> list[str]:

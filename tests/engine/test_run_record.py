@@ -90,11 +90,13 @@ def test_a_damaged_text_is_refused_by_name(run, damage, refusal):
 
 def test_damaged_parts_are_refused_when_used(run):
     document = json.loads(run[1][-1].dumps())
+    creature = document["files"]["creature.npz"]
     document["files"]["creature.npz"] = ["not base64!"]
+    with pytest.raises(SettingError, match="Text 'Flap Run: X': its creature.npz cannot be read"):
+        RunRecord.loads(json.dumps(document), where="Text 'Flap Run: X'")  # whole files, checked when read
+    document["files"]["creature.npz"] = creature
     document["champion"]["genome"] = document["champion"]["genome"][:-1]
     record = RunRecord.loads(json.dumps(document), where="Text 'Flap Run: X'")
-    with pytest.raises(SettingError, match="Text 'Flap Run: X': its creature.npz cannot be read"):
-        record.creature()
     document["files"]["creature.npz"] = _base64_lines(b"PK\x05\x06" + bytes(18))  # an empty zip: no header
     with pytest.raises(SettingError, match="its creature.npz cannot be read"):
         RunRecord.loads(json.dumps(document)).creature()
