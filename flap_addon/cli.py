@@ -73,6 +73,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except FlapError as error:
         print(f"flap: {error}", file=sys.stderr)
         return 2
+    except OSError as error:  # a file that cannot be read or written: what and why, not a traceback
+        print(f"flap: {error.strerror or error}{f': {error.filename}' if error.filename else ''}", file=sys.stderr)
+        return 2
 
 
 def _evolve(args: argparse.Namespace) -> int:
@@ -114,6 +117,7 @@ def _exit_at_end_of_input() -> None:
 
 def _replay(args: argparse.Namespace) -> int:
     from .study.replay import describe, replay, write_trace
+    _require_file_path(args.out, "--out")
     champion, evaluation = replay(args.run, drag=args.drag, drag_coefficient=args.cd)
     write_trace(evaluation, args.out)
     print(f"Replayed {args.run}: {describe(champion, evaluation)}; trace in {args.out}")
@@ -124,9 +128,19 @@ def _robustness(args: argparse.Namespace) -> int:
     from .study.robustness import assess, describe
     if args.starts < 0:
         raise SettingError("--starts must be 0 or more")
+    if args.json:
+        _require_file_path(args.json, "--json")
     result = assess(args.run, starts=args.starts, seed=args.seed, threads=args.threads)
     print(describe(result))
     if args.json:
         args.json.write_text(result.to_json() + "\n", encoding="utf-8")
         print(f"Written {args.json}")
     return 0
+
+
+def _require_file_path(path: Path, option: str) -> None:
+    """A file to write, refused before any flight if it names a folder or is in none."""
+    if path.is_dir():
+        raise SettingError(f"{option} '{path}' is a folder: name the file to write")
+    if not path.parent.is_dir():
+        raise SettingError(f"{option} '{path}': there is no folder '{path.parent}' to write it in")

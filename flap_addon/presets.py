@@ -180,7 +180,8 @@ def load(name: str) -> dict[str, Any]:
 
 
 def settings(name: str) -> RunSettings:
-    return RunSettings.from_dict(load(name))
+    """One of Flap's presets (or a settings file) validated, a refusal naming the file."""
+    return PresetLibrary().settings(name)
 
 
 def build_settings(preset: dict[str, Any]) -> CreatureSettings:
