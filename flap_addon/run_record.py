@@ -17,8 +17,6 @@ import base64
 import binascii
 import io
 import json
-import zipfile
-import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -28,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .animation.quaternions import continuous
+from .archive import read_arrays
 from .atomic import write_atomically
 from .creature.spec import CreatureSpec
 from .errors import SettingError, SpecError
@@ -193,13 +192,11 @@ class RunRecord:
         """A stored file's bytes, checked to be a whole zip (every member's CRC)."""
         try:
             data = base64.b64decode("".join(self.files[name]), validate=True)
-            with zipfile.ZipFile(io.BytesIO(data)) as archive:
-                damaged = archive.testzip()
-        except (binascii.Error, zipfile.BadZipFile, EOFError, zlib.error, OSError, ValueError) as error:
-            raise SettingError(f"{self.where}: its {name} cannot be read ({type(error).__name__}: {error}): was "
-                               "the text edited?") from error
-        if damaged is not None:
-            raise SettingError(f"{self.where}: its {name} is damaged (member {damaged}): was the text edited?")
+        except (binascii.Error, ValueError) as error:
+            raise SettingError(f"{self.where}: its {name} cannot be read (binascii.Error: {error}): was the text "
+                               "edited?") from error
+        read_arrays(io.BytesIO(data), lambda why: SettingError(f"{self.where}: its {name} cannot be read ({why}): "
+                                                               "was the text edited?"))
         return data
 
 

@@ -11,8 +11,6 @@ rest. `creature_to_world` maps it to the Blender scene the rig came from.
 """
 
 import json
-import zipfile
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO
@@ -20,6 +18,7 @@ from typing import Any, BinaryIO
 import numpy as np
 from numpy.typing import NDArray
 
+from ..archive import read_arrays
 from ..atomic import write_atomically
 from ..errors import SpecError
 from ..schema import COUNT, FINITE, NON_NEGATIVE, OBJECT, POINT, POSITIVE, TEXT, TEXTS, Listing, Nullable, Record, check
@@ -161,16 +160,14 @@ class CreatureSpec:
         """A spec file, checked whole (its header field by field, every array's type, shape and
         finiteness), or a SpecError saying what is wrong with it."""
         named = f"'{path}'" if isinstance(path, (str, Path)) else "(the stored one)"
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                arrays = {key: data[key] for key in data.files}
-            header = json.loads(str(arrays["header"])) if "header" in arrays else None
-        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as error:
-            # a truncated or garbled file: not a zip, a member cut short, a header that is not JSON
-            raise SpecError(f"Cannot read creature spec {named} ({type(error).__name__}: {error}): export it "
-                            "again") from error
-        if header is None:
+        arrays = read_arrays(path, lambda why: SpecError(f"Cannot read creature spec {named} ({why}): export it "
+                                                         "again"))
+        if "header" not in arrays:
             raise SpecError(f"{named} is not a Flap creature spec (no header)")
+        try:
+            header = json.loads(str(arrays["header"]))
+        except ValueError as error:
+            raise SpecError(f"Cannot read creature spec {named}: its header is not JSON ({error})") from error
         if not isinstance(header, dict) or header.get("format") != SPEC_FORMAT:
             raise SpecError(f"{named} is not a Flap creature spec")
         if header.get("version") != SPEC_VERSION:

@@ -13,8 +13,6 @@ import json
 import tempfile
 import time
 import tomllib
-import zipfile
-import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,6 +21,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
+from ..archive import read_arrays
 from ..atomic import write_atomically
 from ..creature.build import build_creature
 from ..creature.paper_creature import paper_rig
@@ -100,13 +99,12 @@ class Checkpoint:
     def read(cls, path: Path) -> "Checkpoint":
         if not path.is_file():
             raise SettingError(f"No run to resume in '{path.parent}' (no checkpoint.npz)")
+        arrays = read_arrays(path, lambda why: SettingError(f"Cannot read the checkpoint '{path}' ({why}): the run "
+                                                            "cannot resume from it"))
         try:
-            with np.load(path, allow_pickle=False) as data:
-                arrays = {key: data[key] for key in data.files}
             header = json.loads(str(arrays["header"]))
-        except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as error:
-            raise SettingError(f"Cannot read the checkpoint '{path}' ({type(error).__name__}: {error}): the run "
-                               "cannot resume from it") from error
+        except (KeyError, ValueError) as error:
+            raise SettingError(f"Cannot read the checkpoint '{path}': no header of JSON ({error!r})") from error
         if not isinstance(header, dict) or header.get("format") != CHECKPOINT_FORMAT or \
                 header.get("version") != CHECKPOINT_VERSION:
             raise SettingError(f"'{path}' is not a Flap checkpoint of version {CHECKPOINT_VERSION}")
