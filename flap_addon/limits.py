@@ -10,11 +10,11 @@ that never ends, or memory the computer does not have.
 from .schema import Limit
 
 LIMITS = {
-    "duration": Limit(600.0, "seconds, ten minutes: 30 times the study's 20 s flight, which every genome "
-                      "flies each generation; the longest flight a bake keys (animation.bake)"),
-    "physics_steps": Limit(1_000_000, "physics steps a flight, duration / control_step × substeps: the "
-                           "study's is 4,800 (and 144,000 at the longest duration), and every flight of every "
-                           "generation takes them all"),
+    "duration": Limit(600.0, "ten minutes of flight, 30 times the study's 20 s: every genome flies it every "
+                      "generation, and it is the longest flight a bake keys (animation.bake)"),
+    "physics_steps": Limit(1_000_000, "physics steps a flight, duration / control_step × substeps; the "
+                           "study's flight takes 4,800 (144,000 at the longest duration), and every flight of "
+                           "every generation takes them all"),
     "hidden_units": Limit(1000, "50 times the study's 20: a genome has over 20,000 genes at 1,000, and "
                           "every flight evaluates that network 60 times a second"),
     "flights_per_generation": Limit(2000, "50 times the study's 40: each flight holds its own simulation (a "

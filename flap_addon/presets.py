@@ -51,6 +51,10 @@ class RunSettings:
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> "RunSettings":
         check(values, _DOCUMENT, "The settings")
+        unknown = sorted(set(values) - set(_SECTIONS) - {"description"})
+        if unknown:
+            raise SettingError(f"Unknown preset section(s): {', '.join(unknown)}; the sections are "
+                               f"{', '.join(_SECTIONS)} (and a description)")
         # Each section's settings are of its field's type (_SECTIONS), which mypy cannot follow through **.
         return cls(**{name: _section(name, kind, values.get(name, {}))  # type: ignore[arg-type]
                       for name, kind in _SECTIONS.items()})
@@ -76,7 +80,7 @@ def _section(name: str, kind: type[_SectionSettings], values: Mapping[str, Any])
 # A preset file, or the settings in a champion or a checkpoint: sections of settings each
 # section's class checks field by field (Kind), and a preset's description.
 _DOCUMENT = Record({"description": TEXT, **dict.fromkeys(_SECTIONS, Anything(wanted="an object of settings"))},
-                   optional=("description", *_SECTIONS), name="settings")
+                   optional=("description", *_SECTIONS), open=True, name="sections of settings")
 
 
 class PresetLibrary:

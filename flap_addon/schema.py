@@ -120,11 +120,13 @@ class Number:
             bounds.append(f"{'above' if self.above else 'at least'} {number_text(self.minimum)}")
         if self.maximum < math.inf:
             bounds.append(f"{'below' if self.below else 'at most'} {number_text(self.maximum)}")
-        text += (" of " if bounds else "") + " and ".join(bounds)
-        return text + (f" ({self.limit.reason})" if self.limit is not None else "")
+        return text + (" of " if bounds else "") + " and ".join(bounds)
 
     def problem(self, value: object) -> str | None:
-        return None if self.accepts(value) else _wrong(self.wanted, value)
+        if self.accepts(value):
+            return None
+        beyond = self.limit is not None and Number(self.minimum, above=self.above, whole=self.whole).accepts(value)
+        return _wrong(self.wanted, value) + (f" (the limit: {self.limit.reason})" if beyond and self.limit else "")
 
 
 @dataclass(frozen=True)
@@ -190,7 +192,8 @@ class Record:
 
     def problem(self, value: object) -> str | None:
         if not isinstance(value, Mapping):
-            return _wrong(f"{self.name} (an object of fields {', '.join(self.fields)})", value)
+            shape = f"an object of fields {', '.join(self.fields)}"
+            return _wrong(shape if self.name == "an object" else f"{self.name} ({shape})", value)
         missing = [name for name in self.fields if name not in value and name not in self.optional]
         if missing:
             return f"lacks part of {self.name}: field(s) {', '.join(missing)}"

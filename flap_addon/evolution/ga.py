@@ -68,7 +68,7 @@ class EvolutionSettings:
             raise SettingError(f"A population of {self.population:,} flying {self.flights_per_genome} "
                                "flight(s) each (start_trials × trial drag rules) is "
                                f"{flights:,} flights a generation; at most {limit.value:,} "
-                               f"({limit.reason}): lower the population or the flights per genome")
+                               f"(the limit: {limit.reason}): lower the population or the flights per genome")
 
     @property
     def flights_per_genome(self) -> int:

@@ -70,8 +70,8 @@ class FlightSettings:
         if steps > limit.value:
             raise SettingError(f"A flight of {self.duration:g} s at a control step of {self.control_step:g} s "
                                f"and {self.substeps} substeps is {number_text(steps)} physics steps; at most "
-                               f"{number_text(limit.value)} ({limit.reason}): shorten 'duration' or lengthen "
-                               "'control_step'")
+                               f"{number_text(limit.value)} (the limit: {limit.reason}): shorten 'duration' or "
+                               "lengthen 'control_step'")
         if self.control_steps < 1:
             raise SettingError(f"Setting 'duration' must be at least one control step ({self.control_step:g} s), "
                                f"not {self.duration:g}")

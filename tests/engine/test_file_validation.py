@@ -38,21 +38,25 @@ def run_directory(tmp_path_factory):
     ("evolution", {"reevaluate_elites": "no"}, "Setting 'reevaluate_elites' must be true or false, not 'no'"),
     ("evolution", {"reevaluate_elites": 0}, "Setting 'reevaluate_elites' must be true or false, not 0"),
     ("flight", {"roll_input": "yes"}, "Setting 'roll_input' must be true or false"),
-    ("flight", {"duration": "5"}, "Setting 'duration' must be a positive number of at most 600 .*, not '5'"),
+    ("flight", {"duration": "5"}, "Setting 'duration' must be a positive number of at most 600, not '5'$"),
     ("flight", {"duration": None}, "Setting 'duration' must be .*, not null"),
     ("flight", {"duration": [5]}, "Setting 'duration' must be .*, not \\[5\\]"),
     ("flight", {"duration": True}, "Setting 'duration' must be .*, not true"),
-    ("flight", {"duration": 1e308}, "Setting 'duration' must be a positive number of at most 600 \\(seconds"),
+    ("flight", {"duration": 1e308}, "Setting 'duration' must be a positive number of at most 600, not 1e\\+308 "
+     "\\(the limit: ten minutes of flight"),
     ("flight", {"start": [0, 0]}, "Setting 'start' must be three finite numbers \\(x, y, z\\), not \\[0, 0\\]"),
     ("flight", {"target": "north"}, "Setting 'target' must be three finite numbers"),
     ("flight", {"hidden_units": 1e9}, "Setting 'hidden_units' must be a whole number of at least 1 and at most "
-     "1,000 \\(50 times the study's 20"),
+     "1,000, not 1000000000.0$"),
+    ("flight", {"hidden_units": 10**9}, "Setting 'hidden_units' must be .*, not 1000000000 \\(the limit: 50 times "
+     "the study's 20"),
     ("flight", {"hidden_units": 20.0}, "Setting 'hidden_units' must be a whole number"),
     ("flight", {"control_step": 1e-300}, "physics steps; at most 1,000,000"),
     ("flight", {"duration": 0.001}, "Setting 'duration' must be at least one control step"),
     ("flight", {"controller": ["paper"]}, "Setting 'controller' must be one of paper, modulated"),
     ("evolution", {"population": 1e12}, "Setting 'population' must be a whole number of at least 2"),
-    ("evolution", {"population": 10**12}, "1,000,000,000,000 flights a generation; at most 2,000 \\(50 times"),
+    ("evolution", {"population": 10**12}, "1,000,000,000,000 flights a generation; at most 2,000 "
+     "\\(the limit: 50 times"),
     ("evolution", {"population": 10_000}, "10,000 flights a generation; at most 2,000"),
     ("evolution", {"population": 1000, "start_trials": 3}, "3,000 flights a generation; at most 2,000"),
     ("evolution", {"trial_drags": "held"}, "Setting 'trial_drags' must be a list of drag rules"),
@@ -72,11 +76,11 @@ def test_a_preset_value_of_the_wrong_type_or_size_is_refused_by_name(tmp_path, s
 
 
 @pytest.mark.parametrize("document, refusal", [
-    ([], "The settings must be settings \\(an object of fields"),
+    ([], "The settings must be sections of settings \\(an object of fields description, creature, flight"),
     ({"flight": [1]}, "The settings field 'flight' must be an object of settings, not \\[1\\]"),
     ({"flight": None}, "field 'flight' must be an object of settings, not null"),
     ({"description": 3}, "field 'description' must be text, not 3"),
-    ({"wind": {}}, "has unknown field\\(s\\) wind"),
+    ({"wind": {}}, "Unknown preset section\\(s\\): wind; the sections are creature, flight, evolution"),
 ])
 def test_a_preset_of_the_wrong_shape_is_refused_by_name(document, refusal):
     with pytest.raises(SettingError, match=refusal):
