@@ -178,8 +178,9 @@ def register():
     for cls in CLASSES:
         bpy.utils.register_class(cls)
     bpy.types.Scene.flap = bpy.props.PointerProperty(type=FlapSettings)
+    # Overridable: a library override of an armature saves its run in the file that overrides it.
     bpy.types.Object.flap_run = bpy.props.PointerProperty(
-        type=bpy.types.Text, name="Flap Run",
+        type=bpy.types.Text, name="Flap Run", override={"LIBRARY_OVERRIDABLE"},
         description="The text holding this creature's evolution run (champion, history, checkpoint), "
         "saved with the .blend: bake or resume from it later, on any machine")
 

@@ -5,6 +5,11 @@ creature): readable in the Text Editor, saved with the file, no pickle. The
 armature points at it (`Object.flap_run`), so a rename of either keeps the link.
 Both ways of evolving store through `store_run`: in this process (flap.evolve
 waiting) and in a child process (`live_run`).
+
+The file must be able to save both: the Text is always local, and the armature local
+or a library override (whose `flap_run` is saved as an override). An armature linked
+from another .blend is read from there again on every load, losing a run or keys put
+on it here: Flap refuses it (`require_saved_here`).
 """
 
 import bpy
@@ -15,6 +20,14 @@ from ..flap_addon.run_record import RunRecord
 
 def new_text_name(armature_name: str) -> str:
     return f"Flap Run: {armature_name}"
+
+
+def require_saved_here(armature) -> None:
+    """A SettingError if a run or keys on the armature would not be saved with this file."""
+    if armature.library is not None:
+        raise SettingError(f"Armature '{armature.name}' is linked from '{armature.library.filepath}': a run or "
+                           "keys on it would not be saved in this file. Make it a library override first "
+                           "(Object ▸ Library Override ▸ Make), or evolve it in its own file")
 
 
 _parsed: dict = {}  # the last record read: (Text name, hash of its text) -> RunRecord
@@ -36,7 +49,9 @@ def stored_record(armature) -> RunRecord | None:
 
 
 def required_record(armature) -> RunRecord:
-    """The armature's run record, or a SettingError saying it has none."""
+    """The armature's run record to key it from, or a SettingError saying it has none (or that
+    its keys would not be saved here)."""
+    require_saved_here(armature)
     record = stored_record(armature)
     if record is None:
         raise SettingError(f"Armature '{armature.name}' has no stored evolution run: evolve it first "
@@ -50,6 +65,8 @@ def store_run(armature, record: RunRecord, text=None):
     Text. A new run gets a Text of its own, so the armature's previous run stays in the file.
     With the armature gone (None: deleted during the run) only the run's own Text is written,
     if any."""
+    if armature is not None:
+        require_saved_here(armature)
     if text is None or text.library is not None:
         if armature is None:
             return None

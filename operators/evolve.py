@@ -16,7 +16,7 @@ import bpy
 
 from ..blender import live_run
 from ..blender.refusals import reports_refusals
-from ..blender.run_storage import store_run, stored_record
+from ..blender.run_storage import require_saved_here, store_run, stored_record
 from ..blender.scene_rig import ReadsCreature, creature_from_scene, find_armature
 from ..flap_addon.errors import SettingError
 from ..flap_addon.run_record import EvolutionHere, NewRun, evolve_in_child
@@ -76,8 +76,9 @@ class FLAP_OT_evolve(ReadsCreature, bpy.types.Operator):
         (None when resuming: the stored run is unpacked into `scratch`)."""
         settings = context.scene.flap
         generations = settings.generations
+        armature = find_armature(context)
+        require_saved_here(armature)
         if self.resume:
-            armature = find_armature(context)
             record = stored_record(armature)
             if record is None:
                 raise SettingError(f"'{armature.name}' has no stored run to resume: Evolve Flight first")

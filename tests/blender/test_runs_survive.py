@@ -1,4 +1,5 @@
-"""Runs are never lost: not to a rename during the run, not to a run file Blender cannot read.
+"""Runs are never lost: not to a rename during the run, not to a run file Blender cannot
+read, not to a linked or library-overridden armature once the file is saved and opened again.
 
 The child process's run is followed by calling the timer's body (`live_run.tick`) directly:
 timers never fire in background mode.
@@ -140,3 +141,93 @@ def test_a_run_file_blender_cannot_read_during_the_run_stops_the_child(creature)
     assert live.child.returncode is not None  # stopped and reaped, not left running unseen
     assert _stored(creature)["ended"].startswith("stopped: Flap could not follow the run (")
     assert _stored(creature)["champion"] is not None
+
+
+# Linked and overridden armatures
+
+
+@pytest.fixture
+def library(tmp_path):
+    """A .blend holding the creature in a collection 'Creature', with a one-generation run on it."""
+    bpy.ops.flap.add_creature()
+    collection = bpy.data.collections.new("Creature")
+    bpy.context.scene.collection.children.link(collection)
+    for obj in list(bpy.context.scene.collection.objects):
+        collection.objects.link(obj)
+        bpy.context.scene.collection.objects.unlink(obj)
+    _small_settings(1)
+    bpy.ops.flap.evolve()
+    path = tmp_path / "library.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    bpy.ops.wm.read_homefile(use_empty=True)
+    return path
+
+
+def _link_creature(path):
+    with bpy.data.libraries.load(str(path), link=True) as (_source, linked):
+        linked.collections = ["Creature"]
+    return linked.collections[0]
+
+
+def test_a_linked_armature_is_refused_up_front_and_nothing_is_written(library):
+    collection = _link_creature(library)
+    bpy.context.scene.collection.children.link(collection)
+    armature = bpy.data.objects["FlapCreatureRig"]
+    assert armature.library is not None
+    bpy.context.scene.flap.armature = armature
+    _small_settings(2)
+    for evolve in ({}, {"mode": "CHILD_PROCESS"}, {"resume": True}):
+        with pytest.raises(RuntimeError, match=r"Armature 'FlapCreatureRig' is linked from '.*library.blend': "
+                           r"a run or keys on it would not be saved in this file. Make it a library override"):
+            bpy.ops.flap.evolve(**evolve)
+    with pytest.raises(RuntimeError, match="is linked from"):
+        bpy.ops.flap.bake()
+    assert live_run.current() is None
+    assert [text.library for text in bpy.data.texts] == [armature.library]  # the library's run only
+    assert armature.animation_data is None
+
+
+def _override_creature(path):
+    collection = _link_creature(path)
+    collection.override_hierarchy_create(bpy.context.scene, bpy.context.view_layer)
+    (armature,) = [o for o in bpy.data.objects if o.type == "ARMATURE" and o.override_library is not None]
+    bpy.context.scene.flap.armature = armature
+    return armature
+
+
+def _reopen(path):
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    (armature,) = [o for o in bpy.data.objects if o.type == "ARMATURE" and o.override_library is not None]
+    bpy.context.scene.flap.armature = armature
+    return armature
+
+
+def test_an_overridden_armature_keeps_its_run_and_keys_across_save_and_reopen(library, tmp_path):
+    armature = _override_creature(library)
+    _small_settings(2)
+    bpy.ops.flap.evolve()
+    stored = _stored(armature)
+    assert bpy.ops.flap.bake() == {"FINISHED"}
+    armature = _reopen(tmp_path / "shot.blend")
+    assert armature.flap_run is not None and armature.flap_run.library is None
+    assert _stored(armature) == stored
+    assert armature.animation_data.action.name == "Flap Flight (FlapCreatureRig)"
+    assert bpy.ops.flap.bake() == {"FINISHED"}  # baked again from the run in this file
+    _small_settings(3)
+    assert bpy.ops.flap.evolve(resume=True) == {"FINISHED"}
+    assert _stored(_reopen(tmp_path / "shot.blend"))["generation"] == 3
+
+
+def test_resuming_the_librarys_run_on_an_override_writes_a_run_of_this_file(library, tmp_path):
+    armature = _override_creature(library)
+    linked_text = armature.flap_run
+    assert linked_text.library is not None  # the run evolved in the library's own file
+    library_run = linked_text.as_string()
+    _small_settings(2)
+    bpy.ops.flap.evolve(mode="CHILD_PROCESS", resume=True)
+    _follow()
+    assert armature.flap_run.library is None and _stored(armature)["generation"] == 2
+    assert linked_text.as_string() == library_run
+    assert _stored(_reopen(tmp_path / "shot.blend"))["generation"] == 2
