@@ -181,7 +181,8 @@ def _end(live: LiveRun, how: str, readable: bool = True) -> None:
     if readable:
         try:
             live.history.extend(live.child.new_generations())  # what it wrote before it stopped
-            _store(live, how)
+            if live.history:
+                _store(live, how)
         except Exception as error:  # anything at all: what was stored stays, with why it ended
             how, readable = _failure(error), False
     if not readable and live.record is not None:
