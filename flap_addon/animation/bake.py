@@ -18,8 +18,8 @@ The rig moves as the bodies do:
 
 Nothing here imports bpy; anything not finite is refused (`BakeError`), so a NaN never
 reaches Blender. A bake's size is bounded and checked before anything is flown
-(`check_bake_size`): the flight's duration, the frames times the bodies keyed, and the
-last frame, which Blender must be able to have.
+(`check_bake_size`): the frames times the bodies keyed, and the last frame, which Blender
+must be able to have (the flight's duration is bounded by the settings, limits.py).
 """
 
 import math
@@ -40,12 +40,9 @@ _ON_GRID = 1e-6  # substeps: a frame time this close to a substep is that subste
 
 # The limits of a bake, each with its reason (README, "Limits").
 MAX_FRAME = 1_048_574  # Blender's last frame (MAXFRAME): no key, scene or timeline goes past it
-# Every body's pose is kept after every physics substep (56 bytes a body, 240 times a
-# second) and the flight is flown on the UI's side of Blender: 10 min of flight is
-# about 60 MB of poses for the paper's creature and a minute of simulation.
-MAX_BAKE_DURATION = 600.0  # s
 # A body-frame is about five keyframes (some 400 bytes in Blender and in the .blend):
-# 300,000 of them is 120 MB, 12 min of the paper's creature at 60 fps.
+# 300,000 of them is 120 MB, the longest flight (limits.py, 600 s) of the paper's five
+# bodies at 100 fps. The flight's duration is bounded by the settings themselves.
 MAX_BODY_FRAMES = 300_000
 
 
@@ -102,11 +99,7 @@ def check_bake_size(spec: CreatureSpec, settings: RunSettings, fps: float, first
     frames (one that falls early has fewer) from `first_frame` at `fps`."""
     if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
         raise BakeError(f"The frame rate must be a positive number, not {fps}")
-    duration = settings.flight.duration
-    if not duration <= MAX_BAKE_DURATION:
-        raise BakeError(f"The champion's flight lasts {duration:g} s; at most {MAX_BAKE_DURATION:g} s are baked "
-                        "(every body's pose is kept after every physics substep, 240 a second): "
-                        "bake a champion evolved with a shorter flight duration")
+    duration = settings.flight.duration  # at most limits.py's: RunSettings refuses longer flights
     frames = frame_count(duration, fps)
     bodies = len(spec.bodies)
     if frames * bodies > MAX_BODY_FRAMES:

@@ -18,10 +18,12 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..evolution.child_run import _child_environment
+from ..evolution.child_run import ENGINE_ROOT, _child_environment
 from ..flight.simulator import Evaluation
 from .bake import BakedMotion, BakeError
 
+# This module as the child imports it: the engine on its own (flap_addon.…), not Blender's name for it
+CHILD_MODULE = ".".join(Path(__file__).resolve().relative_to(ENGINE_ROOT).with_suffix("").parts)
 JOB, MOTION, REFUSAL, STDERR = "job.json", "motion.npz", "refusal.txt", "stderr.txt"
 _EVALUATION = ("fitness", "failed", "steps", "closest")
 
@@ -43,7 +45,7 @@ class BakeInChild:
                "armature_world": np.asarray(armature_world, float).tolist(),
                "bone_rest": {bone: np.asarray(matrix, float).tolist() for bone, matrix in bone_rest.items()}}
         (path / JOB).write_text(json.dumps(job), encoding="utf-8")
-        command = [sys.executable, "-m", __name__, str(path)]
+        command = [sys.executable, "-m", CHILD_MODULE, str(path)]
         try:
             with open(path / STDERR, "wb") as stderr:
                 process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,

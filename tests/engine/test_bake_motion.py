@@ -20,6 +20,7 @@ from flap_addon.errors import FlapError
 from flap_addon.evolution.run import builtin_creature
 from flap_addon.flight import controller
 from flap_addon.flight.simulator import FlightSimulator, Poses
+from flap_addon.limits import LIMITS
 from flap_addon.run_record import RunRecord
 
 SETTINGS = presets.settings("quick").replace("flight", duration=1.5)
@@ -300,8 +301,9 @@ def test_a_refusal_in_the_child_process_comes_back_in_its_words():
 
 
 @pytest.mark.parametrize("flight, fps, first_frame, refusal", [
-    ({"duration": 1800.0}, 24.0, 1, "lasts 1800 s; at most 600 s are baked"),
-    ({"duration": 1e308}, 24.0, 1, "'duration' must be a positive number"),  # the settings' own limit
+    ({"duration": 1800.0}, 24.0, 1, r"'duration' must be a positive number of at most 600, not 1800.0 \(the "
+                                    r"limit: ten minutes.*the longest flight a bake keys"),  # limits.py
+    ({"duration": 1e308}, 24.0, 1, "'duration' must be a positive number"),
     ({"duration": float("nan")}, 24.0, 1, "'duration' must be a positive number"),
     ({}, 32767 / 0.001, 1, r"is 655340001 frames of 5 bodies; at most 300000 body-frames .* at most 2999 fps"),
     ({}, 240.0, 1_048_000, "would end at frame 1052800, past Blender's last frame 1048574: set the scene's start "
@@ -324,11 +326,12 @@ def test_a_bake_past_its_limits_is_refused_before_anything_is_flown(monkeypatch,
 
 
 def test_a_bake_at_its_limits_is_not_refused():
-    record = edited_example(duration=bm.MAX_BAKE_DURATION)
+    longest = LIMITS["duration"].value
+    record = edited_example(duration=longest)
     spec = record.creature()
     frames = bm.MAX_BODY_FRAMES // len(spec.bodies)
-    fps = (frames - 1) / bm.MAX_BAKE_DURATION  # the frames at the limit, exactly
-    assert bm.frame_count(bm.MAX_BAKE_DURATION, fps) == frames
+    fps = (frames - 1) / longest  # the frames at the limit, exactly
+    assert bm.frame_count(longest, fps) == frames
     bm.check_bake_size(spec, record.champion().settings, fps, bm.MAX_FRAME - frames + 1)
     example = RunRecord.example()
     bm.check_bake_size(example.creature(), example.champion().settings, 240.0, 1)  # 20 s at 240 fps
