@@ -10,6 +10,10 @@ NLA track named after it. `preview=True` keys a temporary "Flap Preview (…)" a
 instead, replaced by the next preview (or bake), with no fake user.
 
 Everything is checked and computed before the scene is touched: a refusal changes nothing.
+A bake's size is bounded (frames, flight duration, Blender's last frame: animation.bake).
+Invoked from the UI, the flight is flown in a child process (`RunRecord.bake_in_child`)
+watched from a timer, so the UI never waits on it, and Esc cancels with nothing keyed;
+under `blender -b` and from scripts it runs to the end in `execute`, as before.
 """
 
 from dataclasses import dataclass, field
@@ -21,8 +25,8 @@ from ..blender.action_keys import ActionKeys, keep_in_muted_track
 from ..blender.refusals import reports_refusals
 from ..blender.run_storage import required_record
 from ..blender.scene_rig import ReadsCreature, find_armature, skinned_meshes
-from ..flap_addon.errors import RigError
-from ..flap_addon.run_record import continuous
+from ..flap_addon.errors import FlapError, RigError
+from ..flap_addon.run_record import RunRecord, continuous
 
 REST_ROTATION = np.array([[1.0, 0.0, 0.0, 0.0]])
 KIND = "flap_bake"  # custom property on the actions written here: "flight" or "preview"
@@ -34,6 +38,9 @@ def flight_name(armature) -> str:
 
 def preview_name(armature) -> str:
     return f"Flap Preview ({armature.name})"
+
+
+POLL_INTERVAL = 0.1  # s between looks at a bake flying in its child process
 
 
 class FLAP_OT_bake(ReadsCreature, bpy.types.Operator):
@@ -48,13 +55,89 @@ class FLAP_OT_bake(ReadsCreature, bpy.types.Operator):
         name="Preview", default=False, options={"HIDDEN", "SKIP_SAVE"},
         description="Key a temporary preview action instead (replaced by the next preview)")
 
+    @classmethod
+    def poll(cls, context):
+        if _flying:
+            cls.poll_message_set("A bake is flying: wait for it, or press Esc")
+            return False
+        return super().poll(context)
+
     @reports_refusals
     def execute(self, context):
-        baked = bake(context, self.preview)
+        self._report_baked(bake(context, self.preview))
+        push_own_undo_step(self)
+        return {"FINISHED"}
+
+    def invoke(self, context, event):
+        """From the UI: flown in a child process, watched from a timer; Esc cancels. Under
+        `blender -b` (no window) as `execute`."""
+        if bpy.app.background or context.window is None:
+            return self.execute(context)
+        return self._start(context)
+
+    @reports_refusals
+    def _start(self, context):
+        self._job = prepare(context, self.preview)
+        self._child = self._job.record.bake_in_child(self._job.fps, self._job.armature_world, self._job.rest,
+                                                     self._job.first_frame)
+        window_manager = context.window_manager
+        self._timer = window_manager.event_timer_add(POLL_INTERVAL, window=context.window)
+        window_manager.modal_handler_add(self)
+        _flying.append(self)
+        context.workspace.status_text_set(f"Flap: flying the champion of '{self._job.armature_name}' again "
+                                          "to bake it; Esc cancels")
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        if event.type == "ESC" and event.value == "PRESS":
+            self.cancel(context)
+            self.report({"INFO"}, "Bake cancelled: nothing was keyed")
+            return {"CANCELLED"}
+        if event.type != "TIMER" or event.timer != self._timer or self._child.running:
+            return {"PASS_THROUGH"}
+        self._end(context)
+        try:
+            baked = key(context, self._job, self._child.motion())
+        except FlapError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        self._report_baked(baked)
+        return {"FINISHED"}
+
+    def cancel(self, context):
+        """Esc, or Blender ending the operator (a file opened, the window closed): the child
+        stopped, nothing keyed."""
+        self._end(context)
+        self._child.cancel()
+
+    def _end(self, context) -> None:
+        """The timer, the status text and the flag gone: on every way out of the modal bake."""
+        if self._timer is not None:
+            context.window_manager.event_timer_remove(self._timer)
+            self._timer = None
+        if self in _flying:
+            _flying.remove(self)
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
+
+    def _report_baked(self, baked) -> None:
         for warning in baked.warnings:
             self.report({"WARNING"}, warning)
         self.report({"INFO"}, baked.summary)
-        return {"FINISHED"}
+
+
+_flying: list[FLAP_OT_bake] = []  # the modal bake going on, if any: one at a time
+
+
+def push_own_undo_step(operator) -> None:
+    """An undo step holding what `operator` did, when Blender pushes none for it: an operator
+    called from Python (scripts, `blender -b`) never gets one of its own. Without it, undo in
+    a reopened file went back over the new Action as if nothing had changed since the last
+    step: the Action was freed while the armature kept it (a dangling pointer: the next
+    redo crashed Blender, std::bad_optional_access in the issue's runs). Invoked from the UI,
+    Blender pushes the operator's step itself."""
+    if bpy.app.background or not operator.options.is_invoke:
+        bpy.ops.ed.undo_push(message=operator.bl_label)
 
 
 @dataclass
@@ -64,22 +147,60 @@ class Baked:
     warnings: list[str] = field(default_factory=list)
 
 
+@dataclass(frozen=True)
+class BakeJob:
+    """What a bake takes from the scene, read and checked before anything is flown. The
+    armature by name: an undo or a file load during a modal bake replaces its ID."""
+
+    armature_name: str
+    record: RunRecord
+    fps: float
+    armature_world: np.ndarray
+    rest: dict[str, np.ndarray]
+    first_frame: int
+    preview: bool
+
+
 def bake(context, preview: bool = False) -> Baked:
     """Key the champion's flight on the scene's creature (see the module's docstring)."""
+    job = prepare(context, preview)
+    motion = job.record.bake(job.fps, job.armature_world, job.rest, first_frame=job.first_frame)
+    return key(context, job, motion)
+
+
+def prepare(context, preview: bool) -> BakeJob:
+    """The bake's inputs: the armature, its stored run and its rest pose, the frame rate and
+    the first frame; refused (FlapError) if the rig no longer has the evolved bones. The
+    bake's limits are checked by `RunRecord.bake` and `bake_in_child` before flying."""
     armature = find_armature(context)
     record = required_record(armature)
-    champion = record.champion()
-    settings = champion.settings
-    motion, channels = _fly(context, armature, record)
+    spec = record.creature()
+    _require_bones(armature, spec)
+    context.view_layer.update()  # matrix_world as the object's properties now say
+    scene = context.scene
+    fps = scene.render.fps / scene.render.fps_base
+    rest = {bone: np.array(armature.data.bones[bone].matrix_local) for bone in spec.root_bones().values()}
+    return BakeJob(armature.name, record, fps, np.array(armature.matrix_world), rest, scene.frame_start, preview)
+
+
+def key(context, job: BakeJob, motion) -> Baked:
+    """The motion keyed on the job's armature into a new action; the summary of it."""
+    armature = bpy.data.objects.get(job.armature_name)
+    if armature is None or armature.type != "ARMATURE":
+        raise RigError(f"Armature '{job.armature_name}' is gone since its bake started: nothing was keyed")
+    _require_bones(armature, job.record.creature())
+    channels = _channels(armature, motion)
     # Nothing has changed so far; from here on the scene is written.
     scene = context.scene
-    frames = scene.frame_start + np.arange(motion.frames, dtype=float)
-    action = _key(armature, channels, frames, preview)
+    frames = job.first_frame + np.arange(motion.frames, dtype=float)
+    action = _key(armature, channels, frames, job.preview)
     last = int(frames[-1])
     ends = ""
     if scene.frame_end < last:
         ends = f"; the scene's end frame moved from {scene.frame_end} to {last} to show it all"
         scene.frame_end = last
+    champion = job.record.champion()
+    settings = champion.settings
     evaluation = motion.evaluation
     fitness = float(evaluation.fitness[0])
     recorded = champion.fitness
@@ -87,26 +208,22 @@ def bake(context, preview: bool = False) -> Baked:
     if evaluation.airborne[0]:
         state = f"airborne the whole {settings.flight.duration:g} s"
     else:
-        flown = (int(evaluation.poses.samples[0]) - 1) * settings.flight.timestep
-        state = f"fell to the floor ({settings.flight.floor:g} m) after {flown:.2f} s"
-    summary = (f"{'Previewed' if preview else 'Baked'} the champion of generation "
+        state = f"fell to the floor ({settings.flight.floor:g} m) after {motion.flown:.2f} s"
+    summary = (f"{'Previewed' if job.preview else 'Baked'} the champion of generation "
                f"{champion.generation} into '{action.name}': {motion.frames} frames "
                f"({int(frames[0])}–{last}) at {motion.fps:g} fps; fitness {fitness:.1f} ({same}); {state}{ends}")
     return Baked(action, summary, _unparented_meshes(context, armature))
 
 
-def _fly(context, armature, record):
-    """The champion's flight flown again and sampled at the scene's frame rate, and the
-    channels to key: [(data path, group, values (frames, n) or one key (n,))]."""
-    spec = record.creature()
+def _require_bones(armature, spec) -> None:
     missing = [bone for body in spec.bodies for bone in body.bones if bone not in armature.pose.bones]
     if missing:
         raise RigError(f"Armature '{armature.name}' has no bone {', '.join(repr(b) for b in missing)} of the "
                        "evolved creature: the rig changed since its run (rename the bones back or evolve again)")
-    context.view_layer.update()  # matrix_world as the object's properties now say
-    render = context.scene.render
-    rest = {bone: np.array(armature.data.bones[bone].matrix_local) for bone in spec.root_bones().values()}
-    motion = record.bake(render.fps / render.fps_base, np.array(armature.matrix_world), rest)
+
+
+def _channels(armature, motion):
+    """The channels to key: [(data path, group, values (frames, n) or one key (n,))]."""
     channels = [(path, "Object Transforms", values) for path, values in _object_channels(armature, motion.armature)]
     for bone in (*motion.bones, *motion.rest_bones):
         mode = armature.pose.bones[bone].rotation_mode
@@ -118,7 +235,7 @@ def _fly(context, armature, record):
             values = values[0]
         channels += [(prefix + path, bone, values), (prefix + "location", bone, np.zeros(3)),
                      (prefix + "scale", bone, np.ones(3))]
-    return motion, channels
+    return channels
 
 
 def _key(armature, channels, frames, preview: bool):

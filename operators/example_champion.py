@@ -12,7 +12,7 @@ from ..blender.run_storage import store_run
 from ..blender.scene_rig import find_armature
 from ..flap_addon.errors import FlapError
 from ..flap_addon.run_record import RunRecord
-from .bake import bake
+from .bake import bake, push_own_undo_step
 
 EXAMPLE = "example"  # presets/champions/example.json
 
@@ -44,6 +44,7 @@ class FLAP_OT_load_example_champion(bpy.types.Operator):
         for warning in baked.warnings:
             self.report({"WARNING"}, warning)
         self.report({"INFO"}, "Example champion: " + baked.summary)
+        push_own_undo_step(self)
         return {"FINISHED"}
 
 

@@ -6,14 +6,20 @@ back (`frame_set`, the depsgraph's deformed mesh in world space), the wing tips 
 where the simulation had them, frame by frame.
 """
 
+import dataclasses
 import importlib
+import json
+import subprocess
+import sys
 import tempfile
+from pathlib import Path
 
 import bpy
 import numpy as np
 import pytest
 from mathutils import Matrix
 
+ROOT = Path(__file__).resolve().parents[2]
 FLIGHT = {"duration": 2.0}
 _RECORDS = {}
 
@@ -349,3 +355,89 @@ def test_warnings_and_a_longer_scene(capfd):
     assert "fitness" in baked.summary and "frames" in baked.summary
     scene.frame_end = 500
     assert "end frame" not in bake.bake(bpy.context).summary and scene.frame_end == 500
+
+
+def test_a_bake_flown_in_a_child_process_keys_what_a_bake_here_keys_bit_for_bit():
+    """Bake Flight from the UI flies in a child process (operators/bake.py, invoke); the
+    keys are those the in-process bake of scripts and `blender -b` writes."""
+    armature, _mesh = evolved_creature()
+    job = bake.prepare(bpy.context, preview=False)
+    here = keys(bake.bake(bpy.context).action)
+    child = job.record.bake_in_child(job.fps, job.armature_world, job.rest, job.first_frame)
+    there = keys(bake.key(bpy.context, job, child.wait()).action)
+    assert there == here
+
+
+def edited_run(armature, **flight):
+    """The armature's stored run with its champion's flight settings edited, as in its Text."""
+    stored = run_storage.stored_record(armature)
+    document = json.loads(json.dumps(stored.champion_document))
+    document["settings"]["flight"].update(flight)
+    run_storage.store_run(armature, dataclasses.replace(stored, champion_document=document), armature.flap_run)
+
+
+def test_a_bake_past_its_limits_is_refused_with_the_limit_and_its_reason():
+    armature, _mesh = evolved_creature()
+    previous_action(armature)
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = 32767, 0.001
+    refused(r"A 2 s flight at the scene's 3.2767e\+07 fps is \d+ frames of 5 bodies; at most 300000 "
+            r"body-frames are baked \(each is about five keyframes, some 400 bytes in Blender and in the .blend\): "
+            "lower the scene's frame rate to at most 29999 fps")
+    scene.render.fps, scene.render.fps_base = 24, 1.0
+    scene.frame_start = 1_048_570
+    refused("A 2 s flight at 24 fps from frame 1048570 would end at frame 1048618, past Blender's last frame "
+            "1048574: set the scene's start frame to at most 1048526")
+    scene.frame_start = 1
+    edited_run(armature, duration=1800.0)
+    refused(r"Text 'Flap Run: FlapCreatureRig': Setting 'duration' must be a positive number of at most 600, "
+            r"not 1800.0 \(the limit: ten minutes of flight, .* the longest flight a bake keys \(animation.bake\)\)")
+
+
+REOPEN_BAKE_UNDO = """
+import importlib, sys
+sys.path.insert(0, {root!r})
+import bpy
+from tools import blender_session
+module = {module!r}
+if module == blender_session.MODULE:
+    blender_session.enable_extension()
+else:
+    blender_session.enable_module(module)
+run_record = importlib.import_module(module + ".flap_addon.run_record")
+run_storage = importlib.import_module(module + ".blender.run_storage")
+bpy.ops.wm.read_homefile(use_empty=True)
+bpy.ops.flap.add_creature()
+run_storage.store_run(bpy.context.scene.flap.armature, run_record.RunRecord.example())
+bpy.ops.flap.bake()
+bpy.ops.wm.save_as_mainfile(filepath={path!r})
+bpy.ops.wm.open_mainfile(filepath={path!r})
+bpy.ops.ed.undo_push(message="opened")  # background mode needs the first steps pushed by hand
+bpy.ops.ed.undo_push(message="opened")
+assert bpy.ops.flap.bake() == {{"FINISHED"}}
+assert sorted(a.name for a in bpy.data.actions) == ["Flap Flight (FlapCreatureRig)", "Flap Flight (FlapCreatureRig).001"]
+bpy.ops.ed.undo()
+actions = sorted(a.name for a in bpy.data.actions)
+assert actions == ["Flap Flight (FlapCreatureRig)"], actions
+armature = bpy.data.objects["FlapCreatureRig"]
+assert armature.animation_data.action.name == actions[0] and not armature.animation_data.nla_tracks
+assert armature.flap_run is not None
+bpy.ops.ed.redo()
+armature = bpy.data.objects["FlapCreatureRig"]
+assert armature.animation_data.action.name == "Flap Flight (FlapCreatureRig).001" and len(bpy.data.actions) == 2
+print("undone and redone after reopening", flush=True)
+"""
+
+
+def test_a_bake_in_a_reopened_file_undoes_and_redoes(extension_module, tmp_path):
+    """In a child process: an abort (the issue saw std::bad_optional_access) would end it."""
+    script = tmp_path / "reopen_bake_undo.py"
+    script.write_text(REOPEN_BAKE_UNDO.format(root=str(ROOT), module=extension_module,
+                                              path=str(tmp_path / "saved.blend")), encoding="utf-8")
+    if getattr(bpy.app, "module", False):  # the PyPI bpy module: a Python that imports it
+        command = [sys.executable, str(script)]
+    else:  # the real Blender program
+        command = [bpy.app.binary_path, "-b", "--factory-startup", "--python-exit-code", "1", "--python", str(script)]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    output = result.stdout[-3000:] + result.stderr[-3000:]
+    assert result.returncode == 0 and "undone and redone after reopening" in result.stdout, output
