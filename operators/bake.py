@@ -93,7 +93,7 @@ class FLAP_OT_bake(ReadsCreature, bpy.types.Operator):
             self.cancel(context)
             self.report({"INFO"}, "Bake cancelled: nothing was keyed")
             return {"CANCELLED"}
-        if event.type != "TIMER" or event.timer != self._timer or self._child.running:
+        if event.type != "TIMER" or self._child.running:
             return {"PASS_THROUGH"}
         self._end(context)
         try:

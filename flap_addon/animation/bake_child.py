@@ -1,8 +1,8 @@
 """A bake flown in a child process, watched without blocking: Bake Flight from Blender's UI.
 
-A long flight takes its time to fly again (an 1800 s one, 210 s), and the simulation
-flies a whole flight in one call: in Blender's own process it would hold the UI until it
-ends. Here the child (this module run as `python -m`, the engine alone) flies it and
+A long flight takes its time to fly again (the longest, 600 s, over a minute), and the
+simulation flies a whole flight in one call: in Blender's own process it would hold the UI
+until it ends. Here the child (this module run as `python -m`, the engine alone) flies it and
 writes the motion to a file; the parent looks when it likes, and cancelling ends the
 child, so nothing is left of the bake. The keys are those of an in-process bake, bit for
 bit: the same record, flown by the same code on the same machine.

@@ -17,9 +17,12 @@ bpy.app.timers, as the UI runs its event loop:
    heartbeat timer of the scenario's own and a redraw counter on the viewport; orbit the
    viewport meanwhile; photograph the run (evolving.png); press Esc (simulated key events:
    Blender runs with --enable-event-simulate) and time how soon the run stops;
-5. bake the champion, play the animation, photograph the flight (baked.png); then Load
-   Example Champion in an emptied scene and photograph its flight path (example.png);
-6. write what was seen to OUT_DIR/observations.json and quit.
+5. bake the champion as its button does (flown in a child process, the heartbeat kept), play
+   the animation, photograph the flight (baked.png); bake again and press Esc at once; then
+   Load Example Champion in an emptied scene and photograph its flight path (example.png);
+6. save the file, open it again, bake, press Ctrl+Z and Ctrl+Shift+Z (the issue's abort
+   after undo in a reopened file);
+7. write what was seen to OUT_DIR/observations.json and quit.
 
 Any error is recorded in the observations (never only printed), and Blender still quits.
 """
@@ -409,13 +412,51 @@ def step_wait_cancelled():
     note(f"stopped {waited:.2f} s after Esc")
 
 
-def step_bake_and_play():
-    note("bake and play")
+def bake_operator():
+    import importlib
+    return importlib.import_module(f"{MODULE}.operators.bake")
+
+
+def invoke_bake():
+    """Bake as its button calls it: invoked in the sidebar (flown in a child process)."""
+    window, area, _main, sidebar = view3d()
+    with bpy.context.temp_override(window=window, area=area, region=sidebar):
+        return sorted(bpy.ops.flap.bake("INVOKE_DEFAULT"))
+
+
+def baking():
+    return bool(bake_operator()._flying) and time.monotonic() - started < DEADLINE
+
+
+def action_names():
+    return sorted(action.name for action in bpy.data.actions)
+
+
+def step_bake():
+    note("bake")
+    heartbeat.update(on=True, beats=[])
+    bpy.app.timers.register(beat, first_interval=HEARTBEAT)
+    observations["bake"] = {"invoked": invoke_bake(), "started": time.monotonic()}
+
+
+def step_wait_baked():
+    bake = observations["bake"]
+    if baking():
+        orbit()
+        return 0.05
+    heartbeat["on"] = False
+    armature = bpy.context.scene.flap.armature
+    action = armature.animation_data.action if armature.animation_data else None
+    bake.update(seconds=time.monotonic() - bake["started"], heartbeat_largest_gap=largest_gap(heartbeat["beats"]),
+                action=action.name if action else None)
+    note(f"baked in {bake['seconds']:.2f} s")
+
+
+def step_play():
+    note("play")
     window, area, main, _sidebar = view3d()
     with bpy.context.temp_override(window=window, area=area, region=main):
-        observations["bake"] = sorted(bpy.ops.flap.bake())
         armature = bpy.context.scene.flap.armature
-        observations["baked_action"] = armature.animation_data.action.name
         bpy.context.scene.frame_set(bpy.context.scene.frame_start)
         observations["play_start"] = list(armature.matrix_world.translation)
         bpy.ops.screen.animation_play()
@@ -467,10 +508,73 @@ def step_photograph_example():
     photograph("example.png")
 
 
+def press(key, **modifiers):
+    """A key as the keyboard sends it (Blender runs with --enable-event-simulate)."""
+    window = view3d()[0]
+    window.event_simulate(type=key, value="PRESS", **modifiers)
+    window.event_simulate(type=key, value="RELEASE", **modifiers)
+
+
+def step_bake_and_escape():
+    """Bake again and press Esc at once: the bake stops, nothing keyed."""
+    note("bake, then Esc")
+    observations["bake_escaped"] = {"actions_before": action_names(), "invoked": invoke_bake()}
+    escaped["bake"] = bake_operator()._flying[0]._child if bake_operator()._flying else None
+    press("ESC")
+
+
+def step_wait_bake_escaped():
+    if baking():
+        return 0.05
+    child = escaped["bake"]
+    observations["bake_escaped"].update(actions_after=action_names(),
+                                        child_returncode=child.process.returncode if child else None,
+                                        child_files_left=child.path.exists() if child else None)
+
+
+REOPENED = "reopened.blend"
+
+
+def step_save_and_reopen():
+    """Save the file with its stored run and open it again, as a user would the next day."""
+    note("save and reopen")
+    path = str(OUT / REOPENED)
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path)
+
+
+def step_bake_reopened():
+    note("bake in the reopened file")
+    observations["reopened"] = {"actions_before": action_names(), "invoked": invoke_bake()}
+
+
+def step_wait_baked_reopened():
+    if baking():
+        return 0.05
+    observations["reopened"]["actions_baked"] = action_names()
+    press("Z", ctrl=True)  # Ctrl+Z: undo the bake
+
+
+def step_after_undo():
+    armature = bpy.context.scene.flap.armature
+    observations["reopened"].update(actions_undone=action_names(),
+                                    action_undone=armature.animation_data.action.name)
+    press("Z", ctrl=True, shift=True)  # Ctrl+Shift+Z: redo it
+
+
+def step_after_redo():
+    armature = bpy.context.scene.flap.armature
+    observations["reopened"].update(actions_redone=action_names(),
+                                    action_redone=armature.animation_data.action.name)
+    note("undone and redone in the reopened file")
+
+
 STEPS = [step_setup, step_open_tab, step_wait_for_draws, step_photograph, step_other_tab,
          step_photograph_other, step_first_run, step_baseline, step_start_evolve, step_orbit_while_running,
-         step_scroll_to_results, step_photograph_running, step_escape, step_wait_cancelled, step_bake_and_play,
-         step_photograph_playing, step_photograph_baked, step_example_champion, step_photograph_example]
+         step_scroll_to_results, step_photograph_running, step_escape, step_wait_cancelled, step_bake,
+         step_wait_baked, step_play, step_photograph_playing, step_photograph_baked, step_bake_and_escape,
+         step_wait_bake_escaped, step_example_champion, step_photograph_example, step_save_and_reopen,
+         step_bake_reopened, step_wait_baked_reopened, step_after_undo, step_after_redo]
 
 
 def run_steps():
@@ -498,12 +602,12 @@ def finish():
 def start():
     OUT.mkdir(parents=True, exist_ok=True)
     for stale in ("observations.json", "sidebar.png", "sidebar.ppm", "sidebar_view_tab.ppm", "evolving.png",
-                  "baked.png", "example.png"):
+                  "baked.png", "example.png", REOPENED):
         (OUT / stale).unlink(missing_ok=True)
     preferences = bpy.context.preferences
     preferences.view.show_splash = False  # it would cover the viewport
     preferences.use_preferences_save = False  # the session changes nothing of the user's
-    bpy.app.timers.register(run_steps, first_interval=1.0)
+    bpy.app.timers.register(run_steps, first_interval=1.0, persistent=True)  # across the reopened file
 
 
 start()

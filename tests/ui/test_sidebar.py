@@ -188,8 +188,7 @@ def test_evolve_flight_keeps_blender_responsive_and_esc_cancels_it(session, caps
 
 def test_the_baked_champion_plays_back_as_flight(session):
     observations, _shot, _other = session
-    assert observations["bake"] == ["FINISHED"]
-    assert observations["baked_action"].startswith("Flap Flight")
+    assert observations["bake"]["action"].startswith("Flap Flight")
     assert observations["play_frame"] > 1
     moved = np.linalg.norm(np.subtract(observations["play_now"], observations["play_start"]))
     assert moved > 0.05  # the rig left its start as the animation played
@@ -200,3 +199,30 @@ def test_the_example_champion_flies_far_from_its_start(session):
     assert observations["example"] == ["FINISHED"]
     start = (0.0, 0.0, 20.0)  # the preset's start, in the scene's frame
     assert np.linalg.norm(np.subtract(observations["example_at_frame"], start)) > 10
+
+
+def test_bake_from_its_button_keeps_blender_responsive_and_esc_cancels_it(session, capsys):
+    observations, _shot, _other = session
+    bake, baseline = observations["bake"], observations["baseline"]
+    with capsys.disabled():
+        print(f"\nbake from its button: {bake['seconds']:.2f} s, largest heartbeat gap "
+              f"{bake['heartbeat_largest_gap']:.3f} s ({baseline['heartbeat_largest_gap']:.3f} s orbiting alone)")
+    assert bake["invoked"] == ["RUNNING_MODAL"]  # flown in a child process, the UI's loop going on
+    # As Evolve's run is judged: against this session's own baseline, never a wall clock.
+    assert bake["heartbeat_largest_gap"] <= 4 * baseline["heartbeat_largest_gap"], (bake, baseline)
+    escaped = observations["bake_escaped"]
+    assert escaped["invoked"] == ["RUNNING_MODAL"]
+    assert escaped["actions_after"] == escaped["actions_before"]  # nothing keyed
+    assert escaped["child_returncode"] is not None and escaped["child_files_left"] is False
+
+
+def test_ctrl_z_after_a_bake_in_a_reopened_file_undoes_it(session):
+    """The issue saw the bpy module abort (std::bad_optional_access) on undo after a bake in a
+    reopened file; in the real UI Ctrl+Z and Ctrl+Shift+Z undo and redo the bake."""
+    observations, _shot, _other = session
+    reopened = observations["reopened"]
+    assert reopened["invoked"] == ["RUNNING_MODAL"]
+    before, baked = reopened["actions_before"], reopened["actions_baked"]
+    assert len(baked) == len(before) + 1
+    assert reopened["actions_undone"] == before and reopened["action_undone"] in before
+    assert reopened["actions_redone"] == baked and reopened["action_redone"] not in before
