@@ -1,5 +1,7 @@
 """flap.add_creature: the study's creature as an ordinary rigged, skinned asset."""
 
+import math
+
 import bpy
 
 from ..flap_addon import rig
@@ -20,6 +22,10 @@ class FLAP_OT_add_creature(bpy.types.Operator):
         asset = rig.paper_asset()
         collection = context.collection
         location = context.scene.cursor.location.copy()
+        if not all(math.isfinite(value) for value in location):  # a script can put the cursor at nan
+            self.report({"WARNING"}, f"The 3D cursor's location ({location.x:g}, {location.y:g}, "
+                        f"{location.z:g}) is not a number: the creature is added at the world origin")
+            location.zero()
 
         armature_data = bpy.data.armatures.new(asset.name + "Rig")
         armature = bpy.data.objects.new(asset.name + "Rig", armature_data)

@@ -129,8 +129,9 @@ class FLAP_PT_roles(FlapCreatureSubPanel, bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         settings = context.scene.flap
-        armature = settings.armature or (context.active_object if context.active_object
-                                         and context.active_object.type == "ARMATURE" else None)
+        chosen = settings.armature or context.active_object
+        # a script may set Flap ▸ Armature to any object; only an armature has bones to search
+        armature = chosen if chosen is not None and chosen.type == "ARMATURE" else None
         layout.label(text="Empty: detected from names and mesh")
         for _role, prop, label in ROLE_OVERRIDES:
             if armature is not None:
