@@ -129,7 +129,7 @@ def tick() -> float | None:
                   f"best {fresh[-1]['best']:.1f}", flush=True)
         if running:
             if fresh:
-                _store(live)
+                _store_directory(live)
             _redraw(plot=bool(fresh))
             return POLL_INTERVAL
         ended = "finished" if live.child.returncode == 0 else live.child.describe_end()
@@ -182,7 +182,7 @@ def _end(live: LiveRun, how: str, readable: bool = True) -> None:
         try:
             live.history.extend(live.child.new_generations())  # what it wrote before it stopped
             if live.history:
-                _store(live, how)
+                _store_directory(live, how)
         except Exception as error:  # anything at all: what was stored stays, with why it ended
             how, readable = _failure(error), False
     if not readable and live.record is not None:
@@ -200,7 +200,7 @@ def _end(live: LiveRun, how: str, readable: bool = True) -> None:
     _redraw()
 
 
-def _store(live: LiveRun, ended: str | None = None) -> None:
+def _store_directory(live: LiveRun, ended: str | None = None) -> None:
     """The run directory, whole, into the run's Text (made anew if an undo removed it)."""
     try:
         record = RunRecord.pack(live.child.directory, live.generations, ended)
