@@ -78,6 +78,7 @@ class FLAP_OT_bake(ReadsCreature, bpy.types.Operator):
     @reports_refusals
     def _start(self, context):
         self._job = prepare(context, self.preview)
+        self._motion, self._steps = None, None
         self._child = self._job.record.bake_in_child(self._job.fps, self._job.armature_world, self._job.rest,
                                                      self._job.first_frame)
         window_manager = context.window_manager
@@ -95,10 +96,18 @@ class FLAP_OT_bake(ReadsCreature, bpy.types.Operator):
             return {"CANCELLED"}
         if event.type != "TIMER" or self._child.running:
             return {"PASS_THROUGH"}
-        self._end(context)
-        try:
-            baked = key(context, self._job, self._child.motion())
+        try:  # the flight is in: its channels a chunk of frames a tick, then the keys at once
+            if self._steps is None:
+                self._motion = self._child.motion()
+                self._steps = channel_steps(self._job, self._motion)
+            try:
+                next(self._steps)
+                return {"PASS_THROUGH"}
+            except StopIteration as end:
+                self._end(context)
+                baked = write_keys(context, self._job, self._motion, end.value)
         except FlapError as error:
+            self._end(context)
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
         self._report_baked(baked)
@@ -106,9 +115,10 @@ class FLAP_OT_bake(ReadsCreature, bpy.types.Operator):
 
     def cancel(self, context):
         """Esc, or Blender ending the operator (a file opened, the window closed): the child
-        stopped, nothing keyed."""
+        stopped, nothing keyed (the channels converted so far dropped)."""
         self._end(context)
         self._child.cancel()
+        self._steps = None
 
     def _end(self, context) -> None:
         """The timer, the status text and the flag gone: on every way out of the modal bake."""
@@ -184,12 +194,23 @@ def prepare(context, preview: bool) -> BakeJob:
 
 
 def key(context, job: BakeJob, motion) -> Baked:
-    """The motion keyed on the job's armature into a new action; the summary of it."""
-    armature = bpy.data.objects.get(job.armature_name)
-    if armature is None or armature.type != "ARMATURE":
-        raise RigError(f"Armature '{job.armature_name}' is gone since its bake started: nothing was keyed")
-    _require_bones(armature, job.record.creature())
-    channels = _channels(armature, motion)
+    """The motion keyed on the job's armature into a new action, all at once; the summary of it."""
+    return write_keys(context, job, motion, _to_end(channel_steps(job, motion)))
+
+
+def channel_steps(job: BakeJob, motion):
+    """A generator: the channels to key (its return value), converted CHUNK frames a step
+    (the modal bake takes one step a timer tick). It reads the armature once, first, and
+    holds no Blender ID between steps."""
+    armature = _job_armature(job)
+    rig = _RigNow.read(armature)
+    return (yield from _channels(rig, motion))
+
+
+def write_keys(context, job: BakeJob, motion, channels) -> Baked:
+    """The channels keyed into a new action on the job's armature (looked up again: it may
+    have gone since the bake started); the summary of it."""
+    armature = _job_armature(job)
     # Nothing has changed so far; from here on the scene is written.
     scene = context.scene
     frames = job.first_frame + np.arange(motion.frames, dtype=float)
@@ -215,6 +236,23 @@ def key(context, job: BakeJob, motion) -> Baked:
     return Baked(action, summary, _unparented_meshes(context, armature))
 
 
+def _job_armature(job: BakeJob):
+    armature = bpy.data.objects.get(job.armature_name)
+    if armature is None or armature.type != "ARMATURE":
+        raise RigError(f"Armature '{job.armature_name}' is gone since its bake started: nothing was keyed")
+    _require_bones(armature, job.record.creature())
+    return armature
+
+
+def _to_end(steps):
+    """Run a generator of steps to its end: its return value."""
+    while True:
+        try:
+            next(steps)
+        except StopIteration as end:
+            return end.value
+
+
 def _require_bones(armature, spec) -> None:
     missing = [bone for body in spec.bodies for bone in body.bones if bone not in armature.pose.bones]
     if missing:
@@ -222,16 +260,41 @@ def _require_bones(armature, spec) -> None:
                        "evolved creature: the rig changed since its run (rename the bones back or evolve again)")
 
 
-def _channels(armature, motion):
-    """The channels to key: [(data path, group, values (frames, n) or one key (n,))]."""
-    channels = [(path, "Object Transforms", values) for path, values in _object_channels(armature, motion.armature)]
+CHUNK = 4000  # frames converted a step: some 0.1 s of the UI's time in a modal bake
+
+
+@dataclass(frozen=True)
+class _RigNow:
+    """What the channels are computed from, copied out of the armature: rotation modes, what
+    stands between its basis and the world (parent, parent inverse) and its deltas."""
+
+    rotation_mode: str
+    bone_modes: dict[str, str]
+    to_basis: np.ndarray  # world -> the object's basis: the inverse of matrix_world · matrix_basis⁻¹
+    delta_rotation: object  # mathutils.Quaternion: the inverse of the delta rotation
+    delta_location: object  # mathutils.Vector
+    delta_scale: tuple[float, ...]
+
+    @classmethod
+    def read(cls, armature) -> "_RigNow":
+        outside = armature.matrix_world @ armature.matrix_basis.inverted()
+        return cls(armature.rotation_mode, {bone.name: bone.rotation_mode for bone in armature.pose.bones},
+                   np.array(outside.inverted()), _delta_rotation(armature), armature.delta_location.copy(),
+                   tuple(armature.delta_scale))
+
+
+def _channels(rig: _RigNow, motion):
+    """Steps (see channel_steps) returning the channels to key: [(data path, group, values
+    (frames, n) or one key (n,))]."""
+    channels = [(path, "Object Transforms", values)
+                for path, values in (yield from _object_channels(rig, motion.armature))]
     for bone in (*motion.bones, *motion.rest_bones):
-        mode = armature.pose.bones[bone].rotation_mode
+        mode = rig.bone_modes[bone]
         prefix = f'pose.bones["{bpy.utils.escape_identifier(bone)}"].'
         if bone in motion.bones:
-            path, values = _rotation_channels(mode, motion.bones[bone])
+            path, values = yield from _rotation_channels(mode, motion.bones[bone])
         else:  # at rest: one key
-            path, values = _rotation_channels(mode, REST_ROTATION)
+            path, values = _to_end(_rotation_channels(mode, REST_ROTATION))
             values = values[0]
         channels += [(prefix + path, bone, values), (prefix + "location", bone, np.zeros(3)),
                      (prefix + "scale", bone, np.ones(3))]
@@ -266,26 +329,25 @@ def _set_aside_previous(armature, preview: str | None) -> None:
         bpy.data.actions.remove(stale)  # the last preview, no longer active: replaced
 
 
-def _object_channels(armature, world: np.ndarray):
-    """(data path, (frames, channels)) for the armature object, in its rotation mode.
+def _object_channels(rig: _RigNow, world: np.ndarray):
+    """Steps returning (data path, (frames, channels)) for the armature object, in its rotation mode.
 
     The world matrices are taken back through the object's parent and parent inverse
     (whatever stands between its basis and the world now) and its delta transforms.
     """
     from mathutils import Matrix
 
-    outside = armature.matrix_world @ armature.matrix_basis.inverted()
-    inverse = np.array(outside.inverted())
-    delta_rotation = _delta_rotation(armature)
     locations, rotations, scales = [], [], []
-    for matrix in inverse @ world:
+    for frame, matrix in enumerate(rig.to_basis @ world):
+        if frame and not frame % CHUNK:
+            yield
         location, rotation, scale = Matrix(matrix.tolist()).decompose()
-        locations.append(location - armature.delta_location)
-        rotations.append(delta_rotation @ rotation)
-        scales.append([s / d if d else s for s, d in zip(scale, armature.delta_scale)])
+        locations.append(location - rig.delta_location)
+        rotations.append(rig.delta_rotation @ rotation)
+        scales.append([s / d if d else s for s, d in zip(scale, rig.delta_scale)])
     quaternions = np.array([list(q) for q in rotations])
     return [("location", np.array(locations)),
-            _rotation_channels(armature.rotation_mode, quaternions),
+            (yield from _rotation_channels(rig.rotation_mode, quaternions)),
             ("scale", np.array(scales[0]))]
 
 
@@ -299,24 +361,24 @@ def _delta_rotation(obj):
 
 
 def _rotation_channels(mode: str, quaternions: np.ndarray):
-    """(data path, values) for rotations given as quaternions (frames, 4), in `mode`,
-    continuous from frame to frame (quaternion signs, Euler turns, axis-angle signs)."""
+    """Steps returning (data path, values) for rotations given as quaternions (frames, 4), in
+    `mode`, continuous from frame to frame (quaternion signs, Euler turns, axis-angle signs)."""
     from mathutils import Quaternion
 
     quaternions = continuous(quaternions)
     if mode == "QUATERNION":
         return "rotation_quaternion", quaternions
-    if mode == "AXIS_ANGLE":
-        values = []
-        for q in quaternions:
+    values, previous = [], None
+    for frame, q in enumerate(quaternions):
+        if frame and not frame % CHUNK:
+            yield
+        if mode == "AXIS_ANGLE":
             axis, angle = Quaternion(q).to_axis_angle()
             values.append([angle, *axis])
-        return "rotation_axis_angle", np.array(values)
-    values, previous = [], None
-    for q in quaternions:
-        previous = Quaternion(q).to_euler(mode, *([previous] if previous is not None else []))
-        values.append(list(previous))  # the turn nearest the frame before
-    return "rotation_euler", np.array(values)
+        else:
+            previous = Quaternion(q).to_euler(mode, *([previous] if previous is not None else []))
+            values.append(list(previous))  # the turn nearest the frame before
+    return ("rotation_axis_angle" if mode == "AXIS_ANGLE" else "rotation_euler"), np.array(values)
 
 
 def _unparented_meshes(context, armature) -> list[str]:

@@ -24,11 +24,18 @@ def normalized(q: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def continuous(q: ArrayLike) -> NDArray[np.float64]:
-    """A sequence of quaternions (…, 4) with each sign chosen nearest the one before."""
+    """A sequence of quaternions (frames, 4) with each sign chosen nearest the one before.
+
+    Quaternion i is flipped when its dot product with quaternion i-1 as flipped is negative:
+    an odd number of negative dot products of the quaternions as given since the last zero
+    one (where nothing is flipped), counted without a Python loop over the frames."""
     q = np.array(q, float)
-    for i in range(1, len(q)):
-        if np.dot(q[i], q[i - 1]) < 0:
-            q[i] = -q[i]
+    if len(q) < 2:
+        return q
+    dot = (q[1:] * q[:-1]).sum(axis=-1)
+    negatives = np.cumsum(dot < 0)
+    since_zero = negatives - np.maximum.accumulate(np.where(dot == 0, negatives, 0))
+    q[1:][since_zero % 2 == 1] *= -1
     return q
 
 

@@ -335,3 +335,21 @@ def test_a_bake_at_its_limits_is_not_refused():
     bm.check_bake_size(spec, record.champion().settings, fps, bm.MAX_FRAME - frames + 1)
     example = RunRecord.example()
     bm.check_bake_size(example.creature(), example.champion().settings, 240.0, 1)  # 20 s at 240 fps
+
+
+def test_continuous_signs_are_the_plain_loops_bit_for_bit():
+    def plain(q):
+        q = np.array(q, float)
+        for i in range(1, len(q)):
+            if np.dot(q[i], q[i - 1]) < 0:
+                q[i] = -q[i]
+        return q
+
+    rng = np.random.default_rng(1)
+    for trial in range(300):
+        q = rng.normal(size=(int(rng.integers(0, 60)), 4))
+        if len(q) > 3 and trial % 3 == 0:
+            q[rng.integers(1, len(q))] = 0.0  # dot products of zero: nothing flipped there
+        assert quaternions.continuous(q).tobytes() == plain(q).tobytes(), trial
+    flight = np.cumsum(rng.normal(scale=0.05, size=(5000, 4)), axis=0) * rng.choice([-1, 1], size=(5000, 1))
+    assert quaternions.continuous(flight).tobytes() == plain(flight).tobytes()
