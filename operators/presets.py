@@ -80,7 +80,10 @@ class FLAP_OT_save_preset(bpy.types.Operator):
         path = folder / f"{name}.json" if folder is not None else None
         if path is None or not path.is_file():
             raise SettingError(f"You have no preset '{name}' to remove")
-        path.unlink()  # a panel still set to it says so, and keeps its values
+        try:
+            path.unlink()  # a panel still set to it says so, and keeps its values
+        except OSError as error:
+            raise SettingError(f"Cannot remove preset '{name}': {error}") from error
         self.report({"INFO"}, f"Removed preset '{name}'")
         return {"FINISHED"}
 

@@ -34,7 +34,6 @@ from tests.blender.test_settings_panel import Drawn, draw_all
 
 OPERATORS = ("add_creature", "add_target", "apply_preset", "bake", "cancel", "evolve", "export_mjcf", "inspect",
              "load_example_champion", "save_preset")
-EXECUTIONS = ("EXEC_DEFAULT", "INVOKE_DEFAULT")
 CLEAN_RESULTS = ({"FINISHED"}, {"CANCELLED"}, {"PASS_THROUGH"})
 TINY_RUN = {"preset": "quick", "population": 4, "generations": 1, "duration": 0.5}
 # Scene.flap at its ends (Blender clamps inf to the largest single float); population and
@@ -44,6 +43,9 @@ EXTREME_SETTINGS = {"duration": math.inf, "air_density": 0.0, "drag_coefficient"
 # What the fuzz's preset names and files start with, removed after each test: this session's
 # own, as the user's presets folder is shared with any other Blender or test run.
 FUZZ = f"flap-fuzz-{uuid.uuid4().hex[:8]}"
+# Faults that another part of issue 19 fixes: (context, operator, argument set, why), None
+# matching any. A test whose only faults are these is an expected failure; fixed, it passes.
+KNOWN_FAULTS: tuple[tuple[str | None, str | None, str | None, str], ...] = ()
 WRONG_TYPES = {"BOOLEAN": "yes", "INT": "1", "FLOAT": "one", "STRING": 5, "ENUM": "NO_SUCH_ITEM"}
 
 
@@ -162,6 +164,7 @@ CONTEXTS = {
     "missing preset": lambda runs, places: (_settings({"preset": f"{FUZZ}-missing"}), _creature()),
     "preset of wrong types": lambda runs, places: (
         _settings({"preset": str(places / f"{FUZZ}-wrong-types.json")}), _creature()),
+    "preset name too long": lambda runs, places: (_settings({"preset": "x" * 300}), _creature()),
     "armature edit mode": lambda runs, places: _in_mode(_creature(runs["tiny"]), "EDIT"),
     "pose mode": lambda runs, places: _in_mode(_creature(runs["tiny"]), "POSE"),
     "mesh edit mode": lambda runs, places: _in_mode(_mesh_of(_creature(runs["tiny"])), "EDIT"),
@@ -232,11 +235,22 @@ def argument_sets(operator: str, places: Path) -> dict:
 @dataclass
 class Fault:
     context: str
-    call: str
+    operator: str
+    execution: str
+    arguments: str  # the argument set's label
     what: str
 
+    @property
+    def known(self) -> str | None:
+        """Why, if it is one of KNOWN_FAULTS."""
+        for context, operator, arguments, why in KNOWN_FAULTS:
+            if (context in (None, self.context) and operator in (None, self.operator)
+                    and arguments in (None, self.arguments)):
+                return why
+        return None
+
     def __str__(self):
-        return f"[{self.context}] {self.call}: {self.what}"
+        return f"[{self.context}] flap.{self.operator}({self.execution}, {self.arguments}): {self.what}"
 
 
 def _last_line(text: str) -> str:
@@ -366,6 +380,12 @@ def test_the_fuzz_covers_every_flap_operator():
     assert sorted(dir(bpy.ops.flap)) == sorted(OPERATORS)
 
 
+def executions(operator: str) -> tuple[str, ...]:
+    """Executed, and invoked if it has an invoke of its own (else Blender executes it anyway)."""
+    cls = getattr(bpy.types, getattr(bpy.ops.flap, operator).get_rna_type().identifier)
+    return ("EXEC_DEFAULT", "INVOKE_DEFAULT") if hasattr(cls, "invoke") else ("EXEC_DEFAULT",)
+
+
 @pytest.mark.parametrize("operator", OPERATORS)
 @pytest.mark.parametrize("context", CONTEXTS)
 def test_every_call_finishes_or_is_refused_cleanly_changing_nothing(context, operator, runs, places, fuzzed,
@@ -377,27 +397,30 @@ def test_every_call_finishes_or_is_refused_cleanly_changing_nothing(context, ope
     build(context, runs, places)
     capfd.readouterr()
     for label, arguments in argument_sets(operator, places).items():
-        for execution in EXECUTIONS:
-            name = f"flap.{operator}({execution}, {label})"
+        for execution in executions(operator):
+            found = []
             before = snapshot(places, user_presets)
-            finished, fault = call(operator, execution, arguments, flap_dir)
-            if fault is not None:
-                faults.append(Fault(context, name, fault))
+            finished, raised = call(operator, execution, arguments, flap_dir)
+            if raised is not None:
+                found.append(raised)
             if not finished and (changes := _changes(before, snapshot(places, user_presets))):
-                faults.append(Fault(context, name, f"did not finish but {changes}"))
+                found.append(f"did not finish but {changes}")
             try:
                 draw_ui(status_bar)
             except Exception as error:
-                faults.append(Fault(context, f"panels after {name}", f"{type(error).__name__}: "
-                                    + _last_line(str(error).split("\n")[0])))
+                first = str(error).splitlines()[0] if str(error) else ""
+                found.append(f"then a draw raised {type(error).__name__}: {first[:200]}")
             if live_run.current() is not None:  # a run started in a child process: not left running
-                cancelled, fault = call("cancel", "EXEC_DEFAULT", {}, flap_dir)
-                if fault is not None or not cancelled:
-                    faults.append(Fault(context, f"flap.cancel after {name}", fault or "did not finish"))
-            if (printed := _printed_traceback(capfd)) is not None and printed != fault:  # not Blender's echo
-                faults.append(Fault(context, f"{name} (printed)", printed))
+                cancelled, cancel_raised = call("cancel", "EXEC_DEFAULT", {}, flap_dir)
+                if cancel_raised is not None or not cancelled:
+                    found.append(f"then flap.cancel: {cancel_raised or 'did not finish'}")
+            if (printed := _printed_traceback(capfd)) is not None and printed != raised:  # not Blender's echo
+                found.append(f"printed {printed}")
+            faults += [Fault(context, operator, execution, label, what) for what in found]
             if finished:
                 build(context, runs, places)
                 capfd.readouterr()
-    if faults:
+    if any(fault.known is None for fault in faults):
         pytest.fail("\n".join(map(str, faults)), pytrace=False)
+    if faults:
+        pytest.xfail("; ".join(sorted({fault.known for fault in faults})))
