@@ -6,7 +6,7 @@ of the wrong type, a property it does not have), executed (EXEC_DEFAULT) and inv
 (INVOKE_DEFAULT: in background Blender runs a dialog's or file browser's operator
 directly, so every invoke is meaningful here), in scenes a user or a script can make
 (`CONTEXTS`): empty, the creature, with a stored run, a damaged or tampered one, extreme
-or broken settings, Edit and Pose Mode, a hidden collection, a cursor at no place. A call
+or broken settings, Edit, Pose and Weight Paint Mode, a hidden collection, a cursor at no place. A call
 may finish, or be refused: a RuntimeError carrying the operator's own report, or bpy's
 TypeError for arguments it cannot take. Never a Python traceback from Flap's code (raised,
 or printed by an update, a draw or a poll), and a call that did not finish leaves the
@@ -168,6 +168,7 @@ CONTEXTS = {
     "armature edit mode": lambda runs, places: _in_mode(_creature(runs["tiny"]), "EDIT"),
     "pose mode": lambda runs, places: _in_mode(_creature(runs["tiny"]), "POSE"),
     "mesh edit mode": lambda runs, places: _in_mode(_mesh_of(_creature(runs["tiny"])), "EDIT"),
+    "weight paint mode": lambda runs, places: _in_mode(_mesh_of(_creature(runs["tiny"])), "WEIGHT_PAINT"),
     "hidden collection": lambda runs, places: (_in_hidden_collection(), _creature(runs["tiny"])),
     "cursor not a number": lambda runs, places: _cursor_at((math.nan, 0.0, 0.0)),
     "creature far away": lambda runs, places: (_cursor_at((1e30, 0.0, 0.0)), _creature(runs["tiny"])),
