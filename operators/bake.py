@@ -10,10 +10,12 @@ NLA track named after it. `preview=True` keys a temporary "Flap Preview (…)" a
 instead, replaced by the next preview (or bake), with no fake user.
 
 Everything is checked and computed before the scene is touched: a refusal changes nothing.
-A bake's size is bounded (frames, flight duration, Blender's last frame: animation.bake).
-Invoked from the UI, the flight is flown in a child process (`RunRecord.bake_in_child`)
-watched from a timer, so the UI never waits on it, and Esc cancels with nothing keyed;
-under `blender -b` and from scripts it runs to the end in `execute`, as before.
+A bake's size is bounded (frames times bodies, Blender's last frame: animation.bake; the
+flight's duration by the settings, limits.py). Invoked from the UI, the flight is flown in
+a child process (`RunRecord.bake_in_child`) watched from a timer and its channels converted
+a chunk of frames a tick, so the UI never waits long, and Esc cancels with nothing keyed;
+under `blender -b` and from scripts it runs to the end in `execute`, as before, and pushes
+an undo step of its own (`push_own_undo_step`).
 """
 
 from dataclasses import dataclass, field
