@@ -102,25 +102,27 @@ def _creature(run_text: str | None = None):
     return armature
 
 
-def _tampered_fields(text: str) -> str:
+def _edited(text: str, edit) -> str:
+    """The run's JSON with `edit(document)` done to it, indented as stored (Text.from_string
+    is slow on one long line)."""
     document = json.loads(text)
+    edit(document)
+    return json.dumps(document, indent=1)
+
+
+def _tamper_fields(document) -> None:
     document["generations"] = "many"
     del document["history"][0]["failures"]
     document["champion"]["fitness"] = "high"
-    return json.dumps(document, indent=1)  # as stored: Text.from_string is slow on one long line
 
 
-def _endless_flight(text: str) -> str:
-    document = json.loads(text)
+def _endless_flight(document) -> None:
     document["champion"]["settings"]["flight"]["duration"] = 1e308
-    return json.dumps(document, indent=1)  # as stored: Text.from_string is slow on one long line
 
 
-def _truncated_files(text: str) -> str:
-    document = json.loads(text)
+def _truncate_files(document) -> None:
     for name, lines in document["files"].items():
         document["files"][name] = lines[: len(lines) // 2]
-    return json.dumps(document, indent=1)  # as stored: Text.from_string is slow on one long line
 
 
 def _in_mode(obj, mode: str) -> None:
@@ -157,9 +159,9 @@ CONTEXTS = {
     "stored run": lambda runs, places: _creature(runs["tiny"]),
     "example champion": lambda runs, places: _creature(runs["example"]),
     "damaged run": lambda runs, places: _creature(runs["tiny"][: len(runs["tiny"]) // 2]),
-    "tampered run fields": lambda runs, places: _creature(_tampered_fields(runs["tiny"])),
-    "truncated run files": lambda runs, places: _creature(_truncated_files(runs["tiny"])),
-    "run of an endless flight": lambda runs, places: _creature(_endless_flight(runs["tiny"])),
+    "tampered run fields": lambda runs, places: _creature(_edited(runs["tiny"], _tamper_fields)),
+    "truncated run files": lambda runs, places: _creature(_edited(runs["tiny"], _truncate_files)),
+    "run of an endless flight": lambda runs, places: _creature(_edited(runs["tiny"], _endless_flight)),
     "extreme settings": lambda runs, places: (_settings(EXTREME_SETTINGS), _creature(runs["tiny"])),
     "missing preset": lambda runs, places: (_settings({"preset": f"{FUZZ}-missing"}), _creature()),
     "preset of wrong types": lambda runs, places: (
@@ -305,6 +307,15 @@ def fuzz_files(places: Path, user_presets: Path | None) -> set[Path]:
     return {path for folder in folders if folder.is_dir() for path in folder.rglob(f"{FUZZ}*") if path.is_file()}
 
 
+def user_presets_files(user_presets: Path | None) -> dict[Path, bytes]:
+    """The user's own presets, which the fuzz may save over or remove ("My Preset" is
+    save_preset's default name): all but another test run's (flap-test-*, another fuzz's)."""
+    if user_presets is None or not user_presets.is_dir():
+        return {}
+    return {path: path.read_bytes() for path in user_presets.iterdir() if path.is_file() and (
+        path.name.startswith(FUZZ) or not path.name.startswith(("flap-test-", "flap-fuzz-")))}
+
+
 def snapshot(places: Path, user_presets: Path | None) -> dict:
     """The scene and the files a failed call must leave as they were."""
     data = bpy.data
@@ -325,9 +336,10 @@ def snapshot(places: Path, user_presets: Path | None) -> dict:
         "meshes": {m.name: len(m.vertices) for m in data.meshes},
         "actions": {a.name: (a.users, a.use_fake_user, tuple(a.frame_range)) for a in data.actions},
         "texts": {t.name: t.as_string() for t in data.texts},
-        "scene": (scene.frame_start, scene.frame_end, scene.frame_current, scene.render.fps),
+        "scene": (scene.frame_start, scene.frame_end, scene.frame_current, scene.render.fps, scene.render.fps_base),
         "Scene.flap": _flap_values(scene.flap),
         "files": {str(path): path.stat().st_size for path in fuzz_files(places, user_presets)},
+        "user presets": {str(path): hash(content) for path, content in user_presets_files(user_presets).items()},
     }
 
 
@@ -364,17 +376,22 @@ def _printed_traceback(capfd) -> str | None:
 
 @pytest.fixture
 def fuzzed(extension_module, places, monkeypatch):
-    """Run from the fuzz's folder; remove the presets and files it made."""
+    """Run from the fuzz's folder; remove the files it made, put the user's presets back."""
     monkeypatch.chdir(places / "cwd")
     presets = importlib.import_module(f"{extension_module}.blender.presets")
     live_run = importlib.import_module(f"{extension_module}.blender.live_run")
     user_presets = presets.user_presets_dir()
-    before = fuzz_files(places, user_presets)
+    made_before, presets_before = fuzz_files(places, user_presets), user_presets_files(user_presets)
     yield user_presets, live_run
     if live_run.current() is not None:
         live_run.cancel()
-    for path in fuzz_files(places, user_presets) - before:
+    for path in fuzz_files(places, user_presets) - made_before:
         path.unlink()
+    for path in user_presets_files(user_presets).keys() - presets_before.keys():
+        path.unlink()
+    for path, content in presets_before.items():
+        if not path.is_file() or path.read_bytes() != content:
+            path.write_bytes(content)
 
 
 def test_the_fuzz_covers_every_flap_operator():
