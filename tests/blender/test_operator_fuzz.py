@@ -358,12 +358,17 @@ def _changes(before: dict, after: dict) -> str:
     return "; ".join(changes)
 
 
-def draw_ui(status_bar) -> None:
-    """Flap's panels, its preset menu and its part of the status bar, drawn as Blender would."""
+def draw_ui(panels) -> None:
+    """Flap's panels, its preset menu, its part of the status bar and the fitness plot's
+    geometry (in a 1000 × 800 px viewport: background mode has no GPU), as Blender draws them."""
     draw_all()
     menu = bpy.types.FLAP_MT_presets
     menu.draw(Drawn(menu), bpy.context)
-    status_bar.draw_status(Drawn(bpy.types.STATUSBAR_HT_header), bpy.context)
+    panels.status_bar.draw_status(Drawn(bpy.types.STATUSBAR_HT_header), bpy.context)
+    run = panels.run_summary.summary(bpy.context)
+    if run is not None and run.history:
+        _box, area = panels.fitness_plot.box_in_region(1000, 800, 1.0)
+        panels.fitness_plot.plot_geometry(run.history, area)
 
 
 def _printed_traceback(capfd) -> str | None:
@@ -409,7 +414,7 @@ def executions(operator: str) -> tuple[str, ...]:
 def test_every_call_finishes_or_is_refused_cleanly_changing_nothing(context, operator, runs, places, fuzzed,
                                                                     extension_module, capfd):
     user_presets, live_run = fuzzed
-    status_bar = importlib.import_module(f"{extension_module}.panels.status_bar")
+    panels = importlib.import_module(f"{extension_module}.panels")  # its parts imported with it
     flap_dir = str(Path(importlib.import_module(extension_module).__file__).parent)
     faults = []
     build(context, runs, places)
@@ -424,7 +429,7 @@ def test_every_call_finishes_or_is_refused_cleanly_changing_nothing(context, ope
             if not finished and (changes := _changes(before, snapshot(places, user_presets))):
                 found.append(f"did not finish but {changes}")
             try:
-                draw_ui(status_bar)
+                draw_ui(panels)
             except Exception as error:
                 first = str(error).splitlines()[0] if str(error) else ""
                 found.append(f"then a draw raised {type(error).__name__}: {first[:200]}")
