@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..evolution.child_run import ENGINE_ROOT, _child_environment
+from ..evolution.child_run import ENGINE_ROOT, child_environment
 from ..flight.simulator import Evaluation
 from .bake import BakedMotion, BakeError
 
@@ -49,7 +49,7 @@ class BakeInChild:
         try:
             with open(path / STDERR, "wb") as stderr:
                 process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                           stderr=stderr, cwd=path, env=_child_environment())
+                                           stderr=stderr, cwd=path, env=child_environment())
         except OSError:
             directory.cleanup()
             raise

@@ -52,7 +52,7 @@ class ChildRun:
         log = open(directory / LOG, "ab")
         try:
             process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=log, stderr=subprocess.STDOUT,
-                                       cwd=directory, env=_child_environment(),
+                                       cwd=directory, env=child_environment(),
                                        creationflags=getattr(subprocess, "BELOW_NORMAL_PRIORITY_CLASS", 0))
         except OSError:
             log.close()
@@ -119,7 +119,7 @@ class ChildRun:
         return f"the evolution process failed (exit code {code})" + (f": {tail}" if tail else "")
 
 
-def _child_environment() -> dict[str, str]:
+def child_environment() -> dict[str, str]:
     """This interpreter's environment, with the engine and its packages importable.
 
     Inside Blender, numpy and mujoco live in Blender's and the extension's own
