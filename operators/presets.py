@@ -24,8 +24,8 @@ class FLAP_OT_apply_preset(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     filepath: bpy.props.StringProperty(
-        name="File", subtype="FILE_PATH", options={"SKIP_SAVE", "PATH_SUPPORTS_BLEND_RELATIVE"},
-        description="The preset's .json file (the preset menu sets it; '//' is the .blend's folder)")
+        name="File", subtype="FILE_PATH", options={"SKIP_SAVE"},
+        description="The preset's .json file (the preset menu sets it)")
     name: bpy.props.StringProperty(
         name="Name", options={"SKIP_SAVE"},
         description="A preset by name, Flap's own or yours (used when File is empty)")
