@@ -54,21 +54,23 @@ WRONG_TYPES = {"BOOLEAN": "yes", "INT": "1", "FLOAT": "one", "STRING": 5, "ENUM"
 
 @pytest.fixture(scope="module")
 def places():
-    """Paths to hand the operators: missing, unwritable, a folder, files that are no preset.
-    A folder of its own, not pytest's: a concurrent pytest may prune old ones."""
+    """The folder of the paths handed to the operators (`write_places`). A folder of its own,
+    not pytest's: a concurrent pytest may prune old ones."""
     with tempfile.TemporaryDirectory(prefix=f"{FUZZ}-") as folder:
-        yield _made_places(Path(folder))
+        yield Path(folder)
 
 
-def _made_places(root: Path) -> Path:
-    (root / "cwd").mkdir()  # the tests run from here: '../' and unsaved '//' paths land in `root`
-    (root / f"{FUZZ}-folder.json").mkdir()
+def write_places(root: Path) -> None:
+    """Files that are no preset, a folder named like one, and where the tests run from
+    ('../' and an unsaved file's '//' paths land in `root`). Written for each test: an
+    export may have written over them."""
+    (root / "cwd").mkdir(exist_ok=True)
+    (root / f"{FUZZ}-folder.json").mkdir(exist_ok=True)
     (root / f"{FUZZ}-garbage.json").write_bytes(b"\x00\xff{not json")
     (root / f"{FUZZ}-list.json").write_text("[1, 2, 3]")
     (root / f"{FUZZ}-wrong-types.json").write_text(json.dumps(
         {"flight": {"duration": "long", "target": [1, 2]}, "evolution": {"population": [4], "elites": None},
          "creature": {"density": {"kg": 1}}}))
-    return root
 
 
 @pytest.fixture(scope="module")
@@ -382,6 +384,7 @@ def _printed_traceback(capfd) -> str | None:
 @pytest.fixture
 def fuzzed(extension_module, places, monkeypatch):
     """Run from the fuzz's folder; remove the files it made, put the user's presets back."""
+    write_places(places)
     monkeypatch.chdir(places / "cwd")
     presets = importlib.import_module(f"{extension_module}.blender.presets")
     live_run = importlib.import_module(f"{extension_module}.blender.live_run")
