@@ -100,12 +100,12 @@ class PresetLibrary:
         """The file of a preset: Flap's own by name, else the user's by name, else a path to a .json."""
         if name.endswith(".json"):
             path = Path(name)
-            if path.is_file():
+            if _is_file(path):
                 return path
             raise SettingError(f"No preset file '{path}'")
         if name and not any(separator in name for separator in "/\\"):  # a name, not a path
             for folder in self.folders:
-                if (folder / f"{name}.json").is_file():
+                if _is_file(folder / f"{name}.json"):
                     return folder / f"{name}.json"
         raise SettingError(f"No preset '{name}'; presets are: {', '.join(self.names())}, or a path to a "
                            ".json settings file")
@@ -117,6 +117,10 @@ class PresetLibrary:
             document = json.loads(path.read_text(encoding="utf-8"))
         except json.JSONDecodeError as error:
             raise SettingError(f"Preset '{name}' ({path}) is not valid JSON: {error}") from error
+        except UnicodeDecodeError as error:
+            raise SettingError(f"Preset '{name}' ({path}) is not text (UTF-8): {error}") from error
+        except OSError as error:
+            raise SettingError(f"Cannot read preset '{name}' ({path}): {error.strerror or error}") from error
         if not isinstance(document, dict):
             raise SettingError(f"Preset '{name}' ({path}) is not a JSON object of settings sections")
         return document
@@ -191,3 +195,12 @@ def settings(name: str) -> RunSettings:
 def build_settings(preset: dict[str, Any]) -> CreatureSettings:
     """The preset's "creature" section as CreatureSettings."""
     return _section("creature", CreatureSettings, preset.get("creature", {}))
+
+
+def _is_file(path: Path) -> bool:
+    """Whether a preset file is there; a name the system cannot even look up (too long, say)
+    finds none."""
+    try:
+        return path.is_file()
+    except OSError:
+        return False

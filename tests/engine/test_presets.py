@@ -36,3 +36,13 @@ def test_every_shipped_preset_loads():
         assert preset["description"]
         presets.build_settings(preset)
         json.dumps(asdict(presets.build_settings(preset)))
+
+
+def test_a_preset_that_is_not_text_or_whose_name_is_too_long_is_refused_by_name(tmp_path):
+    (tmp_path / "binary.json").write_bytes(b"\x00\xff\xfe")
+    with pytest.raises(SettingError, match="is not text \\(UTF-8\\)"):
+        presets.PresetLibrary(tmp_path).load("binary")
+    with pytest.raises(SettingError, match="No preset 'xxx"):
+        presets.PresetLibrary(tmp_path).find("x" * 5000)  # past the system's longest file name
+    with pytest.raises(SettingError, match="No preset file"):
+        presets.PresetLibrary(tmp_path).find("x" * 5000 + ".json")
