@@ -43,9 +43,6 @@ EXTREME_SETTINGS = {"duration": math.inf, "air_density": 0.0, "drag_coefficient"
 # What the fuzz's preset names and files start with, removed after each test: this session's
 # own, as the user's presets folder is shared with any other Blender or test run.
 FUZZ = f"flap-fuzz-{uuid.uuid4().hex[:8]}"
-# Faults that another part of issue 19 fixes: (context, operator, argument set, why), None
-# matching any. A test whose only faults are these is an expected failure; fixed, it passes.
-KNOWN_FAULTS: tuple[tuple[str | None, str | None, str | None, str], ...] = ()
 WRONG_TYPES = {"BOOLEAN": "yes", "INT": "1", "FLOAT": "one", "STRING": 5, "ENUM": "NO_SUCH_ITEM"}
 
 
@@ -245,15 +242,6 @@ class Fault:
     arguments: str  # the argument set's label
     what: str
 
-    @property
-    def known(self) -> str | None:
-        """Why, if it is one of KNOWN_FAULTS."""
-        for context, operator, arguments, why in KNOWN_FAULTS:
-            if (context in (None, self.context) and operator in (None, self.operator)
-                    and arguments in (None, self.arguments)):
-                return why
-        return None
-
     def __str__(self):
         return f"[{self.context}] flap.{self.operator}({self.execution}, {self.arguments}): {self.what}"
 
@@ -446,7 +434,5 @@ def test_every_call_finishes_or_is_refused_cleanly_changing_nothing(context, ope
             if finished:
                 build(context, runs, places)
                 capfd.readouterr()
-    if any(fault.known is None for fault in faults):
-        pytest.fail("\n".join(map(str, faults)), pytrace=False)
     if faults:
-        pytest.xfail("; ".join(sorted({fault.known for fault in faults})))
+        pytest.fail("\n".join(map(str, faults)), pytrace=False)
