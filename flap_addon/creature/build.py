@@ -28,6 +28,10 @@ from .spec import BodySpec, CreatureSpec, DragSurface, JointSpec, ServoSpec
 # speed or acceleration passes 1e10 (mjMAXVAL), which a flapping creature's grow towards with size.
 SMALLEST_SIZE = 1e-3  # m
 LARGEST_SIZE = 1e3  # m
+# How far from the world origin a creature may lie, in its own sizes: a double keeps about 16
+# digits, so at 1e8 sizes away its shape keeps 8 (measured: the paper creature's mass moves
+# in the 4th digit at 1e12 m, its body finds no triangles at 1e15 m).
+FARTHEST_IN_SIZES = 1e8
 MUJOCO_SMALLEST = 1e-15  # mjMINVAL: MuJoCo refuses a body whose mass or principal inertia is below it
 # A triangle whose height is below this fraction of its longest edge is a line or a point:
 # its normal is round-off. Judged by the triangle's own size, so no other vertex changes it.
@@ -166,6 +170,12 @@ def _check_geometry(rig: Rig) -> NDArray[np.float64]:
         raise RigError(f"Armature '{rig.name}' makes a creature {size:.3g} m across ({_mesh_names(rig)}), "
                        f"{_SIZE_BOUNDS}. Check the armature's and the meshes' scale (Object ▸ Apply ▸ Scale) "
                        "and that no vertex strays far from the mesh")
+    distance = float(np.max(np.abs(np.concatenate([lowest, highest])), initial=0.0))
+    if np.isfinite(size) and size > 0 and distance > FARTHEST_IN_SIZES * size:
+        raise RigError(f"Armature '{rig.name}' makes a creature {size:.3g} m across {distance:.3g} m from the "
+                       f"world origin ({_mesh_names(rig)}), over {FARTHEST_IN_SIZES:.0e} times its size away: "
+                       "there a coordinate keeps too few digits for its shape (its masses would change). "
+                       "Move the creature nearer the origin")
     return np.array([lowest, highest])
 
 

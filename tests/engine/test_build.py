@@ -328,3 +328,14 @@ def test_a_joint_that_is_no_point_of_the_creature_is_refused(head, match):
     bones = tuple(dataclasses.replace(b, head=np.array(head)) if b.name == "wing.L" else b for b in rig.bones)
     with pytest.raises(RigError, match=r"Bone 'wing.L' of armature 'FlapCreatureRig', the left wing's joint, " + match):
         build_creature(dataclasses.replace(rig, bones=bones))
+
+
+@pytest.mark.parametrize("offset", [1e9, 1e30])
+def test_a_creature_too_far_from_the_origin_for_its_digits_is_refused_by_name(offset):
+    with pytest.raises(RigError, match="from the world origin .* Move the creature nearer the origin"):
+        build_creature(paper_rig((offset, 0.0, 0.0)))
+
+
+def test_a_creature_far_but_not_too_far_from_the_origin_is_the_same_creature():
+    near, far = build_creature(paper_rig()), build_creature(paper_rig((1e6, -1e6, 1e6)))
+    assert far.total_mass == pytest.approx(near.total_mass, rel=1e-9)
