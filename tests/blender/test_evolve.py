@@ -8,10 +8,11 @@ import importlib
 import json
 import os
 import signal
-import time
 
 import bpy
 import pytest
+
+from tests.blender.following import follow, wait_for_generations
 
 SMALL = {"preset": "quick", "population": 6, "duration": 0.5, "seed": 3}
 
@@ -42,23 +43,6 @@ def _without_seconds(history):
     return [{key: value for key, value in row.items() if key != "seconds"} for row in history]
 
 
-def _follow(timeout=120.0):
-    """What the timer would do, tick after tick, until the run ends."""
-    began = time.monotonic()
-    while session.current() is not None:
-        assert time.monotonic() - began < timeout, "the run did not end"
-        session.tick()
-        time.sleep(0.02)
-
-
-def _wait_for_generations(count, timeout=60.0):
-    began = time.monotonic()
-    while session.current().generation < count:
-        assert time.monotonic() - began < timeout, "no generation came"
-        session.tick()
-        time.sleep(0.02)
-
-
 @pytest.fixture
 def no_live_run():
     yield
@@ -86,7 +70,7 @@ def test_the_child_process_run_followed_tick_by_tick_equals_the_run_in_this_proc
     bpy.ops.flap.evolve(mode="CHILD_PROCESS")
     live = session.current()
     assert live is not None and live.child.running
-    _follow()
+    follow(session)
     there = _stored(creature)
     assert _without_seconds(there["history"]) == _without_seconds(here["history"])
     assert there["champion"]["genome"] == here["champion"]["genome"]
@@ -104,7 +88,7 @@ def test_cancel_ends_the_child_at_once_and_keeps_the_champion(creature, no_live_
     bpy.ops.flap.evolve(mode="CHILD_PROCESS")
     with pytest.raises(RuntimeError, match="already evolving"):
         bpy.ops.flap.evolve(mode="CHILD_PROCESS")
-    _wait_for_generations(2)
+    wait_for_generations(session, 2)
     child = session.current().child
     assert bpy.ops.flap.cancel() == {"FINISHED"}
     assert session.current() is None and child.returncode in (-signal.SIGTERM, -signal.SIGKILL)  # stopped, reaped
@@ -121,9 +105,9 @@ def test_cancel_ends_the_child_at_once_and_keeps_the_champion(creature, no_live_
 def test_a_killed_worker_is_reported_and_blender_keeps_what_it_had(creature, no_live_run):
     bpy.context.scene.flap.generations = 1000
     bpy.ops.flap.evolve(mode="CHILD_PROCESS")
-    _wait_for_generations(1)
+    wait_for_generations(session, 1)
     os.kill(session.current().child.process.pid, signal.SIGKILL)
-    _follow()
+    follow(session)
     shown = summary(bpy.context)
     assert shown.state == "failed" and "killed (signal 9)" in shown.error
     assert "killed (signal 9)" in _stored(creature)["ended"]  # saved with the file, in words
@@ -184,7 +168,7 @@ def test_bad_input_is_refused_and_changes_nothing(creature):
 def test_undoing_an_edit_after_the_run_keeps_the_stored_run(creature, no_live_run):
     bpy.context.scene.flap.generations = 2
     bpy.ops.flap.evolve(mode="CHILD_PROCESS")
-    _follow()
+    follow(session)
     stored = _stored(creature)
     bpy.context.scene.frame_current = 7
     bpy.ops.ed.undo_push(message="an edit after the run")
@@ -198,7 +182,7 @@ def test_an_undo_during_the_run_is_repaired_at_once(creature, no_live_run):
     bpy.ops.ed.undo_push(message="before the run")
     bpy.ops.ed.undo_push(message="before the run, again")  # background mode's undo wants two
     bpy.ops.flap.evolve(mode="CHILD_PROCESS")
-    _wait_for_generations(2)
+    wait_for_generations(session, 2)
     live = session.current()
     bpy.ops.ed.undo()  # back to before the run: the run's Text is gone with it
     text = live.text()
@@ -209,7 +193,7 @@ def test_an_undo_during_the_run_is_repaired_at_once(creature, no_live_run):
 def test_preview_champion_during_a_run_keys_the_best_so_far(creature, no_live_run):
     bpy.context.scene.flap.generations = 1000
     bpy.ops.flap.evolve(mode="CHILD_PROCESS")
-    _wait_for_generations(1)
+    wait_for_generations(session, 1)
     assert bpy.ops.flap.bake(preview=True) == {"FINISHED"}
     assert creature.animation_data.action.name == "Flap Preview (FlapCreatureRig)"
     assert session.current() is not None  # the run goes on

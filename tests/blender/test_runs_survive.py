@@ -9,10 +9,11 @@ import importlib
 import json
 import os
 import signal
-import time
 
 import bpy
 import pytest
+
+from tests.blender.following import follow, wait_for_generations
 
 SMALL = {"preset": "quick", "population": 6, "duration": 0.5, "seed": 3}
 
@@ -46,22 +47,6 @@ def _stored(armature):
     return json.loads(text.as_string())
 
 
-def _follow(timeout=120.0):
-    began = time.monotonic()
-    while live_run.current() is not None:
-        assert time.monotonic() - began < timeout, "the run did not end"
-        live_run.tick()
-        time.sleep(0.02)
-
-
-def _wait_for_generations(count, timeout=60.0):
-    began = time.monotonic()
-    while live_run.current().generation < count:
-        assert time.monotonic() - began < timeout, "no generation came"
-        live_run.tick()
-        time.sleep(0.02)
-
-
 def _flap_texts():
     return sorted(text.name for text in bpy.data.texts)
 
@@ -74,7 +59,7 @@ def test_a_run_survives_renaming_its_armature_before_the_first_generation(creatu
     bpy.ops.flap.evolve(mode="CHILD_PROCESS")
     creature.name = "Renamed at once"
     assert summary(bpy.context).state == "running"  # the panel follows the rename
-    _follow()
+    follow(live_run)
     armature = bpy.data.objects["Renamed at once"]
     assert _stored(armature)["generation"] == 2 and _stored(armature)["ended"] == "finished"
     assert _flap_texts() == ["Flap Run: Renamed at once"]
@@ -84,10 +69,10 @@ def test_a_run_survives_renaming_its_armature_before_the_first_generation(creatu
 def test_a_run_survives_renaming_its_armature_and_its_text_during_the_run(creature):
     _small_settings(4)
     bpy.ops.flap.evolve(mode="CHILD_PROCESS")
-    _wait_for_generations(1)
+    wait_for_generations(live_run, 1)
     creature.flap_run.name = "My run"
     creature.name = "Renamed later"
-    _follow()
+    follow(live_run)
     armature = bpy.data.objects["Renamed later"]
     assert armature.flap_run.name == "My run" and _stored(armature)["generation"] == 4
     assert _flap_texts() == ["My run"]  # written on, not replaced by a new Text
@@ -114,7 +99,7 @@ def test_a_run_file_blender_cannot_read_ends_the_run_with_a_message_and_keeps_wh
         creature, tamper, capfd):
     _small_settings(2)
     bpy.ops.flap.evolve(mode="CHILD_PROCESS")
-    _wait_for_generations(1)
+    wait_for_generations(live_run, 1)
     live = live_run.current()
     stored = _stored(creature)
     live.child.process.wait()  # ended by itself: nothing rewrites its files now
@@ -133,7 +118,7 @@ def test_a_run_file_blender_cannot_read_ends_the_run_with_a_message_and_keeps_wh
 def test_a_run_file_blender_cannot_read_during_the_run_stops_the_child(creature):
     _small_settings(1000)
     bpy.ops.flap.evolve(mode="CHILD_PROCESS")
-    _wait_for_generations(1)
+    wait_for_generations(live_run, 1)
     live = live_run.current()
     os.kill(live.child.process.pid, signal.SIGSTOP)  # holds it still: it rewrites history.csv every generation
     _tamper_history(live.child.directory)
@@ -227,7 +212,7 @@ def test_resuming_the_librarys_run_on_an_override_writes_a_run_of_this_file(libr
     library_run = linked_text.as_string()
     _small_settings(2)
     bpy.ops.flap.evolve(mode="CHILD_PROCESS", resume=True)
-    _follow()
+    follow(live_run)
     assert armature.flap_run.library is None and _stored(armature)["generation"] == 2
     assert linked_text.as_string() == library_run
     assert _stored(_reopen(tmp_path / "shot.blend"))["generation"] == 2
