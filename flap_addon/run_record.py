@@ -61,6 +61,8 @@ class RunRecord:
     files: dict[str, list[str]]
     ended: str | None = None
     where: str = field(default="the stored run", compare=False)  # named in refusals
+    # The creature decoded once: a bake asks for it four times, each decode a whole check of it.
+    _creature: CreatureSpec | None = field(default=None, init=False, repr=False, compare=False)
 
     @classmethod
     def pack(cls, directory: Path | str, generations: int | None = None, ended: str | None = None) -> "RunRecord":
@@ -156,12 +158,16 @@ class RunRecord:
 
     def creature(self) -> CreatureSpec:
         """The creature the run evolved (as it was then, whatever became of the rig since)."""
-        data = io.BytesIO(self._binary("creature.npz"))
-        try:
-            return CreatureSpec.load(data)
-        except SpecError as error:
-            raise SettingError(f"{self.where}: its creature.npz cannot be read ({error}): was the text "
-                               "edited?") from error
+        if self._creature is None:
+            data = io.BytesIO(self._binary("creature.npz"))
+            try:
+                spec = CreatureSpec.load(data)
+            except SpecError as error:
+                raise SettingError(f"{self.where}: its creature.npz cannot be read ({error}): was the text "
+                                   "edited?") from error
+            object.__setattr__(self, "_creature", spec)  # a frozen record: its creature never changes
+            return spec
+        return self._creature
 
     def champion(self) -> Champion:
         """The best genome so far, checked (format, finite genome of the right length)."""
