@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from . import portable_math
 from .task import CONTROLLERS, FlightSettings
 
 INPUTS = 9
@@ -109,7 +110,7 @@ class Network:
 
 def _sigmoid(gain: NDArray[np.float64], activation: NDArray[np.float64]) -> NDArray[np.float64]:
     with np.errstate(over="ignore"):  # exp overflows to inf, giving exactly 0
-        output: NDArray[np.float64] = 1.0 / (1.0 + np.exp(-gain * activation))
+        output: NDArray[np.float64] = 1.0 / (1.0 + portable_math.exp(-gain * activation))
         return output
 
 
@@ -117,7 +118,7 @@ def wing_targets(outputs: NDArray[np.float64], phase: NDArray[np.float64], flap_
                  feather_amplitude: float) -> NDArray[np.float64]:
     """(n, 9) outputs and (n,) phase H(t) -> (n, 4) target angles, in TARGET_NAMES order."""
     amplitude = np.array([flap_amplitude, flap_amplitude, feather_amplitude, feather_amplitude])
-    targets: NDArray[np.float64] = amplitude * outputs[:, 1::2] * np.sin(phase[:, None] - outputs[:, 2::2])
+    targets: NDArray[np.float64] = amplitude * outputs[:, 1::2] * portable_math.sin(phase[:, None] - outputs[:, 2::2])
     return targets
 
 
@@ -211,8 +212,8 @@ class ModulatedWings:
             self.beats[rows[starts]] = beat[starts]
         self.phase[rows], self.frequency[rows] = phase, frequency
         p = self.latched[rows]
-        flap = p[:, 2:4] + p[:, 0:2] * np.sin(phase[:, None])
-        feather = p[:, 6:8] + p[:, 4:6] * np.sin(phase[:, None] + p[:, 8:10])
+        flap = p[:, 2:4] + p[:, 0:2] * portable_math.sin(phase[:, None])
+        feather = p[:, 6:8] + p[:, 4:6] * portable_math.sin(phase[:, None] + p[:, 8:10])
         return np.clip(np.column_stack([flap, feather]), -self._limits, self._limits)
 
     def wingbeat(self, rows: NDArray[np.intp], outputs: NDArray[np.float64]) -> NDArray[np.float64]:

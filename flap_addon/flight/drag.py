@@ -11,9 +11,11 @@ body's centre of mass. `NumpyDrag` is the reference implementation behind the
 `wrenches(twists)` interface; a compiled one can replace it and be checked
 against it and against `reference_wrenches`, the slow world-frame loop.
 
-Replaying one creature must reproduce what it did among forty, so the batch
-never changes the arithmetic: BLAS sums in an order that depends on a matrix's
-shape, hence creatures are multiplied in blocks of a fixed number of rows.
+A replay must reproduce its flight to the bit, alone or among forty and on any
+CPU, so no product goes to BLAS: its kernels sum in orders that depend on the CPU
+(OpenBLAS's Prescott and Haswell kernels gave the example champion two different
+flights) and on a matrix's shape. Each body's products are `einsum`s of numpy's own,
+which sum in one order: J's block-diagonal zeros are skipped, not multiplied.
 """
 
 from collections.abc import Sequence
@@ -24,9 +26,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..creature.spec import BodySpec, DragSurface
-
-BLOCK_ROWS = 8  # creatures per matrix product: fixes the summation order
-
 
 @dataclass(frozen=True)
 class DragSurfaces:
@@ -65,20 +64,17 @@ class NumpyDrag:
     """Body-frame drag wrenches of a batch of creatures from their body twists."""
 
     def __init__(self, surfaces: DragSurfaces, capacity: int):
-        width = 6 * surfaces.body_count
-        # Block-diagonal J: a triangle's row sees only its own body's twist. The zeros
-        # add nothing (exactly), so each product is the same sum as per body.
-        self._block = np.zeros((width, surfaces.count))
-        for column, body in enumerate(surfaces.body_index):
-            self._block[6 * body:6 * body + 6, column] = surfaces.jacobian[column]
-        self._block_transposed = np.ascontiguousarray(self._block.T)
-        self._negative_coefficient = -surfaces.coefficient
-        blocks = -(-capacity // BLOCK_ROWS)
-        self._twists = np.zeros((blocks, BLOCK_ROWS, width))
-        self._normal_speed = np.empty((blocks, BLOCK_ROWS, surfaces.count))
+        order = np.argsort(surfaces.body_index, kind="stable")
+        bounds = np.searchsorted(surfaces.body_index[order], np.arange(surfaces.body_count + 1))
+        self._triangles = [slice(int(start), int(end)) for start, end in zip(bounds[:-1], bounds[1:])]
+        jacobian = surfaces.jacobian[order]
+        self._rows = [np.ascontiguousarray(jacobian[triangles]) for triangles in self._triangles]  # (T_b, 6)
+        self._columns = [np.ascontiguousarray(rows.T) for rows in self._rows]  # (6, T_b)
+        self._negative_coefficient = -surfaces.coefficient[order]
+        self._normal_speed = np.empty((capacity, surfaces.count))
         self._force = np.empty_like(self._normal_speed)
-        self._wrenches = np.empty((blocks, BLOCK_ROWS, width))
-        self.capacity = blocks * BLOCK_ROWS
+        self._wrenches = np.empty((capacity, surfaces.body_count, 6))
+        self.capacity = capacity
         self.body_count = surfaces.body_count
 
     def wrenches(self, twists: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -88,17 +84,15 @@ class NumpyDrag:
         The result is a view into a buffer that the next call overwrites.
         """
         count = len(twists)
-        blocks = -(-count // BLOCK_ROWS)
-        flat = self._twists.reshape(-1, self._twists.shape[-1])
-        flat[:count] = twists.reshape(count, -1)
-        flat[count:blocks * BLOCK_ROWS] = 0.0
-        speed, force, wrench = (self._normal_speed[:blocks], self._force[:blocks], self._wrenches[:blocks])
-        np.matmul(self._twists[:blocks], self._block, out=speed)
+        speed, force, wrench = self._normal_speed[:count], self._force[:count], self._wrenches[:count]
+        for body, triangles in enumerate(self._triangles):
+            np.einsum("nk,kt->nt", twists[:, body], self._columns[body], out=speed[:, triangles])
         np.abs(speed, out=force)
         np.multiply(force, speed, out=force)
         np.multiply(force, self._negative_coefficient, out=force)
-        np.matmul(force, self._block_transposed, out=wrench)
-        return wrench.reshape(-1, self.body_count, 6)[:count]
+        for body, triangles in enumerate(self._triangles):
+            np.einsum("nt,tk->nk", force[:, triangles], self._rows[body], out=wrench[:, body])
+        return wrench
 
 
 def reference_wrenches(bodies: tuple[BodySpec, ...], air_density: float, drag_coefficient: float,

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from ..creature.spec import CreatureSpec
 from ..evolution.ga import FAILED
-from . import controller
+from . import controller, portable_math
 from .aero_batch import AeroBatch
 from .drag import DragModel, DragSurfaces, NumpyDrag
 from .task import FlightSettings
@@ -70,16 +70,6 @@ class Poses:
 def head_body(spec: CreatureSpec) -> str:
     """The body whose position and heading the fitness uses."""
     return "head" if any(b.name == "head" for b in spec.bodies) else "body"
-
-
-def _atan2(y: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:
-    """atan2 from the C library, one element at a time.
-
-    numpy's vectorised arctan2 gave results 1 ulp apart for the same numbers at
-    different memory alignments (measured here, AVX-512): enough for a chaotic
-    flight to differ between two identical runs.
-    """
-    return np.array(list(map(math.atan2, y.tolist(), x.tolist())), dtype=float)
 
 
 class FlightSimulator:
@@ -182,17 +172,17 @@ class FlightSimulator:
         to_target = self._target - self._xipos[rows, self._head]
         local = (head_axes * to_target[:, :, None]).sum(axis=1)
         distance = np.sqrt((local * local).sum(axis=1))
-        elevation = _atan2(local[:, 2], np.sqrt(local[:, 0] * local[:, 0] + local[:, 1] * local[:, 1]))
-        azimuth = _atan2(local[:, 1], local[:, 0])
+        elevation = portable_math.atan2(local[:, 2], np.sqrt(local[:, 0] * local[:, 0] + local[:, 1] * local[:, 1]))
+        azimuth = portable_math.atan2(local[:, 1], local[:, 0])
         flaps = self._qpos[rows[:, None], self._angle_columns[:2]]
         torso_forward = self._xmat[rows, self._torso][:, 0::3]
-        pitch = _atan2(torso_forward[:, 2], np.sqrt(torso_forward[:, 0] ** 2 + torso_forward[:, 1] ** 2))
-        heading = _atan2(torso_forward[:, 1], torso_forward[:, 0])
+        pitch = portable_math.atan2(torso_forward[:, 2], np.sqrt(torso_forward[:, 0] ** 2 + torso_forward[:, 1] ** 2))
+        heading = portable_math.atan2(torso_forward[:, 1], torso_forward[:, 0])
         columns = [elevation, azimuth, distance / self._start_distance, flaps, flaps - previous_flaps, pitch,
                    heading]
         if self.flight.roll_input:
             torso_axes = self._xmat[rows, self._torso]  # row-major: [7], [8] are the left and up axes' z
-            columns.append(_atan2(torso_axes[:, 7], torso_axes[:, 8]))
+            columns.append(portable_math.atan2(torso_axes[:, 7], torso_axes[:, 8]))
         return np.column_stack(columns), flaps
 
     def _record(self, records: dict[str, list[NDArray[np.float64]]], time: float, rows: NDArray[np.intp], count: int,

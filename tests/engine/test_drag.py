@@ -16,7 +16,7 @@ from flap_addon.creature.build import build_creature
 from flap_addon.creature.paper_creature import paper_rig
 from flap_addon.creature.spec import BodySpec, CreatureSpec, DragSurface
 from flap_addon.flight.aero_batch import AeroBatch
-from flap_addon.flight.drag import BLOCK_ROWS, DragSurfaces, NumpyDrag, reference_wrenches
+from flap_addon.flight.drag import DragSurfaces, NumpyDrag, reference_wrenches
 from flap_addon.flight.mujoco_model import ROOT_JOINT
 from flap_addon.flight.task import FlightSettings
 
@@ -284,14 +284,13 @@ def test_drag_is_bit_for_bit_independent_of_the_batch(paper):
                              rng.normal(0.0, 15.0, (40, len(paper.bodies), 3))], axis=2)
     forty = NumpyDrag(surfaces, 40)
     whole = forty.wrenches(twists).copy()
-    small = NumpyDrag(surfaces, 1)  # its own buffers, one block
+    small = NumpyDrag(surfaces, 1)  # buffers of its own, for one creature
     for row in range(40):
         assert np.array_equal(small.wrenches(twists[row:row + 1]), whole[row:row + 1])
     for size in range(1, 41):
         for offset in sorted({0, 40 - size, int(rng.integers(0, 41 - size)), (7 * size) % (41 - size)}):
             part = forty.wrenches(twists[offset:offset + size])
             assert np.array_equal(part, whole[offset:offset + size]), (size, offset)
-    assert forty.capacity % BLOCK_ROWS == 0
 
 
 def test_a_drag_implementation_slots_into_the_batch():

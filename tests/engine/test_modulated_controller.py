@@ -33,16 +33,17 @@ def formula_genome(length):
 
 # --- the paper controller is unchanged ------------------------------------------------------
 
-# Flown with the code before FlightSettings.controller existed (commit 18d525f): the genome
-# formula_genome(418), the quick preset cut to 1 s, alone on one thread. Fitness, closest
-# approach, and the head position and target angles after the last step.
+# First flown with the code before FlightSettings.controller existed (commit 18d525f), then
+# again when the flight's arithmetic became the same on every CPU (flight/portable_math.py):
+# the genome formula_genome(418), the quick preset cut to 1 s, alone on one thread. Fitness,
+# closest approach, and the head position and target angles after the last step.
 BEFORE = {
     "substep": (26.602620883705296, 59.779650608415274,
-                [0.11832457824698767, 0.7848882590513747, 17.891580443704424],
-                [-0.2753379371751653, 0.09177192980724098, -0.16914387971432762, 0.001647477231555354]),
-    "held": (39.52720027690907, 59.77963669189965,
-             [0.06146096624782307, 0.6040713244337952, 17.823435775395893],
-             [0.8120350087384457, 0.41905736764748586, 0.15638461997021377, 0.37575643542998083]),
+                [0.11832457824698807, 0.7848882590513825, 17.891580443704417],
+                [-0.2753379371751654, 0.0917719298072408, -0.16914387971432762, 0.001647477231555353]),
+    "held": (39.52720027690884, 59.779636691899654,
+             [0.06146096624782198, 0.6040713244337889, 17.82343577539589],
+             [0.8120350087384727, 0.4190573676474895, 0.15638461997022265, 0.3757564354299885]),
 }
 
 
@@ -57,7 +58,7 @@ def test_the_paper_controller_flies_as_before(spec, drag):
     assert int(flown.steps[0]) == 60 and not flown.failed[0]
     if np.__version__ == "1.26.4":  # the pinned numpy the values were recorded with: bit for bit
         assert got == BEFORE[drag]
-    else:  # another numpy's exp or sin may round the last bit otherwise
+    else:  # another numpy's einsum may sum in another order
         assert got[0] == pytest.approx(BEFORE[drag][0], rel=1e-9)
         np.testing.assert_allclose(np.hstack(got[2:]), np.hstack(BEFORE[drag][2:]), rtol=1e-9, atol=1e-12)
 
