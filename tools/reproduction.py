@@ -8,8 +8,13 @@
 Each `--runs` item is a group, LABEL=DIR[,DIR...] (one run directory per seed, written
 by `python -m flap_addon evolve`). Every run is read from a snapshot of its
 champion.json, creature.npz and history.csv (a run still evolving replaces them each
-generation) and its champion assessed by `flap_addon.study.robustness`, whose recorded flight
-the figures show. Into OUT, per run NAME (LABEL-sSEED) of the groups --figures names
+generation) and its champion assessed by `flap_addon.study.robustness`, whose flight from
+the run's own start the figures show. Each champion is also scored again over its run's
+own trials (flap_addon.evolution.trials): the tables give that re-flown fitness beside
+the recorded one and say whether it came back exactly. A champion evolved under other
+arithmetic (another CPU's exp, sin or BLAS, before flap_addon/flight/portable_math.py)
+need not: its flights now are then other flights than the one its evolution scored,
+and the tables say so rather than stop. Into OUT, per run NAME (LABEL-sSEED) of the groups --figures names
 (default: all):
 
 - NAME-fitness.svg: best, mean and worst fitness per generation (the study's Fig. 2),
@@ -19,7 +24,7 @@ the figures show. Into OUT, per run NAME (LABEL-sSEED) of the groups --figures n
   angles, right and left wing, over the first --seconds s (Fig. 3);
 - NAME-path-top.svg (x-y) and NAME-path-side.svg (x-z): the head's path, start and
   target marked, equal axes;
-- NAME.json: the robustness result;
+- NAME.json: the robustness result, with the re-flown fitness (`reflown_fitness`);
 
 and roll-NAME.svg for each `--roll` item (or, without any, roll.svg over every group when
 there are two or more): the body roll of every champion of those groups over its flight,
@@ -43,9 +48,11 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from flap_addon.evolution.history import read_history  # noqa: E402  (needs the root on sys.path)
+from flap_addon.evolution.trials import Trials  # noqa: E402
 from flap_addon.flight.task import DRAG_RULES  # noqa: E402
 from flap_addon.presets import RunSettings  # noqa: E402
 from flap_addon.study import robustness  # noqa: E402
+from flap_addon.study.replay import load_champion  # noqa: E402
 from tools.svg_plot import COLOURS, Chart  # noqa: E402
 
 RUN_FILES = ("champion.json", "creature.npz", "history.csv")
@@ -63,6 +70,12 @@ class Run:
     history: list[dict]
     result: robustness.Robustness
     flight: robustness.RecordedFlight  # the champion's, from its own start under its own drag rule
+    reflown_fitness: float  # the champion scored again over its run's own trials, now
+
+    @property
+    def exact(self) -> bool:
+        """Whether the re-flown fitness is bit for bit the recorded one."""
+        return self.reflown_fitness == self.result.recorded_fitness
 
 
 def main(argv=None) -> int:
@@ -94,7 +107,7 @@ def main(argv=None) -> int:
             runs.append(run)
     written = []
     for run in runs:
-        (args.out / f"{run.name}.json").write_text(run.result.to_json() + "\n", encoding="utf-8")
+        (args.out / f"{run.name}.json").write_text(result_json(run) + "\n", encoding="utf-8")
         if run.group in drawn:
             written += write_run_figures(run, args.out, args.seconds)
     for name, compared in rolls:
@@ -123,12 +136,13 @@ def _roll(item: str, labels: list[str]) -> tuple[str, list[str]]:
 
 
 def read_run(group: str, directory: Path, starts: int, seed: int, threads: int, taken: set) -> Run:
-    """Snapshot a run directory's files and assess its champion."""
+    """Snapshot a run directory's files, assess its champion and score it again."""
     with tempfile.TemporaryDirectory(prefix="flap-reproduction-") as snapshot:
         for name in RUN_FILES:
             if (directory / name).is_file():
                 shutil.copy2(directory / name, snapshot)
         result = robustness.assess(snapshot, starts=starts, seed=seed, threads=threads)
+        reflown = reflown_fitness(Path(snapshot), threads)
         history = read_history(Path(snapshot) / "history.csv")
         recorded = json.loads((Path(snapshot) / "champion.json").read_text(encoding="utf-8"))["settings"]
         settings = RunSettings.from_dict(recorded).to_dict()  # a key added since the run holds its default
@@ -137,7 +151,22 @@ def read_run(group: str, directory: Path, starts: int, seed: int, threads: int, 
     while name in taken:
         name += "'"
     taken.add(name)
-    return Run(group, _safe(name), directory, settings, history, result, result.recorded_flight)
+    return Run(group, _safe(name), directory, settings, history, result, result.recorded_flight, reflown)
+
+
+def reflown_fitness(directory: Path, threads: int) -> float:
+    """A run's champion scored again over its run's own trials (their mean or min when
+    several), as its evolution scored it; -inf for a failed simulation."""
+    champion, spec = load_champion(directory)
+    trials = Trials(spec, champion.settings, champion.seed, capacity=1, threads=threads)
+    return float(trials.evaluate(champion.genome[None]).fitness[0])
+
+
+def result_json(run: Run) -> str:
+    """The robustness result as JSON, with the re-flown fitness (None if it failed)."""
+    values = run.result.to_dict()
+    values["reflown_fitness"] = run.reflown_fitness if np.isfinite(run.reflown_fitness) else None
+    return json.dumps(values, indent=1, allow_nan=False)
 
 
 def _safe(name: str) -> str:
@@ -220,16 +249,28 @@ def _flat(settings: dict) -> dict:
 
 def tables_markdown(runs: list[Run], groups: list[str], figures: list[Path], command: str, starts: int) -> str:
     reach = f"{robustness.REACH:g} m"
+    exact = sum(run.exact for run in runs)
     lines = ["# Reproduction: tables", "", f"Generated by `{command}`.", "",
+             f"Of the {len(runs)} champions, {exact} scored their recorded fitness again exactly (*exact*, below).",
+             "",
              f"- *robust*: of {starts} perturbed starts (±1 cm position, ±0.1 m/s velocity per axis, uniform), "
              f"how many stayed airborne the whole flight and came within {reach} of the target, under "
              "each drag rule (in brackets: how many stayed airborne at all); * marks the run's own rule.",
-             "- *airborne*, *closest*: the champion's recorded flight (its own start and drag rule).",
+             "- *best fitness*: the champion's, as its evolution recorded it (champion.json); *re-flown*: the "
+             "champion scored again now over its run's own trials (their mean or min when several); *exact*: "
+             "whether the two are the same bits. *best fitness*, *generations*, *wall time* and the milestones "
+             "are the evolution's record (champion.json, history.csv); every other column is of flights flown "
+             "now. Where *exact* is no, those are other flights than the ones the evolution scored, as for a "
+             "run recorded under other arithmetic (another CPU's exp, sin or BLAS, before "
+             "flap_addon/flight/portable_math.py): a chaotic flight grows a difference in the last bit "
+             "into another flight.",
+             "- *airborne*, *closest*: the champion flown now from its run's own start under its own drag "
+             "rule (the *recorded* start; the figures show this flight).",
              "- *wingbeat*: upward mean crossings per second of the flapping angle of the wing that swings more; *roll* "
              "(unwrapped, so whole turns add 360 each; ill defined near pitch ±90, read it as turns, roughly) "
-             "and *pitch*: the torso's min to max over the recorded flight, degrees, every physics substep; "
+             "and *pitch*: the torso's min to max over that flight, degrees, every physics substep; "
              "*inverted*: the share of that flight with the torso's up axis pointing down.",
-             f"- *arrives*: when the recorded flight's head first came within {reach} of the target (s); "
+             f"- *arrives*: when that flight's head first came within {reach} of the target (s); "
              "*turns*: whole turns of its path seen from above, + to the left (the heading of 1 s chords; "
              "rough while hovering).",
              f"- *to {robustness.FITNESS_MILESTONE:,.0f}*: the first generation (numbered from 0) whose best "
@@ -238,11 +279,12 @@ def tables_markdown(runs: list[Run], groups: list[str], figures: list[Path], com
              "best so far stayed airborne (history.csv does not say whether that was one creature).", ""]
     for group in groups:
         lines += [f"## {group}", "",
-                  "| run | seed | generations | wall time | best fitness | airborne | closest (m) | "
+                  "| run | seed | generations | wall time | best fitness | re-flown | exact | airborne "
+                  "| closest (m) | "
                   + " | ".join(f"robust, {drag}" for drag in DRAG_RULES)
                   + " | wingbeat (Hz) | roll (deg) | pitch (deg) | inverted | arrives | turns "
                   f"| to {robustness.FITNESS_MILESTONE:,.0f} | to d < {reach} |",
-                  "|---|--:|--:|--:|--:|:-:|--:|" + "--:|" * len(DRAG_RULES) + "--:|" * 8]
+                  "|---|--:|--:|--:|--:|--:|:-:|:-:|--:|" + "--:|" * len(DRAG_RULES) + "--:|" * 8]
         lines += [_row(run) for run in runs if run.group == group]
         lines.append("")
     lines += ["## Figures", ""] + [f"- [{path.name}]({path.name})" for path in figures] + [""]
@@ -259,12 +301,17 @@ def _row(run: Run) -> str:
         robust.append(f"{k}/{n}{'*' if drag == result.drag else ''} ({up} up)")
     m = result.measures
     cells = [run.name, result.seed, result.generations, _duration(result.wall_seconds),
-             f"{result.recorded_fitness:,.0f}", "yes" if recorded.airborne else "no", f"{recorded.closest:.2f}",
+             f"{result.recorded_fitness:,.0f}", _fitness(run.reflown_fitness), "yes" if run.exact else "no",
+             "yes" if recorded.airborne else "no", f"{recorded.closest:.2f}",
              *robust, f"{m.wingbeat_hz:.2f}", f"{m.roll_range[0]:.0f} to {m.roll_range[1]:.0f}",
              f"{m.pitch_range[0]:.0f} to {m.pitch_range[1]:.0f}", f"{m.inverted:.0%}",
              "never" if np.isnan(m.arrival) else f"{m.arrival:.1f} s", f"{m.turns:+.1f}",
              _milestone(result.to_fitness), _milestone(result.to_reach)]
     return "| " + " | ".join(str(cell) for cell in cells) + " |"
+
+
+def _fitness(value: float) -> str:
+    return f"{value:,.0f}" if np.isfinite(value) else "failed"
 
 
 def _milestone(milestone: robustness.Milestone | None) -> str:

@@ -1,5 +1,8 @@
-"""tools/reproduction.py on tiny real runs: valid SVG figures, the tables; svg_plot's axes."""
+"""tools/reproduction.py on tiny real runs: valid SVG figures, the tables; svg_plot's axes; a champion
+whose recorded fitness does not come back is reported as such by all three study tools, not refused."""
 
+import json
+import shutil
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -82,10 +85,56 @@ def test_the_tables_have_a_row_per_run(figures):
     assert "## free" in tables and "## limited" in tables and "robust, held" in tables
     rows = [line for line in tables.splitlines() if line.startswith(("| free-s3 |", "| limited-s3 |"))]
     assert len(rows) == 2
-    cells = rows[0].split("|")[1:-1]
-    assert len(cells) == 17 and cells[2].strip() == "2"  # generations
-    assert cells[7].strip() in {f"{k}/2* ({up} up)" for up in range(3) for k in range(up + 1)}  # substep: its own
+    cells = [cell.strip() for cell in rows[0].split("|")[1:-1]]
+    assert len(cells) == 19 and cells[2] == "2"  # generations
+    assert cells[4] == cells[5] and cells[6] == "yes"  # best fitness, re-flown, exact: evolved here, so the same
+    assert cells[9] in {f"{k}/2* ({up} up)" for up in range(3) for k in range(up + 1)}  # substep: its own
+    assert "Of the 2 champions, 2 scored their recorded fitness again exactly" in tables
     assert (out / "free-s3.json").is_file() and "reproduced exactly" in printed
+    assert json.loads((out / "free-s3.json").read_text())["reflown_fitness"] is not None
+
+
+def test_a_champion_whose_recorded_fitness_does_not_come_back_is_reported_not_refused(figures):
+    """As for a champion recorded under other arithmetic: every tool says it, in its table, and goes on."""
+    out, _ = figures
+    base = out.parent
+    runs = base / "changed-runs"
+    for name in ("base-s3", "tournament4-s3"):  # ga_tuning.py table reads CONFIG-sSEED directories
+        shutil.copytree(base / "free", runs / name)
+    champion = runs / "tournament4-s3" / "champion.json"
+    document = json.loads(champion.read_text())
+    document["fitness"] += 1.0  # not what it flies
+    champion.write_text(json.dumps(document))
+    tools = ROOT / "tools"
+
+    def run(*args: str) -> subprocess.CompletedProcess:
+        done = subprocess.run([sys.executable, *args], capture_output=True, text=True, cwd=base, timeout=300)
+        assert done.returncode == 0, done.stderr
+        return done
+
+    printed = run(str(tools / "reproduction.py"), "--runs", f"same={runs / 'base-s3'}",
+                  f"changed={runs / 'tournament4-s3'}", "--out", str(base / "changed"), "--starts", "1",
+                  "--figures", "changed", "--seconds", "1").stdout
+    assert "NOT reproduced" in printed
+    tables = (base / "changed" / "tables.md").read_text()
+    assert "Of the 2 champions, 1 scored their recorded fitness again exactly" in tables
+    rows = {line.split("|")[1].strip(): [cell.strip() for cell in line.split("|")[1:-1]]
+            for line in tables.splitlines() if line.startswith(("| same-s3 |", "| changed-s3 |"))}
+    assert rows["same-s3"][6] == "yes" and rows["changed-s3"][6] == "no"
+    assert rows["changed-s3"][5] == rows["same-s3"][5] != rows["changed-s3"][4]  # the same flight, another record
+
+    report = run(str(tools / "modulation_report.py"), str(runs / "base-s3"), str(runs / "tournament4-s3")).stdout
+    assert "Of the 2 champions, 1 scored their recorded fitness again exactly" in report
+    summary = {line.split("|")[1].strip(): [cell.strip() for cell in line.split("|")[1:-1]]
+               for line in report.split("\n\n")[2].splitlines()[2:]}
+    assert summary["base-s3"][4] == "yes" and summary["tournament4-s3"][4] == "no"
+    assert summary["base-s3"][3] == summary["tournament4-s3"][3]
+
+    table = run(str(tools / "ga_tuning.py"), "table", str(runs)).stdout
+    assert "Of the 2 champions, 1 scored their recorded fitness again exactly" in table
+    exact = {line.split("|")[1].strip(): line.split("|")[-3].strip() for line in table.splitlines()
+             if line.startswith(("| base |", "| tournament4 |"))}
+    assert exact == {"base": "yes", "tournament4": "no"}
 
 
 def test_a_log_axis_ticks_at_powers_of_ten_and_leaves_out_what_it_cannot_show():
