@@ -8,7 +8,7 @@ from the torso's long axis (or the head), up from those two.
 """
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import ClassVar
 
 import numpy as np
@@ -32,6 +32,11 @@ LARGEST_SIZE = 1e3  # m
 # digits, so at 1e8 sizes away its shape keeps 8 (measured: the paper creature's mass moves
 # in the 4th digit at 1e12 m, its body finds no triangles at 1e15 m).
 FARTHEST_IN_SIZES = 1e8
+LEVEL_TOLERANCE = 5.0  # degrees between the torso's up and the rig's: more, and the rig's up is the creature's
+# Of the creature's size: a triangle nearer a joint's plane than this lies on it (the coordinates'
+# round-off, far from the origin, is up to 1e-8 sizes: FARTHEST_IN_SIZES).
+PLANE_TOLERANCE = 1e-6
+LIGHTEST_SHARE = 0.01  # of the creature's mass: a head or tail lighter than this stays part of the body
 MUJOCO_SMALLEST = 1e-15  # mjMINVAL: MuJoCo refuses a body whose mass or principal inertia is below it
 # A triangle whose height is below this fraction of its longest edge is a line or a point:
 # its normal is round-off. Judged by the triangle's own size, so no other vertex changes it.
@@ -92,7 +97,9 @@ def build_creature(rig: Rig, settings: CreatureSettings = CreatureSettings(),
     mesh_box = _check_geometry(rig)
     roles = detect_roles(rig, overrides)
     warnings: list[str] = []
-    pieces, degenerate = _split_meshes(rig, roles, warnings)
+    boundaries = _joint_boundaries(rig, roles)
+    pieces, degenerate = _split_meshes(rig, roles, boundaries, PLANE_TOLERANCE * float(np.max(mesh_box[1] - mesh_box[0])),
+                                       warnings)
     properties = {role: _mass(pieces[role], settings) for role in ROLES}
     _check_simulable(rig, properties)
     for role in ROLES:
@@ -104,9 +111,10 @@ def build_creature(rig: Rig, settings: CreatureSettings = CreatureSettings(),
             continue
         raise MeshError(f"{ROLE_LABELS[role]} bones ({bones}) dominate no triangles of "
                         f"{_mesh_names(rig)}: weight its vertices to them or change the role overrides")
+    rotation, forward_from = _flight_frame(properties, rig.up_hint)
+    roles = _merge_light_parts(roles, pieces, properties, settings)
+    _check_torso_heaviest(rig, roles, properties)
     present = [role for role in ROLES if properties[role].mass > 0]
-
-    rotation, forward_from = _flight_frame(properties)
     if any("side by position" not in roles.found_by.get(w, "") for w in ("wing_left", "wing_right")):
         if rotation[:, 2] @ rig.up_hint < 0:
             warnings.append("The wings named left and right are mirrored for the rig's up axis "
@@ -128,9 +136,48 @@ def build_creature(rig: Rig, settings: CreatureSettings = CreatureSettings(),
     source = {"armature": rig.name, "meshes": [m.name for m in rig.meshes],
               "roles": {r: list(b) for r, b in roles.bones.items()}, "roots": roles.roots,
               "found_by": roles.found_by, "forward_from": forward_from}
+    if roles.decisions:
+        source["decisions"] = list(roles.decisions)
     return CreatureSpec(name=rig.name, bodies=bodies, joints=joints, servos=servos,
                         creature_to_world=to_world, settings=asdict(settings), source=source,
                         dropped={"degenerate triangles": degenerate}, warnings=tuple(warnings))
+
+
+def _merge_light_parts(roles: RoleAssignment, pieces: dict[str, list[_Piece]],
+                       properties: dict[str, mass_properties.MassProperties],
+                       settings: CreatureSettings) -> RoleAssignment:
+    """A head or tail under LIGHTEST_SHARE of the creature stays part of the body (its bones
+    follow the torso): a body of a few grams on a joint is no part a flight could use."""
+    total = sum(p.mass for p in properties.values())
+    bones, decisions = dict(roles.bones), list(roles.decisions)
+    for role in ("head", "tail"):
+        share = properties[role].mass / total
+        if not 0 < share < LIGHTEST_SHARE:
+            continue
+        decisions.append(f"The {ROLE_LABELS[role].lower()} ({', '.join(bones[role])}) would weigh {share:.1%} of "
+                         f"the creature, under {LIGHTEST_SHARE:.0%}: it stays part of the body")
+        bones["body"] = bones["body"] + bones.pop(role)
+        pieces["body"] = pieces["body"] + pieces[role]
+        pieces[role] = []
+        properties["body"] = _mass(pieces["body"], settings)
+        properties[role] = mass_properties.combine([])
+    if len(decisions) == len(roles.decisions):
+        return roles
+    return replace(roles, bones=bones, roots={r: b for r, b in roles.roots.items() if r in bones},
+                   found_by={r: m for r, m in roles.found_by.items() if r in bones}, decisions=tuple(decisions))
+
+
+def _check_torso_heaviest(rig: Rig, roles: RoleAssignment, properties: dict[str, mass_properties.MassProperties]) -> None:
+    """The torso carries the others: a head or wing heavier than it moves it like a rag
+    (and a joint set against the lighter side rings far above the step's rate)."""
+    torso = properties["body"].mass
+    for role in ROLES[1:]:
+        if properties[role].mass > torso:
+            raise RigError(f"In armature '{rig.name}' the {ROLE_LABELS[role].lower()} "
+                           f"({', '.join(roles.bones[role])}) weighs {properties[role].mass:.3g} kg, more than the "
+                           f"body ({', '.join(roles.bones['body'])}: {torso:.3g} kg): the torso must be the heaviest "
+                           f"part. Set Flap ▸ Roles ▸ {ROLE_LABELS[role]} to a bone further out, or weight the "
+                           "trunk's vertices to the torso bones")
 
 
 def _mesh_names(rig: Rig) -> str:
@@ -206,8 +253,28 @@ def _check_simulable(rig: Rig, properties: dict[str, mass_properties.MassPropert
                             "the creature bigger")
 
 
-def _split_meshes(rig: Rig, roles: RoleAssignment, warnings: list[str]) -> tuple[dict[str, list[_Piece]], int]:
-    """Each mesh's valid triangles, grouped by the role whose bones dominate their corners."""
+def _joint_boundaries(rig: Rig, roles: RoleAssignment) -> dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """For the head and the tail, the plane their joint lies in: (point, normal pointing away from the body).
+
+    The normal runs along the role's root bone, from its head (the joint) to its tail. What the
+    skin weights give the head but lies behind that plane is trunk.
+    """
+    bones = {bone.name: bone for bone in rig.bones}
+    planes = {}
+    for role in ("head", "tail"):
+        if role in roles.roots:
+            root = bones[roles.roots[role]]
+            direction = np.asarray(root.tail, float) - np.asarray(root.head, float)
+            if np.linalg.norm(direction) > 1e-9:
+                planes[role] = (np.asarray(root.head, float), _unit(direction))
+    return planes
+
+
+def _split_meshes(rig: Rig, roles: RoleAssignment,
+                  boundaries: dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]], tolerance: float,
+                  warnings: list[str]) -> tuple[dict[str, list[_Piece]], int]:
+    """Each mesh's valid triangles, grouped by the role whose bones dominate their corners (a head or
+    tail triangle behind its joint's plane goes with the body)."""
     role_of_bone = roles.role_of_bone()
     role_index = np.array([ROLES.index(role_of_bone[b.name]) if b.name in role_of_bone else -1
                            for b in rig.bones] or [-1])
@@ -251,6 +318,10 @@ def _split_meshes(rig: Rig, roles: RoleAssignment, warnings: list[str]) -> tuple
                             "(they stay with the armature object, as in Blender)")
         weights[unweighted, ROLES.index("body")] = 1.0
         role_of_triangle = np.argmax(weights[triangles].sum(axis=1), axis=1)
+        centroids = vertices[triangles].mean(axis=1)
+        for role, (point, normal) in boundaries.items():  # on the plane (a box's face at the joint) is not behind
+            behind = (role_of_triangle == ROLES.index(role)) & (((centroids - point) * normal).sum(axis=1) < -tolerance)
+            role_of_triangle[behind] = ROLES.index("body")
         # Copies of one corner (flat shading, Edge Split, glTF) are one point: a box split
         # per face is still a closed solid.
         kept = np.unique(triangles)
@@ -289,8 +360,15 @@ def _unit(vector: NDArray[np.float64]) -> NDArray[np.float64]:
     return unit
 
 
-def _flight_frame(properties: dict[str, mass_properties.MassProperties]) -> tuple[NDArray[np.float64], str]:
-    """Rotation whose columns are forward, left, up (world), and what forward came from."""
+def _flight_frame(properties: dict[str, mass_properties.MassProperties],
+                  rig_up: NDArray[np.float64]) -> tuple[NDArray[np.float64], str]:
+    """Rotation whose columns are forward, left, up (world), and what forward came from.
+
+    A lying creature faces along its torso (or its head). Where the frame so found is pitched
+    more than LEVEL_TOLERANCE from the rig's up (a game character standing in its rest pose,
+    a bird modelled nose-up), the creature keeps the rig's up and faces the horizontal way its
+    left wing says (forward = left × up): it flies as it stands, not beak-down.
+    """
     lateral = properties["wing_left"].com - properties["wing_right"].com
     if np.linalg.norm(lateral) < 1e-9:
         raise RigError("The left and right wings have the same centre of mass: cannot tell the "
@@ -308,6 +386,13 @@ def _flight_frame(properties: dict[str, mass_properties.MassProperties]) -> tupl
         if long_axis @ forward > math.cos(math.radians(45)):
             forward, forward_from = long_axis, "torso long axis"
     up = np.cross(forward, left)
+    upright = rig_up - left * (rig_up @ left)
+    if np.linalg.norm(upright) > 0.5:
+        pitch = math.degrees(math.acos(min(1.0, float(up @ _unit(upright)))))
+        if pitch > LEVEL_TOLERANCE:
+            up = _unit(upright)
+            return (np.column_stack([np.cross(left, up), left, up]),
+                    f"the rig's up: its {forward_from} gave a frame pitched {pitch:.0f}° from it")
     return np.column_stack([forward, left, up]), forward_from
 
 

@@ -23,10 +23,11 @@ def summary_lines(spec: CreatureSpec) -> list[str]:
         bones = ", ".join(body.bones)
         how = f" [{found_by[body.name]}]" if body.name in found_by else ""
         lines.append(f"{ROLE_LABELS[body.name]}: {bones}{how} — {body.surface.count} triangles, "
-                     f"{body.mass:.3f} kg ({body.mass_model})")
+                     f"{body.mass:.3f} kg, {body.mass / spec.total_mass:.1%} ({body.mass_model})")
     rotation = spec.creature_to_world[:3, :3]
     lines.append(f"Flight frame: forward {_vector(rotation[:, 0])}, up {_vector(rotation[:, 2])}, "
                  f"right {_vector(-rotation[:, 1])} (forward from {spec.source.get('forward_from', '?')})")
+    lines.extend(f"Decided: {decision}" for decision in spec.source.get("decisions", ()))
     dropped = ", ".join(f"{count} {reason}" for reason, count in spec.dropped.items() if count)
     lines.append(f"Dropped: {dropped or 'nothing'}")
     lines.extend(f"Warning: {warning}" for warning in spec.warnings)

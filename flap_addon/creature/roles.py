@@ -3,7 +3,9 @@
 Real rigs vary: wings are chains of several bones, sides are named `.L/.R`,
 `_L/_R`, `Left/Right` or not at all, arm and finger chains sit beside the wings.
 Bone names decide first; where they are silent, position and skinned area decide;
-the user's overrides decide last.
+the user's overrides decide last. A neck goes with the body when a head bone
+follows it: game rigs skin most of the trunk to the neck, which as part of the head
+made a 140 kg head on a 21 g torso.
 """
 
 import re
@@ -36,6 +38,7 @@ class RoleAssignment:
     bones: dict[str, tuple[str, ...]]
     roots: dict[str, str]
     found_by: dict[str, str]
+    decisions: tuple[str, ...] = ()  # what was decided beyond the names, and why, for the inspection
 
     def role_of_bone(self) -> dict[str, str]:
         return {bone: role for role, names in self.bones.items() for bone in names}
@@ -65,6 +68,10 @@ def role_word(name: str) -> str | None:
         if any(_matches(token, word) for token in tokens for word in words):
             return role
     return None
+
+
+def is_neck(name: str) -> bool:
+    return any(token.startswith("neck") for token in name_tokens(name))
 
 
 def side_word(name: str) -> str | None:
@@ -160,10 +167,15 @@ def detect_roles(rig: Rig, overrides: dict[str, str] | None = None) -> RoleAssig
     tree = _Tree(rig)
     role: dict[str, str] = {}
     found_by: dict[str, str] = {}
+    decisions: list[str] = []
     for name in tree.top_down:
         own = role_word(name)
         parent = tree.parent[name]
-        role[name] = own or (role[parent] if parent is not None else "body")
+        inherited = role[parent] if parent is not None else "body"
+        if own == "head" and is_neck(name) and inherited != "head" and _head_follows(tree, name):
+            own = None
+            decisions.append(f"Neck '{name}' goes with the body: the head starts at the head bone after it")
+        role[name] = own or inherited
     if any(r == "head" for r in role.values()):
         found_by["head"] = "name"
     if any(r == "tail" for r in role.values()):
@@ -183,16 +195,30 @@ def detect_roles(rig: Rig, overrides: dict[str, str] | None = None) -> RoleAssig
         found_by[f"wing_{side}"] = wing_method + (", side by position" if by_position else "")
 
     for target, bone in sorted((overrides or {}).items(), key=lambda item: _override_depth(tree, rig, *item)):
-        for name in tree.subtree(bone):
+        before = {name for name in tree.names if role[name] == target}
+        chosen = set(tree.subtree(bone))
+        if target != "body":  # the role starts at the bone: what lay above or beside it goes to the body
+            for name in before - chosen:
+                role[name] = "body"
+        for name in chosen:
             role[name] = target
-        found_by[target] = f"override '{bone}'"
+        if before == chosen:
+            found_by[target] = f"override '{bone}', which changed nothing: detection gave the same bones"
+        else:
+            found_by[target] = f"override '{bone}'"
     found_by["body"] = found_by.get("body", "name and the rest")
 
     bones = {r: tuple(name for name in tree.names if role[name] == r) for r in ROLES}
     _require_roles(rig, bones)
     roots = {r: _root_bone(tree, bones[r]) for r in ROLES if bones[r]}
+    kept = [d for d in decisions if role[d.split("'")[1]] == "body"]  # an override may have taken the neck back
     return RoleAssignment(bones={r: b for r, b in bones.items() if b}, roots=roots,
-                          found_by={r: m for r, m in found_by.items() if bones.get(r)})
+                          found_by={r: m for r, m in found_by.items() if bones.get(r)}, decisions=tuple(kept))
+
+
+def _head_follows(tree: _Tree, neck: str) -> bool:
+    """A bone named as a head (not another neck) lies below this neck in the tree."""
+    return any(role_word(name) == "head" and not is_neck(name) for name in tree.subtree(neck)[1:])
 
 
 def _override_depth(tree: _Tree, rig: Rig, target: str, bone: str) -> int:

@@ -281,8 +281,7 @@ def bird(name="Bird", naming=side_suffix, rename=None, location=(0, 0, 0), rotat
 
     torso = box("torso", (0, 0, 1.0), (0.3, 0.8, 0.3), (1, 4, 1)).weigh_bands(
         1, [-0.1, 0.1], [n("chest"), n("spine"), n("hips")])
-    head = box("head", (0, -0.6, 1.05), (0.15, 0.2, 0.15), (1, 2, 1)).weigh_bands(
-        1, [-0.61], [n("head"), n("neck")])
+    head = box("head", (0, -0.6, 1.05), (0.15, 0.2, 0.15), (1, 2, 1)).weigh(n("head"))  # the neck: with the body
     tail = box("tail", (0, 0.6, 1.0), (0.2, 0.4, 0.04), (1, 2, 1)).weigh_bands(
         1, [0.61], [n("tail_01"), n("tail_02")])
     wing_parts = {"L": box("wing_L", (0.75, -0.05, 1.05), (1.2, 0.4, 0.02), (12, 1, 1)).weigh_bands(
@@ -302,13 +301,13 @@ def bird(name="Bird", naming=side_suffix, rename=None, location=(0, 0, 0), rotat
     bpy.context.view_layer.objects.active = armature
 
     roles = {
-        "body": sorted([n("hips"), n("spine"), n("chest")] + arm["L"] + arm["R"]),
-        "head": sorted([n("neck"), n("head")]),
+        "body": sorted([n("hips"), n("spine"), n("chest"), n("neck")] + arm["L"] + arm["R"]),
+        "head": [n("head")],
         "tail": sorted([n("tail_01"), n("tail_02")]),
         "wing_left": sorted(wing["L"]),
         "wing_right": sorted(wing["R"]),
     }
-    roots = {"body": n("hips"), "head": n("neck"), "tail": n("tail_01"),
+    roots = {"body": n("hips"), "head": n("head"), "tail": n("tail_01"),
              "wing_left": wing["L"][0], "wing_right": wing["R"][0]}
     parts = {"body": [torso, arm_parts["L"], arm_parts["R"]], "head": [head], "tail": [tail],
              "wing_left": [wing_parts["L"]], "wing_right": [wing_parts["R"]]}
@@ -372,9 +371,9 @@ def bat(name="Bat") -> Creature:
     leg["R"] = mirrored(leg["L"], "leg_R", to_right)
     mesh = make_mesh(f"{name}Mesh", [torso, head, membrane["L"], membrane["R"], leg["L"], leg["R"]], armature)
     bpy.context.view_layer.objects.active = armature
-    roles = {"body": sorted(["hips", "spine", "chest"] + legs["L"] + legs["R"]),
-             "head": ["head", "neck"], "wing_left": sorted(arms["L"]), "wing_right": sorted(arms["R"])}
-    roots = {"body": "hips", "head": "neck", "wing_left": arms["L"][0], "wing_right": arms["R"][0]}
+    roles = {"body": sorted(["hips", "spine", "chest", "neck"] + legs["L"] + legs["R"]),
+             "head": ["head"], "wing_left": sorted(arms["L"]), "wing_right": sorted(arms["R"])}
+    roots = {"body": "hips", "head": "head", "wing_left": arms["L"][0], "wing_right": arms["R"][0]}
     parts = {"body": [torso, leg["L"], leg["R"]], "head": [head], "wing_left": [membrane["L"]],
              "wing_right": [membrane["R"]]}
     return Creature(armature, [mesh], roles, roots, parts)

@@ -108,8 +108,9 @@ def test_bird_with_wing_chains_arms_and_upright_spine():
     spec = spec_of()  # the active armature
 
     assert roles_of(spec) == creature.roles == {
-        "body": sorted(["hips", "spine", "chest", "arm_L", "hand_L", "finger_01_L", "arm_R", "hand_R", "finger_01_R"]),
-        "head": ["head", "neck"],
+        "body": sorted(["hips", "spine", "chest", "neck", "arm_L", "hand_L", "finger_01_L", "arm_R", "hand_R",
+                        "finger_01_R"]),
+        "head": ["head"],  # the neck goes with the body
         "tail": ["tail_01", "tail_02"],
         "wing_left": ["wing_fore_L", "wing_hand_L", "wing_upper_L"],
         "wing_right": ["wing_fore_R", "wing_hand_R", "wing_upper_R"],
@@ -159,9 +160,9 @@ def test_camel_case_sides_and_transformed_objects():
     assert spec.warnings == ()
 
     assert moved.roles == {
-        "body": sorted(["hips", "spine", "chest", "LeftArm", "LeftHand", "LeftFinger1", "RightArm", "RightHand",
-                        "RightFinger1"]),
-        "head": ["head", "neck"],
+        "body": sorted(["hips", "spine", "chest", "neck", "LeftArm", "LeftHand", "LeftFinger1", "RightArm",
+                        "RightHand", "RightFinger1"]),
+        "head": ["head"],
         "tail": ["tail_01", "tail_02"],
         "wing_left": ["LeftWing1", "LeftWing2", "LeftWing3"],
         "wing_right": ["RightWing1", "RightWing2", "RightWing3"],
@@ -340,13 +341,13 @@ def test_head_override_names_a_bone_detection_missed():
     with pytest.raises(RuntimeError, match="No head found"):
         bpy.ops.flap.inspect()
 
-    settings.head_bone = "throat"
+    settings.head_bone = "cranium"  # the head starts there: the throat above it stays with the body
     spec = spec_of()
     assert roles_of(spec) == creature.roles
-    assert roles_of(spec)["head"] == ["cranium", "throat"]
-    assert spec.source["found_by"]["head"] == "override 'throat'"
+    assert roles_of(spec)["head"] == ["cranium"] and "throat" in roles_of(spec)["body"]
+    assert spec.source["found_by"]["head"] == "override 'cranium'"
     assert spec.source["found_by"]["tail"] == "name"
-    assert spec.source["roots"]["head"] == "throat"
+    assert spec.source["roots"]["head"] == "cranium"
     assert_frame(spec, forward=(0, -1, 0), left=(1, 0, 0), up=(0, 0, 1))
     assert_bodies_match(spec, creature)
     assert_inspection_names_roles(inspect_lines(), creature)
@@ -363,14 +364,15 @@ def test_overrides_win_over_names_deepest_first():
     settings.tail_bone = "tail_02"
     settings.body_bone = "tail_01"
     spec = spec_of()
-    assert roles_of(spec)["tail"] == ["tail_02"]
-    assert roles_of(spec)["body"] == sorted(creature.roles["body"] + ["tail_01"])
+    # tail_02 alone would weigh 0.8% of the bird: under 1%, it stays part of the body, and says so
+    assert spec.source["decisions"][-1] == ("The tail (tail_02) would weigh 0.8% of the creature, under 1%: "
+                                            "it stays part of the body")
+    assert "tail" not in roles_of(spec) and [b.name for b in spec.bodies] == ["body", "head", "wing_left", "wing_right"]
+    assert roles_of(spec)["body"] == sorted(creature.roles["body"] + ["tail_01", "tail_02"])
     assert {role: bones for role, bones in roles_of(spec).items() if role not in ("body", "tail")} == {
         role: bones for role, bones in creature.roles.items() if role not in ("body", "tail")}
-    assert spec.source["found_by"]["tail"] == "override 'tail_02'"
     assert spec.source["found_by"]["body"] == "override 'tail_01'"
-    assert spec.source["roots"]["tail"] == "tail_02"
-    assert any("override 'tail_02'" in line for line in inspect_lines())
+    assert any("The tail (tail_02) would weigh" in line for line in inspect_lines())
 
 
 def _scene_state():
