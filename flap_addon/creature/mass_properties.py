@@ -3,7 +3,9 @@
 The creature's bodies are cut out of one skinned mesh, so a body is often an
 open piece of a closed surface (a torso whose neck triangles belong to the
 head). Solids are therefore capped before they are integrated; wing membranes
-are single sheets and are treated as thin shells instead.
+are single sheets and are treated as thin shells instead. Which is which does not
+depend on holes (solid_triangles): a game mesh's trunk open at the neck is a solid
+with its hole capped, as long as the caps are small against it.
 
 Everything is vectorised over triangles: creature meshes can have 200k of them.
 Never imports bpy.
@@ -22,6 +24,12 @@ from numpy.typing import ArrayLike, NDArray
 # (e.g. a capped open sheet): dividing by that volume would give a
 # meaningless centre of mass.
 _FLAT_SOLID_ROUND_OFF_FACTOR = 16.0
+# A piece of mesh whose boundary loops' caps are under this fraction of its area is a solid
+# with holes, else a one-layer sheet (see solid_triangles). Measured: the pieces of the seven
+# Quaternius game rigs (trunks open at the neck, wings and horns open at the root) have caps
+# of 0.3% to 23%; one face off a cube is 20%, a cup as deep as its radius 33%; sheets have
+# 50% (a hemispherical bowl), 64% (a half cylinder) to 100% (a flat plate) and more.
+SOLID_LARGEST_CAP_FRACTION = 0.4
 
 
 @dataclass(frozen=True)
@@ -84,6 +92,89 @@ def closed_triangles(triangles: ArrayLike) -> NDArray[np.bool_]:
     component_is_open[component[uses_open_edge]] = True
     closed: NDArray[np.bool_] = ~component_is_open[component]
     return closed
+
+
+def solid_triangles(
+    vertices: ArrayLike, triangles: ArrayLike, largest_cap_fraction: float = SOLID_LARGEST_CAP_FRACTION
+) -> NDArray[np.bool_]:
+    """(M,) bool: True where the triangle's piece is a solid, with its holes capped.
+
+    A piece is the triangles connected through edges that exactly two of them use
+    (a membrane hung on a closed trunk along one edge, used three times, is a piece
+    of its own). Each boundary loop of a piece (directed edges whose reverse the
+    piece lacks) is capped with a fan from the loop's centroid, as solid_properties
+    caps it. If the caps' area (each loop's vector area: a flat loop's area, a bent
+    one's projection) is under `largest_cap_fraction` of the piece's area,
+    the piece is a solid whose holes are missing material: a trunk left open at the
+    neck or a game mesh with a missing face. Otherwise the piece is mostly its own
+    opening, a one-layer sheet (a flat plate's cap is all of it, a half cylinder's
+    64%, a hemispherical bowl's 50%), and it is a shell. A closed piece has no caps
+    and is a solid, as closed_triangles finds it.
+    """
+    vertices = np.asarray(vertices, dtype=float).reshape(-1, 3)
+    triangles = _as_triangles(triangles)
+    triangle_count = len(triangles)
+    if triangle_count == 0:
+        return np.zeros(0, dtype=bool)
+
+    starts = triangles.ravel()
+    ends = np.roll(triangles, -1, axis=1).ravel()
+    keys = _undirected_edge_keys(triangles).ravel()
+    order = np.argsort(keys, kind="stable")
+    sorted_keys = keys[order]
+    first_of_edge = np.concatenate([[True], sorted_keys[1:] != sorted_keys[:-1]])
+    edge = np.cumsum(first_of_edge) - 1  # per sorted half-edge: its undirected edge, 0..E-1
+    uses = np.bincount(edge)[edge]
+    owner = order // 3
+    forward = starts[order] < ends[order]
+
+    # Pieces: through edges used exactly twice (manifold), whichever their directions.
+    pair = np.flatnonzero(first_of_edge[:-1] & (uses[:-1] == 2))
+    piece = _connected_component_labels(triangle_count, owner[pair], owner[pair + 1])
+    half_edge_piece = piece[owner]
+
+    # A half-edge is on its piece's boundary unless the same piece runs that edge backwards.
+    boundary = uses == 1
+    unpaired = np.zeros(len(order), dtype=bool)
+    unpaired[pair] = unpaired[pair + 1] = forward[pair] == forward[pair + 1]  # one of the two is flipped
+    boundary |= unpaired
+    shared = np.flatnonzero(uses > 2)  # non-manifold edges: few, looked up one by one in numpy
+    if len(shared):
+        directed = (half_edge_piece[shared] * (int(edge[-1]) + 1) + edge[shared]) * 2 + forward[shared]
+        boundary[shared] = ~np.isin(directed ^ 1, directed)
+    if not boundary.any():
+        return np.ones(triangle_count, dtype=bool)
+
+    cap_starts = starts[order][boundary]
+    cap_ends = ends[order][boundary]
+    cap_piece = half_edge_piece[boundary]
+    # Loops: boundary edges joined at their vertices, within one piece.
+    stride = len(vertices) + 1
+    loop_nodes, local_index = np.unique(
+        np.concatenate([cap_piece * stride + cap_starts, cap_piece * stride + cap_ends]), return_inverse=True
+    )
+    local_starts, local_ends = np.split(local_index.reshape(-1), 2)
+    loop_of_node = _connected_component_labels(len(loop_nodes), local_starts, local_ends)
+    positions = vertices[loop_nodes % stride]
+    node_counts = np.bincount(loop_of_node, minlength=len(loop_nodes))
+    sums = np.stack([np.bincount(loop_of_node, positions[:, axis], len(loop_nodes)) for axis in range(3)], 1)
+    centroids = sums / np.maximum(node_counts, 1)[:, None]
+    loop = loop_of_node[local_starts]
+    apex = centroids[loop]
+    fan = 0.5 * np.cross(vertices[cap_ends] - apex, vertices[cap_starts] - apex)
+    # A loop's cap area is the length of its fan's vector area: the area of a flat loop, the
+    # projected area of a bent one, and for holes that touch at a vertex (one loop through it
+    # twice) at most the sum of theirs, whatever the apex.
+    loop_area = np.linalg.norm(
+        np.stack([np.bincount(loop, fan[:, axis], len(loop_nodes)) for axis in range(3)], 1), axis=1)
+    piece_of_loop = np.zeros(len(loop_nodes), dtype=np.int64)
+    piece_of_loop[loop] = cap_piece
+
+    areas = 0.5 * np.linalg.norm(area_vectors(vertices[triangles]), axis=1)
+    piece_area = np.bincount(piece, areas, triangle_count)
+    cap_area = np.bincount(piece_of_loop, loop_area, triangle_count)
+    solid: NDArray[np.bool_] = ((cap_area == 0.0) | (cap_area < largest_cap_fraction * piece_area))[piece]
+    return solid
 
 
 def solid_properties(vertices: ArrayLike, triangles: ArrayLike, density: float) -> MassProperties:
