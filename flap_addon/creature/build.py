@@ -85,7 +85,7 @@ class _Piece:
 
     vertices: NDArray[np.float64]
     triangles: NDArray[np.int64]
-    closed: NDArray[np.bool_]
+    closed: NDArray[np.bool_]  # a solid's triangles (closed, or with small holes to cap); else a shell's
 
 
 def build_creature(rig: Rig, settings: CreatureSettings = CreatureSettings(),
@@ -329,7 +329,7 @@ def _split_meshes(rig: Rig, roles: RoleAssignment,
         renumbered = np.zeros(len(vertices), np.int64)
         renumbered[kept] = welded.reshape(-1)
         triangles = renumbered[triangles]
-        closed = mass_properties.closed_triangles(triangles)
+        closed = mass_properties.solid_triangles(points, triangles)  # holes capped, sheets open
         for index, role in enumerate(ROLES):
             mine = role_of_triangle == index
             if np.any(mine):
