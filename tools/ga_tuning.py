@@ -12,7 +12,8 @@ airborne for the whole flight and comes within 3 m of the target, or for --gener
 run directories and gives, per config, each seed's generations (and wall seconds) to the
 6,700 milestone and to that reach, as the runs recorded them (history.csv, champion.json),
 then the champion flown again now on the built-in creature (the run directories keep no
-creature.npz): its re-flown fitness, whether that is exactly the recorded one, and whether
+creature.npz, and the creature built now need not be bit for bit the one the run built):
+its re-flown fitness, whether that is exactly the recorded one, and whether
 the re-flown champion still stays up and comes within 3 m. A champion recorded under other
 arithmetic (another CPU's exp, sin or BLAS, before flap_addon/flight/portable_math.py)
 need not score the same again: its flight now is another flight than the one its run
@@ -105,7 +106,8 @@ def table(directory: Path, threads: int = 1) -> str:
              "*generations run*, *to 6,700* and *champion within 3 m* are the runs' record (history.csv, "
              "champion.json: the generation at which the champion, as scored then, stayed up and came within "
              "3 m); *re-flown fitness* and *re-flown within 3 m* (stays up 20 s and comes within 3 m) are of the "
-             "champion flown again now on the built-in creature. Where *exact* is no, that is another flight than "
+             "champion flown again now on the built-in creature (the runs keep no creature.npz; the one built now "
+             "need not be bit for bit the one the run built). Where *exact* is no, that is another flight than "
              "the one its run scored, as for a run recorded under other arithmetic (another CPU's exp, sin or "
              "BLAS, before flap_addon/flight/portable_math.py).", "",
              "| config | changes | seed | generations run | to 6,700 | champion within 3 m | re-flown fitness | "
