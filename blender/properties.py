@@ -4,13 +4,13 @@ The evolution's settings are a preset (`blender.presets`: Flap's own or the user
 with the panel's values on top: `FlapSettings.run_settings` merges them. Setting
 `preset` loads that preset's values into the panel's properties, as choosing it in
 the menu does, so a script sets `preset` first and its own values after. The panel's
-defaults are the engine's (its settings classes, its role labels): written once, there.
+defaults are Flap's default preset's (and the engine's role labels): written once, there.
 """
 
 import bpy
 
 from ..flap_addon.errors import FlapError
-from ..flap_addon.presets import CreatureSettings, EvolutionSettings, FlightSettings
+from ..flap_addon import presets
 from ..flap_addon.rig import ROLE_LABELS
 from .presets import preset_settings
 
@@ -23,12 +23,21 @@ PANEL_SETTINGS = (
     ("duration", "flight", "duration"),
     ("air_density", "flight", "air_density"),
     ("drag_coefficient", "flight", "drag_coefficient"),
+    ("mass_model", "creature", "mass_model"),
+    ("total_mass", "creature", "total_mass"),
     ("density", "creature", "density"),
     ("shell_thickness", "creature", "shell_thickness"),
     ("motor_force_limit", "creature", "motor_force_limit"),
 )
 DEFAULT_PRESET = "default"
-CREATURE, FLIGHT, EVOLUTION = CreatureSettings(), FlightSettings(), EvolutionSettings()  # the engine's defaults
+_DEFAULTS = presets.settings(DEFAULT_PRESET)  # Flap's own: a user's preset of that name does not change them
+CREATURE, FLIGHT, EVOLUTION = _DEFAULTS.creature, _DEFAULTS.flight, _DEFAULTS.evolution
+MASS_MODEL_ITEMS = (
+    ("auto", "Auto", "The density's mass where no animal's wings would refuse it, else a bird's with these wings"),
+    ("animal", "Animal", "A bird's mass for the wings' area (S = 0.16 m²·M^0.72, Rayner 1988)"),
+    ("total", "Total Mass", "The total mass below, shared as the density shares it"),
+    ("density", "Density", "Every body at the density below (the study: balsa, 100 kg/m³)"),
+)
 
 
 def _is_armature(_settings, obj):
@@ -88,6 +97,14 @@ class FlapSettings(bpy.types.PropertyGroup):
         type=bpy.types.Object,
         poll=_is_armature,
         description="The winged creature's rig (if empty, the active armature is used)",
+    )
+    mass_model: bpy.props.EnumProperty(
+        name="Mass", items=MASS_MODEL_ITEMS, default=CREATURE.mass_model,
+        description="How heavy the creature is (the inspection gives its wing loading)",
+    )
+    total_mass: bpy.props.FloatProperty(
+        name="Total Mass", default=CREATURE.total_mass, min=0.0, soft_max=1000.0, unit="MASS",
+        description="The creature's mass in kg, for the mass model Total Mass",
     )
     density: bpy.props.FloatProperty(
         name="Density", default=CREATURE.density, min=0.001, soft_max=2000.0, unit="NONE",

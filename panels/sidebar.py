@@ -147,6 +147,9 @@ class FLAP_PT_body_settings(FlapCreatureSubPanel, bpy.types.Panel):
         layout = self.layout
         layout.use_property_split = True
         settings = context.scene.flap
+        layout.prop(settings, "mass_model")
+        if settings.mass_model == "total":
+            layout.prop(settings, "total_mass")
         for prop in ("density", "shell_thickness"):  # the motors' limit is with the evolution settings
             layout.prop(settings, prop)
 

@@ -16,8 +16,9 @@ from numpy.typing import NDArray
 
 from ..errors import MeshError, RigError
 from ..rig import ROLE_LABELS, ROLES, Rig, SkinnedMesh
-from ..schema import NON_NEGATIVE, POSITIVE, Kind, Number, check_settings
-from . import mass_properties
+from ..schema import NON_NEGATIVE, POSITIVE, Kind, Number, Text, check_settings
+from . import mass_model, mass_properties
+from .mass_model import MASS_MODELS
 from .roles import RoleAssignment, detect_roles
 from .spec import BodySpec, CreatureSpec, DragSurface, JointSpec, ServoSpec
 
@@ -66,6 +67,12 @@ class CreatureSettings:
     flap_range: float = math.pi / 2
     feather_range: float = math.pi / 4
     dense_mesh_triangles: int = 50_000  # above this, warn that drag gets slow
+    # "density" (the study's), "total" (total_mass kg), "animal" (a bird's mass for the wings)
+    # or "auto" (the density's unless no animal flies at its wing loading, then the animal's):
+    # creature/mass_model.py. Flap's default preset takes "auto"; here, and so in a run stored
+    # before the setting existed, the density decides.
+    mass_model: str = "density"
+    total_mass: float = 0.0  # kg, for mass_model "total"
 
     FIELDS: ClassVar[dict[str, Kind]] = {
         **dict.fromkeys(("density", "shell_thickness", "servo_frequency", "elastic_frequency", "elastic_range",
@@ -73,6 +80,7 @@ class CreatureSettings:
         **dict.fromkeys(("motor_force_limit", "servo_damping_ratio", "servo_armature", "elastic_damping_ratio"),
                         NON_NEGATIVE),
         "dense_mesh_triangles": Number(0, whole=True),
+        "mass_model": Text(MASS_MODELS), "total_mass": NON_NEGATIVE,
     }
 
     def validate(self) -> None:
@@ -101,7 +109,6 @@ def build_creature(rig: Rig, settings: CreatureSettings = CreatureSettings(),
     pieces, degenerate = _split_meshes(rig, roles, boundaries, PLANE_TOLERANCE * float(np.max(mesh_box[1] - mesh_box[0])),
                                        warnings)
     properties = {role: _mass(pieces[role], settings) for role in ROLES}
-    _check_simulable(rig, properties)
     for role in ROLES:
         if properties[role].mass > 0 or role not in roles.bones:
             continue
@@ -113,6 +120,10 @@ def build_creature(rig: Rig, settings: CreatureSettings = CreatureSettings(),
                         f"{_mesh_names(rig)}: weight its vertices to them or change the role overrides")
     rotation, forward_from = _flight_frame(properties, rig.up_hint)
     roles = _merge_light_parts(roles, pieces, properties, settings)
+    properties, weighed = _weighed(properties, settings, _wing_area(pieces, rotation[:, 2]))
+    if weighed:
+        roles = replace(roles, decisions=roles.decisions + (weighed,))
+    _check_simulable(rig, properties)
     _check_torso_heaviest(rig, roles, properties)
     present = [role for role in ROLES if properties[role].mass > 0]
     if any("side by position" not in roles.found_by.get(w, "") for w in ("wing_left", "wing_right")):
@@ -127,6 +138,9 @@ def build_creature(rig: Rig, settings: CreatureSettings = CreatureSettings(),
     bodies = tuple(_body(role, roles, pieces[role], properties[role], anchors, origin, rotation)
                    for role in present)
     joints, servos = _joints(bodies, settings)
+    loading_warning = mass_model.wing_loading_warning(mass_model.wing_loading(bodies)[0])
+    if loading_warning:
+        warnings.append(loading_warning)
     triangles = sum(b.surface.count for b in bodies)
     if triangles > settings.dense_mesh_triangles:
         warnings.append(f"{triangles} drag triangles: drag will be slow; decimate the mesh or lower "
@@ -141,6 +155,30 @@ def build_creature(rig: Rig, settings: CreatureSettings = CreatureSettings(),
     return CreatureSpec(name=rig.name, bodies=bodies, joints=joints, servos=servos,
                         creature_to_world=to_world, settings=asdict(settings), source=source,
                         dropped={"degenerate triangles": degenerate}, warnings=tuple(warnings))
+
+
+def _wing_area(pieces: dict[str, list[_Piece]], up: NDArray[np.float64]) -> float:
+    """m²: the wings' planform, their shadow on the creature's horizontal plane."""
+    return sum(mass_model.planform_area(mass_properties.area_vectors(piece.vertices[piece.triangles]), piece.closed, up)
+               for role in ("wing_left", "wing_right") for piece in pieces[role])
+
+
+def _weighed(properties: dict[str, mass_properties.MassProperties], settings: CreatureSettings,
+             wing_area: float) -> tuple[dict[str, mass_properties.MassProperties], str | None]:
+    """The bodies at the mass the mass model gives the whole creature (the density's shares),
+    and what was decided, for the inspection."""
+    density_mass = sum(p.mass for p in properties.values())
+    target = mass_model.target_mass(settings.mass_model, settings.total_mass, wing_area, density_mass)
+    if target is None:
+        return properties, None
+    at_density = (f"at {settings.density:g} kg/m³ it would weigh {density_mass:.3g} kg "
+                  f"({mass_model.STANDARD_GRAVITY * density_mass / wing_area:.3g} N/m² on its wings)")
+    if settings.mass_model == "total":
+        why = f"Mass: {target:.3g} kg as set ({at_density})"
+    else:
+        why = f"Mass: {target:.3g} kg, a bird's with {wing_area:.3g} m² of wings ({at_density})"
+    factor = target / density_mass
+    return {role: mass_model.scaled(p, factor) for role, p in properties.items()}, why
 
 
 def _merge_light_parts(roles: RoleAssignment, pieces: dict[str, list[_Piece]],
@@ -438,6 +476,23 @@ def _moment_about_axis(body: BodySpec, axis: NDArray[np.float64]) -> float:
     return float(axis @ about_origin @ axis)
 
 
+def _moved_moment(bodies: tuple[BodySpec, ...], body: BodySpec, axis: NDArray[np.float64]) -> float:
+    """The moment a joint's spring or servo moves: the lighter of its two sides about the joint's
+    axis (the body, or everything else taken as rigid). Set against the body alone, a 140 kg
+    head on a 21 g torso rang at 3,000 times its frequency and blew up with zero controls."""
+    own = _moment_about_axis(body, axis)
+    rest = sum(_moment_about_point(other, other.pos - body.pos, axis) for other in bodies if other is not body)
+    return min(own, rest)
+
+
+def _moment_about_point(body: BodySpec, joint_to_origin: NDArray[np.float64], axis: NDArray[np.float64]) -> float:
+    """A body's moment about an axis through a point (a joint), given the vector from that point
+    to the body's origin (every body frame has the creature frame's axes)."""
+    r = joint_to_origin + body.com
+    about = body.inertia + body.mass * (r @ r * np.eye(3) - np.outer(r, r))
+    return float(axis @ about @ axis)
+
+
 def _joints(bodies: tuple[BodySpec, ...],
             settings: CreatureSettings) -> tuple[tuple[JointSpec, ...], tuple[ServoSpec, ...]]:
     joints, servos = [], []
@@ -446,7 +501,7 @@ def _joints(bodies: tuple[BodySpec, ...],
         if body.name in ("head", "tail"):
             omega = 2 * math.pi * settings.elastic_frequency
             for kind, axis in (("pitch", right), ("yaw", np.array([0.0, 0.0, 1.0]))):
-                moment = _moment_about_axis(body, axis)
+                moment = _moved_moment(bodies, body, axis)
                 joints.append(JointSpec(f"{body.name}_{kind}", body.name, kind, axis,
                                         (-settings.elastic_range, settings.elastic_range),
                                         stiffness=moment * omega**2,
@@ -460,7 +515,7 @@ def _joints(bodies: tuple[BodySpec, ...],
             for kind, axis, limit in (("flap", flap_axis, settings.flap_range),
                                       ("feather", feather_axis, settings.feather_range)):
                 name = f"{body.name}_{kind}"
-                moment = _moment_about_axis(body, axis)
+                moment = _moved_moment(bodies, body, axis)
                 joints.append(JointSpec(name, body.name, kind, axis, (-limit, limit),
                                         armature=settings.servo_armature * moment))
                 servos.append(ServoSpec(name, name, kp=moment * omega**2,

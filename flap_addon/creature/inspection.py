@@ -4,6 +4,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..rig import ROLE_LABELS
+from .mass_model import FLYING_WING_LOADING, wing_loading
 from .spec import CreatureSpec
 
 
@@ -27,6 +28,10 @@ def summary_lines(spec: CreatureSpec) -> list[str]:
     rotation = spec.creature_to_world[:3, :3]
     lines.append(f"Flight frame: forward {_vector(rotation[:, 0])}, up {_vector(rotation[:, 2])}, "
                  f"right {_vector(-rotation[:, 1])} (forward from {spec.source.get('forward_from', '?')})")
+    loading, wing_area = wing_loading(spec.bodies)
+    low, high = FLYING_WING_LOADING
+    lines.append(f"Wing loading: {loading:.3g} N/m² ({spec.total_mass:.3g} kg over {wing_area:.3g} m² of wings; "
+                 f"flying animals {low:g}-{high:g})")
     lines.extend(f"Decided: {decision}" for decision in spec.source.get("decisions", ()))
     dropped = ", ".join(f"{count} {reason}" for reason, count in spec.dropped.items() if count)
     lines.append(f"Dropped: {dropped or 'nothing'}")

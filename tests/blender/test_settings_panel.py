@@ -13,6 +13,7 @@ import bpy
 import pytest
 
 from flap_addon import presets as engine_presets
+from flap_addon.creature import mass_model as engine_mass_model
 
 EVOLUTION_DEFAULTS = {"target": None, "preset": "default", "population": 40, "generations": 200, "seed": 0,
                       "duration": 20.0, "air_density": 1.28, "drag_coefficient": 1.1, "show_plot": True,
@@ -74,6 +75,9 @@ def test_the_evolution_settings_exist_with_tooltips_and_the_default_presets_valu
     assert settings().duration == default.flight.duration
     assert settings().air_density == pytest.approx(default.flight.air_density)
     assert settings().drag_coefficient == pytest.approx(default.flight.drag_coefficient)
+    assert settings().mass_model == default.creature.mass_model == "auto"  # a game rig flies untouched
+    mass_models = [item.identifier for item in properties["mass_model"].enum_items]
+    assert sorted(mass_models) == sorted(engine_mass_model.MASS_MODELS)
 
 
 def test_the_bone_overrides_are_the_engines_roles_labelled_as_in_the_panel():

@@ -1,0 +1,87 @@
+"""How heavy a creature is, and whether that is a weight wings can carry.
+
+Three models (CreatureSettings.mass_model):
+- "density": every solid and sheet at `density` (the study: balsa, 100 kg/m³). A 4 m game
+  monster so weighs 130-300 kg, with a wing loading of 300-420 N/m², where flying animals
+  span roughly 5-250.
+- "total": the creature weighs `total_mass`, spread over its bodies as the density would.
+- "animal": the mass of a bird with wings of this planform, from the regression over birds
+  S = 0.16 m² · (M / 1 kg)^0.72 (Rayner 1988, "Form and function in avian flight", Current
+  Ornithology 5, as quoted by Norberg 1990, "Vertebrate Flight"), inverted: M = (S / 0.16 m²)^(1/0.72).
+  Checked against real birds: a 0.35 kg pigeon's 0.063 m² gives 0.27 kg, a 10 kg swan's
+  0.65 m² 7.0 kg, a 28 g sparrow's 0.009 m² 18 g: a little light, so a little easy to fly,
+  and the wing loading is a bird's, 62·M^0.28 N/m², whatever the rig's shape. (Not the span:
+  these game rigs' wings are narrow, and a bird of their span would load them at 300 N/m².)
+- "auto" (Flap's default preset): the density's mass where it gives a wing loading flying
+  animals have (the paper creature: 22 N/m²), else the animal's (a game rig at 100 kg/m³).
+The fractions between the bodies are the density's in every model: only the scale changes.
+"""
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import SettingError
+from .mass_properties import MassProperties
+from .spec import BodySpec
+
+MASS_MODELS = ("density", "total", "animal", "auto")
+WING_AREA_PER_MASS = 0.16  # m² of wing at 1 kg (Rayner 1988)
+WING_AREA_EXPONENT = 0.72
+STANDARD_GRAVITY = 9.80665  # m/s², for a wing loading in N/m²
+FLYING_WING_LOADING = (5.0, 250.0)  # N/m²: from small insects and bats to swans and bustards
+
+
+def animal_mass(wing_area: float) -> float:
+    """kg: the mass of a bird with this much wing (m², planform)."""
+    return float((wing_area / WING_AREA_PER_MASS) ** (1.0 / WING_AREA_EXPONENT))
+
+
+def target_mass(model: str, total_mass: float, wing_area: float, density_mass: float) -> float | None:
+    """The creature's mass under the model; None where the density's mass stands."""
+    if model == "density":
+        return None
+    if model == "total":
+        if not total_mass > 0:
+            raise SettingError(f"Mass model 'total' needs a total mass above 0 kg, not {total_mass:g}: set the "
+                               "creature's Total Mass, or choose the mass model 'animal' or 'density'")
+        return total_mass
+    if model == "animal":
+        return animal_mass(wing_area)
+    if model == "auto":
+        flies = wing_loading_warning(density_mass * STANDARD_GRAVITY / wing_area if wing_area > 0 else math.inf) is None
+        return None if flies else animal_mass(wing_area)
+    raise SettingError(f"Unknown mass model '{model}': the models are {', '.join(MASS_MODELS)}")
+
+
+def scaled(properties: MassProperties, factor: float) -> MassProperties:
+    """The same body at `factor` times its density."""
+    return MassProperties(mass=properties.mass * factor, com=properties.com, inertia=properties.inertia * factor,
+                          volume=properties.volume)
+
+
+def planform_area(area_vectors: NDArray[np.float64], closed: NDArray[np.bool_], up: NDArray[np.float64]) -> float:
+    """m²: the shadow on the plane normal to `up` of triangles given by their doubled-area
+    vectors; a solid's top and bottom cast one shadow."""
+    shadow = 0.5 * np.abs(area_vectors @ up)
+    return float(shadow[~closed].sum() + 0.5 * shadow[closed].sum())
+
+
+def wing_loading(bodies: "Sequence[BodySpec]") -> tuple[float, float]:
+    """(N/m², m²): the creature's weight over its wings' planform, and that planform."""
+    area = sum(planform_area(2 * body.surface.normals * body.surface.areas[:, None], body.surface.closed,
+                             np.array([0.0, 0.0, 1.0])) for body in bodies if body.name.startswith("wing"))
+    weight = sum(body.mass for body in bodies) * STANDARD_GRAVITY
+    return (weight / area if area > 0 else math.inf), area
+
+
+def wing_loading_warning(loading: float) -> str | None:
+    low, high = FLYING_WING_LOADING
+    if low <= loading <= high:
+        return None
+    side = "above" if loading > high else "below"
+    return (f"Wing loading {loading:.3g} N/m² is {side} flying animals' {low:g}-{high:g} N/m²: "
+            + ("the wings cannot carry this weight; choose the mass model 'animal' or a lower total mass or density"
+               if loading > high else "the creature is lighter than any flier: raise its mass"))
