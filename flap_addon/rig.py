@@ -78,10 +78,14 @@ class Rig:
 
 def creature(rig: Rig, settings: "CreatureSettings", overrides: dict[str, str] | None = None) -> "CreatureSpec":
     """The creature a rig makes: bodies, joints, servos and drag triangles (`overrides`: role ->
-    the bone whose chain makes it, beside detection); a RigError or MeshError names what is at fault."""
+    the bone whose chain makes it, beside detection), checked stable (flight/stability.py); a
+    RigError or MeshError names what is at fault, a SpecError the joint that would blow up."""
     from .creature.build import build_creature
+    from .flight.stability import check_stable
 
-    return build_creature(rig, settings, overrides)
+    spec = build_creature(rig, settings, overrides)
+    check_stable(spec)
+    return spec
 
 
 def inspection(spec: "CreatureSpec") -> list[str]:
