@@ -23,6 +23,7 @@ PANEL_SETTINGS = (
     ("duration", "flight", "duration"),
     ("air_density", "flight", "air_density"),
     ("drag_coefficient", "flight", "drag_coefficient"),
+    ("forward_axis", "creature", "forward_axis"),
     ("mass_model", "creature", "mass_model"),
     ("total_mass", "creature", "total_mass"),
     ("density", "creature", "density"),
@@ -32,6 +33,9 @@ PANEL_SETTINGS = (
 DEFAULT_PRESET = "default"
 _DEFAULTS = presets.settings(DEFAULT_PRESET)  # Flap's own: a user's preset of that name does not change them
 CREATURE, FLIGHT, EVOLUTION = _DEFAULTS.creature, _DEFAULTS.flight, _DEFAULTS.evolution
+FORWARD_AXIS_ITEMS = (("auto", "Auto", "Read off the rig: along a lying torso, or the level way a standing one faces"),) + tuple(
+    (axis, f"Forward {axis.upper()}", f"The creature faces the armature's {axis.upper()} axis")
+    for axis in ("+x", "-x", "+y", "-y", "+z", "-z"))
 MASS_MODEL_ITEMS = (
     ("auto", "Auto", "The density's mass where no animal's wings would refuse it, else a bird's with these wings"),
     ("animal", "Animal", "A bird's mass for the wings' area (S = 0.16 m²·M^0.72, Rayner 1988)"),
@@ -97,6 +101,11 @@ class FlapSettings(bpy.types.PropertyGroup):
         type=bpy.types.Object,
         poll=_is_armature,
         description="The winged creature's rig (if empty, the active armature is used)",
+    )
+    forward_axis: bpy.props.EnumProperty(
+        name="Flight Frame", items=FORWARD_AXIS_ITEMS, default=CREATURE.forward_axis,
+        description="Which way the creature faces when it flies (it starts facing +X, upright): Auto reads it "
+        "off the rig; choose an axis of the armature for a rig Auto reads wrong",
     )
     mass_model: bpy.props.EnumProperty(
         name="Mass", items=MASS_MODEL_ITEMS, default=CREATURE.mass_model,

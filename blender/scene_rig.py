@@ -102,7 +102,8 @@ def read_rig(context, armature) -> rig.Rig:
     bone_index = {bone.name: i for i, bone in enumerate(bones)}
     with rest_pose(context, armature, meshes) as depsgraph:
         skinned = tuple(_read_mesh(obj, depsgraph, bone_index) for obj in meshes)
-    return rig.Rig(armature.name, bones, skinned, up_hint=to_world[:3, 2] / np.linalg.norm(to_world[:3, 2]))
+    axes = to_world[:3, :3] / np.linalg.norm(to_world[:3, :3], axis=0)
+    return rig.Rig(armature.name, bones, skinned, up_hint=axes[:, 2], axes=axes)
 
 
 def _transform(matrix, points):

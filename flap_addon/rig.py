@@ -63,14 +63,17 @@ class SkinnedMesh:
 class Rig:
     """An armature and its skinned meshes.
 
-    `up_hint` is the armature object's own +Z in world space: used only to tell
-    left from right when no bone name says which side it is on.
+    `up_hint` is the armature object's own +Z in world space: the up of a creature
+    standing in its rest pose, and what tells left from right when no bone name says
+    which side it is on. `axes` are its X, Y and Z in world space (columns), for a
+    forward the user chooses along one of them (CreatureSettings.forward_axis).
     """
 
     name: str
     bones: tuple[Bone, ...]
     meshes: tuple[SkinnedMesh, ...]
     up_hint: NDArray[np.float64] = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    axes: NDArray[np.float64] = field(default_factory=lambda: np.eye(3))
 
     def bone_index(self) -> dict[str, int]:
         return {bone.name: i for i, bone in enumerate(self.bones)}

@@ -138,6 +138,7 @@ class FLAP_PT_roles(FlapCreatureSubPanel, bpy.types.Panel):
                 layout.prop_search(settings, prop, armature.data, "bones", text=label)
             else:
                 layout.prop(settings, prop, text=label)
+        layout.prop(settings, "forward_axis")
 
 
 class FLAP_PT_body_settings(FlapCreatureSubPanel, bpy.types.Panel):

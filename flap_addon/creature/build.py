@@ -14,7 +14,7 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import MeshError, RigError
+from ..errors import MeshError, RigError, SettingError
 from ..rig import ROLE_LABELS, ROLES, Rig, SkinnedMesh
 from ..schema import NON_NEGATIVE, POSITIVE, Kind, Number, Text, check_settings
 from . import mass_model, mass_properties
@@ -42,6 +42,9 @@ MUJOCO_SMALLEST = 1e-15  # mjMINVAL: MuJoCo refuses a body whose mass or princip
 # A triangle whose height is below this fraction of its longest edge is a line or a point:
 # its normal is round-off. Judged by the triangle's own size, so no other vertex changes it.
 _DEGENERATE_HEIGHT = 1e-14
+
+
+FORWARD_AXES = ("auto", "+x", "-x", "+y", "-y", "+z", "-z")
 
 
 @dataclass(frozen=True)
@@ -73,6 +76,9 @@ class CreatureSettings:
     # before the setting existed, the density decides.
     mass_model: str = "density"
     total_mass: float = 0.0  # kg, for mass_model "total"
+    # Which way the creature faces: "auto" (read off the rig: build._flight_frame) or an axis of
+    # the armature object, "+x" … "-z", for a rig auto reads wrong.
+    forward_axis: str = "auto"
 
     FIELDS: ClassVar[dict[str, Kind]] = {
         **dict.fromkeys(("density", "shell_thickness", "servo_frequency", "elastic_frequency", "elastic_range",
@@ -80,7 +86,7 @@ class CreatureSettings:
         **dict.fromkeys(("motor_force_limit", "servo_damping_ratio", "servo_armature", "elastic_damping_ratio"),
                         NON_NEGATIVE),
         "dense_mesh_triangles": Number(0, whole=True),
-        "mass_model": Text(MASS_MODELS), "total_mass": NON_NEGATIVE,
+        "mass_model": Text(MASS_MODELS), "total_mass": NON_NEGATIVE, "forward_axis": Text(FORWARD_AXES),
     }
 
     def validate(self) -> None:
@@ -118,7 +124,10 @@ def build_creature(rig: Rig, settings: CreatureSettings = CreatureSettings(),
             continue
         raise MeshError(f"{ROLE_LABELS[role]} bones ({bones}) dominate no triangles of "
                         f"{_mesh_names(rig)}: weight its vertices to them or change the role overrides")
-    rotation, forward_from = _flight_frame(properties, rig.up_hint)
+    if settings.forward_axis == "auto":
+        rotation, forward_from = _flight_frame(properties, rig.up_hint)
+    else:
+        rotation, forward_from = _chosen_frame(rig, properties, settings.forward_axis)
     roles = _merge_light_parts(roles, pieces, properties, settings)
     properties, weighed = _weighed(properties, settings, _wing_area(pieces, rotation[:, 2]))
     if weighed:
@@ -432,6 +441,19 @@ def _flight_frame(properties: dict[str, mass_properties.MassProperties],
             return (np.column_stack([np.cross(left, up), left, up]),
                     f"the rig's up: its {forward_from} gave a frame pitched {pitch:.0f}° from it")
     return np.column_stack([forward, left, up]), forward_from
+
+
+def _chosen_frame(rig: Rig, properties: dict[str, mass_properties.MassProperties],
+                  axis: str) -> tuple[NDArray[np.float64], str]:
+    """Forward along the armature's axis the user chose; left from the wings, made square to it."""
+    forward = _unit(np.asarray(rig.axes, float)[:, "xyz".index(axis[1])] * (1.0 if axis[0] == "+" else -1.0))
+    lateral = properties["wing_left"].com - properties["wing_right"].com
+    left = lateral - forward * (lateral @ forward)
+    if not np.linalg.norm(left) > 1e-9 * max(float(np.linalg.norm(lateral)), 1e-300):
+        raise SettingError(f"Forward axis {axis.upper()} of armature '{rig.name}' runs from one wing to the other: "
+                           "it cannot be the way the creature faces; choose another axis, or Auto")
+    left = _unit(left)
+    return np.column_stack([forward, left, np.cross(forward, left)]), f"the armature's {axis.upper()} axis (chosen)"
 
 
 def _bone_head(rig: Rig, name: str) -> NDArray[np.float64]:

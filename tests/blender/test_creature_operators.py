@@ -102,12 +102,17 @@ def test_export_to_a_missing_folder_is_refused(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_panel_defaults_are_the_paper_preset():
+def test_panel_defaults_are_the_default_presets_and_the_papers_but_for_the_mass_model():
     from flap_addon import presets
 
-    paper = presets.load("paper")["creature"]
     settings = bpy.context.scene.flap
-    assert {key: getattr(settings, key) for key in paper} == pytest.approx(paper)
+    default = presets.settings("default").creature
+    for key in ("mass_model", "total_mass", "density", "shell_thickness", "motor_force_limit", "forward_axis"):
+        assert getattr(settings, key) == pytest.approx(getattr(default, key)), key
+    paper = presets.load("paper")["creature"]
+    assert {key: getattr(settings, key) for key in paper if key != "mass_model"} == pytest.approx(
+        {key: value for key, value in paper.items() if key != "mass_model"})
+    assert (paper["mass_model"], settings.mass_model) == ("density", "auto")
 
 
 def test_one_undo_removes_the_added_creature():

@@ -54,3 +54,42 @@ def test_an_override_that_changes_nothing_says_so_and_a_head_heavier_than_the_tr
     with pytest.raises(error, match=r"the head \(Neck, Head\) weighs .* more than the body .* the torso must be the "
                                     r"heaviest part\. Set Flap ▸ Roles ▸ Head to a bone further out"):
         spec_of(armature)
+
+
+def actions_now():
+    """Every action's keys, as plain numbers: a bake must leave the game's own as they were."""
+    return {action.name: [(curve.data_path, curve.array_index, tuple(point.co[:]) + tuple(point.handle_left[:]))
+                          for curve in _fcurves(action) for point in curve.keyframe_points]
+            for action in bpy.data.actions}
+
+
+def _fcurves(action):
+    if hasattr(action, "fcurves") and len(action.fcurves):  # Blender 4
+        return list(action.fcurves)
+    return [curve for layer in getattr(action, "layers", ()) for strip in layer.strips  # Blender 5: slotted actions
+            for bag in strip.channelbags for curve in bag.fcurves]
+
+
+@pytest.mark.parametrize("name", NAMED_WINGS + ["Hywirl"])
+def test_two_generations_of_the_default_preset_fly_without_failures_and_bake_facing_plus_x_upright(name, tmp_path):
+    armature = import_rig(name)
+    game_actions = actions_now()
+    assert game_actions, "the rig brings its game animations"
+    run_record, scene_rig = flap_module("flap_addon.run_record"), flap_module("blender.scene_rig")
+    run_storage = flap_module("blender.run_storage")
+    _found, spec = scene_rig.creature_from_scene(bpy.context)
+    settings = bpy.context.scene.flap.run_settings(bpy.context)
+    assert settings.creature.mass_model == "auto" and settings.evolution.population == 40
+    run = flap_module("flap_addon.evolution.run").EvolutionRun.start(tmp_path, spec, settings, seed=0, threads=1)
+    stats = [run.step() for _ in range(2)]
+    assert [s.failures for s in stats] == [0, 0]  # no explosion, no state MuJoCo had to reset
+    run_storage.store_run(armature, run_record.RunRecord.pack(tmp_path))
+    at_rest = np.array(armature.matrix_world)
+    to_creature = np.linalg.inv(at_rest[:3, :3]) @ spec.creature_to_world[:3, :3]  # the creature's axes, armature's frame
+    assert bpy.ops.flap.bake() == {"FINISHED"}
+    bpy.context.scene.frame_set(bpy.context.scene.frame_start)
+    flying = np.array(armature.matrix_world)[:3, :3] @ to_creature
+    np.testing.assert_allclose(flying, np.eye(3), atol=1e-3)  # forward +X, left +Y, up +Z
+    after = actions_now()
+    assert {key: after[key] for key in game_actions} == game_actions
+    assert len(after) == len(game_actions) + 1  # the bake's own action beside them

@@ -36,7 +36,7 @@ def transformed(rig, rotation, offset, scale=1.0):
         return scale * np.asarray(points) @ rotation.T + offset
     bones = tuple(dataclasses.replace(b, head=move(b.head), tail=move(b.tail)) for b in rig.bones)
     meshes = tuple(dataclasses.replace(m, vertices=move(m.vertices)) for m in rig.meshes)
-    return dataclasses.replace(rig, bones=bones, meshes=meshes, up_hint=rotation @ rig.up_hint)
+    return dataclasses.replace(rig, bones=bones, meshes=meshes, up_hint=rotation @ rig.up_hint, axes=rotation @ rig.axes)
 
 
 def rotation_about(axis, angle):
