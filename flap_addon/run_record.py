@@ -31,6 +31,7 @@ from .atomic import write_atomically
 from .creature.spec import CreatureSpec
 from .errors import SettingError, SpecError
 from .evolution.champion import EXAMPLE, Champion
+from .evolution.ga import FAILED
 from .evolution.history import HISTORY_ROW, history_csv, read_history
 from .presets import RunSettings
 from .schema import COUNT, OBJECT, TEXT, TEXTS, Listing, Nullable, Record, check
@@ -181,7 +182,7 @@ class RunRecord:
         motion (see animation.bake), everything finite, its size within the bake's limits."""
         from .animation.bake import bake_motion
 
-        champion = self.champion()
+        champion = self._bakeable_champion()
         return bake_motion(self.creature(), champion.settings, champion.genome, fps, armature_world, bone_rest,
                            threads, first_frame)
 
@@ -191,8 +192,21 @@ class RunRecord:
         from .animation.bake import check_bake_size
         from .animation.bake_child import BakeInChild
 
-        check_bake_size(self.creature(), self.champion().settings, fps, first_frame)
+        check_bake_size(self.creature(), self._bakeable_champion().settings, fps, first_frame)
         return BakeInChild.start(self.dumps(), fps, armature_world, bone_rest, first_frame)
+
+    def _bakeable_champion(self) -> Champion:
+        """The champion, refused if it failed (scored FAILED): a run whose every creature so far
+        failed in the simulation (MuJoCo reset it, or it exploded) keeps the first of them."""
+        from .animation.bake import BakeError
+
+        champion = self.champion()
+        if champion.fitness == FAILED:
+            raise BakeError(f"The champion of {self.where} failed in the simulation, as every creature flown "
+                            "so far did (its state stopped being finite, or a body moved faster than "
+                            f"{champion.settings.flight.speed_limit:g} m/s): nothing to bake; Inspect the creature, "
+                            "or evolve more generations")
+        return champion
 
     def _binary(self, name: str) -> bytes:
         """A stored file's bytes, checked to be a whole zip (every member's CRC)."""

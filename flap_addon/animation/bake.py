@@ -17,9 +17,12 @@ The rig moves as the bodies do:
   of each body stay at rest and follow their root.
 
 Nothing here imports bpy; anything not finite is refused (`BakeError`), so a NaN never
-reaches Blender. A bake's size is bounded and checked before anything is flown
-(`check_bake_size`): the frames times the bodies keyed, and the last frame, which Blender
-must be able to have (the flight's duration is bounded by the settings, limits.py).
+reaches Blender, and so is a flight that failed or exploded (a body faster than the
+flight's `speed_limit`): a failure is never keyed. A flight that ends at once (the
+creature fell in its first control step) still bakes, as few frames as it flew. A bake's
+size is bounded and checked before anything is flown (`check_bake_size`): the frames
+times the bodies keyed, and the last frame, which Blender must be able to have (the
+flight's duration is bounded by the settings, limits.py).
 """
 
 import math
@@ -81,6 +84,11 @@ def bake_motion(spec: CreatureSpec, settings: RunSettings, genome: ArrayLike, fp
         raise BakeError("The champion's genome is not finite")
     simulator = FlightSimulator(spec, settings.flight, capacity=1, threads=threads)
     evaluation = simulator.evaluate(genome, poses=True)
+    if evaluation.exploded[0]:
+        raise BakeError(f"The champion's flight exploded in the simulation: after {int(evaluation.steps[0])} "
+                        f"control steps a body moved faster than {settings.flight.speed_limit:g} m/s (the "
+                        "flight's speed_limit), which no flight does; the creature is numerically unstable: "
+                        "nothing to bake")
     if evaluation.failed[0]:
         raise BakeError(f"The champion's flight failed in the simulation (its state or controls stopped "
                         f"being finite after {int(evaluation.steps[0])} control steps): nothing to bake")

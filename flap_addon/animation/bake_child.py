@@ -25,7 +25,7 @@ from .bake import BakedMotion, BakeError
 # This module as the child imports it: the engine on its own (flap_addon.…), not Blender's name for it
 CHILD_MODULE = ".".join(Path(__file__).resolve().relative_to(ENGINE_ROOT).with_suffix("").parts)
 JOB, MOTION, REFUSAL, STDERR = "job.json", "motion.npz", "refusal.txt", "stderr.txt"
-_EVALUATION = ("fitness", "failed", "steps", "closest")
+_EVALUATION = ("fitness", "failed", "exploded", "steps", "closest")
 
 
 class BakeInChild:
@@ -105,8 +105,8 @@ def _write_motion(path: Path, motion: BakedMotion) -> None:
 
 def _read_motion(path: Path) -> BakedMotion:
     with np.load(path, allow_pickle=False) as saved:
-        evaluation = Evaluation(saved["fitness"], saved["failed"], saved["steps"], saved["closest"],
-                                int(saved["duration_steps"]))
+        evaluation = Evaluation(saved["fitness"], saved["failed"], saved["exploded"], saved["steps"],
+                                saved["closest"], int(saved["duration_steps"]))
         bones = dict(zip(saved["bone_names"].tolist(), saved["bone_rotations"]))
         return BakedMotion(float(saved["fps"]), saved["times"], saved["armature"], bones,
                            tuple(saved["rest_bones"].tolist()), evaluation, float(saved["flown"]))

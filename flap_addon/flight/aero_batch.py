@@ -113,6 +113,16 @@ class AeroBatch:
         axes = self.xmat[rows, self._body_slice].reshape(-1, count, 1, 3, 3)
         self.xfrc[rows, self._body_slice] = (axes * local).sum(axis=4).reshape(-1, count, 6)
 
+    def too_fast(self, rows: NDArray[np.intp], speed: float) -> NDArray[np.bool_]:
+        """Whether a body's centre of mass moves faster than `speed` (m/s) in each simulation,
+        from the velocimeters the drag reads (a speed that is not finite is not counted)."""
+        squares = self.sensors[rows]  # per body: velocity (3), spin (3)
+        squares *= squares
+        speeds = squares[:, 0::6] + squares[:, 1::6]  # (the strided sums: a third cheaper than a reshape's)
+        speeds += squares[:, 2::6]
+        fast: NDArray[np.bool_] = speeds.max(axis=1) > speed * speed
+        return fast
+
     def warnings(self, rows: NDArray[np.intp]) -> NDArray[np.int64]:
         """How many times MuJoCo found each simulation's state bad (and reset it)."""
         counts: NDArray[np.int64] = self.batch.warning[rows, :, 1].sum(axis=1)

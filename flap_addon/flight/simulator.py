@@ -5,7 +5,10 @@ control step in an `AeroBatch` (physics and drag), and the fitness term of
 eq. (10) is added. Creatures whose head falls to the floor stop costing
 time. A state MuJoCo had to reset (its warning counters rise), a non-finite
 state or a non-finite control marks the creature failed: it scores worst and
-stops, and the run goes on.
+stops, and the run goes on. So does an explosion: a body faster than
+FlightSettings.speed_limit at the end of a control step, or moved further
+during one than that speed allows (so a blow-up between two control steps is
+caught too); such a creature is also `exploded`.
 """
 
 import math
@@ -35,6 +38,7 @@ class Evaluation:
 
     fitness: NDArray[np.float64]  # (n,), FAILED (-inf) for a failed simulation
     failed: NDArray[np.bool_]  # (n,)
+    exploded: NDArray[np.bool_]  # (n,) failed because a body went faster than FlightSettings.speed_limit
     steps: NDArray[np.int64]  # (n,) control steps flown (above the floor)
     closest: NDArray[np.float64]  # (n,) smallest head-to-target distance, m
     duration_steps: int  # control steps of a whole flight
@@ -96,6 +100,9 @@ class FlightSimulator:
         air = self.air
         self._qpos, self._ctrl, self._xipos, self._xmat = air.qpos, air.ctrl, air.xipos, air.xmat
         self._subtree_com, self._xquat = air.subtree_com, air.xquat
+        self._bodies = slice(1, model.nbody)
+        # the furthest a body's centre of mass may move in a control step (squared)
+        self._reach = (flight.speed_limit * flight.control_step) ** 2
 
     def evaluate(self, genomes: NDArray[np.float64], early_stop: bool = True, trace: bool = False,
                  poses: bool = False, starts: NDArray[np.float64] | None = None) -> Evaluation:
@@ -117,6 +124,7 @@ class FlightSimulator:
         self.air.reset(ids, None if starts is None else np.asarray(starts, float).reshape(count, 6))
         fitness = np.zeros(count)
         failed, steps = np.zeros(count, bool), np.zeros(count, int)
+        exploded = np.zeros(count, bool)
         closest = np.full(count, np.inf)
         previous_flaps = self._qpos[:count][:, self._angle_columns[:2]].copy()
         warnings = self.air.warnings(ids)
@@ -131,6 +139,7 @@ class FlightSimulator:
             outputs = net.outputs(inputs)
             targets = wings.targets(rows, outputs)
             previous_flaps[rows] = flaps
+            before = self._xipos[rows, self._bodies]
             bad = ~np.isfinite(targets).all(axis=1)
             self._ctrl[rows[:, None], self._servo_columns] = np.where(bad[:, None], 0.0, targets)
             self.air.advance(rows, None if recorder is None else recorder.after_substep(rows))
@@ -139,6 +148,9 @@ class FlightSimulator:
             warnings[rows] = now
             head = self._xipos[rows, self._head]
             bad |= ~np.isfinite(head).all(axis=1)
+            fast = self._too_fast(rows, before)
+            exploded[rows] |= fast
+            bad |= fast
             to_target = self._target - head
             distance = np.sqrt((to_target * to_target).sum(axis=1))
             forward = self._xmat[rows, self._head][:, 0::3]
@@ -161,8 +173,20 @@ class FlightSimulator:
                 break
         fitness[failed] = FAILED
         traced = {name: np.array(values) for name, values in records.items()} if records is not None else None
-        return Evaluation(fitness, failed, steps, closest, total_steps, traced,
+        return Evaluation(fitness, failed, exploded, steps, closest, total_steps, traced,
                           None if recorder is None else recorder.poses(self.spec, flight.timestep))
+
+    def _too_fast(self, rows: NDArray[np.intp], before: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """Whether a body of each creature exploded in the control step just flown: its centre of
+        mass faster than the speed limit now, or moved further since `before` (its positions
+        then) than the limit allows, which only a speed above it somewhere between can do."""
+        moved = (self._xipos[rows, self._bodies] - before).reshape(len(rows), -1)
+        moved *= moved
+        distances = moved[:, 0::3] + moved[:, 1::3]
+        distances += moved[:, 2::3]
+        fast: NDArray[np.bool_] = self.air.too_fast(rows, self.flight.speed_limit) | \
+            (distances.max(axis=1) > self._reach)
+        return fast
 
     def _inputs(self, rows: NDArray[np.intp],
                 previous_flaps: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

@@ -50,6 +50,14 @@ class FlightSettings:
     # further than this from vertical (0: never). The study had no such rule, and its
     # champions tumble; a creature that flips over has failed, as a bird would.
     tilt_limit: float = 0.0
+    # m/s: a body whose centre of mass moves faster than this has exploded (the simulation
+    # blew up, no flight does it), and the creature fails, as when MuJoCo resets it. The
+    # fastest animals reach ~90 m/s in a dive (the peregrine), but this bounds every body,
+    # not the creature: tumbling, the study's creature whips its head and tail past that
+    # (up to 111 m/s in the champions of docs/runs, 105 m/s in 30 generations of the
+    # default preset), so the bound is the speed of sound, where the drag law (incompressible
+    # air) means nothing and which no flapping animal nears. Explosions seen: 74,000 m/s.
+    speed_limit: float = 340.0
 
     FIELDS: ClassVar[dict[str, Kind]] = {
         "control_step": POSITIVE, "substeps": Number(1, whole=True), "integrator": Text(INTEGRATORS),
@@ -58,7 +66,7 @@ class FlightSettings:
         "start": POINT, "target": POINT, "floor": FINITE, "flap_amplitude": POSITIVE,
         "feather_amplitude": POSITIVE, "hidden_units": Number(1, whole=True, limit=LIMITS["hidden_units"]),
         "drag_merge_angle": Number(0, 90, below=True), "controller": Text(CONTROLLERS), "roll_input": Flag(),
-        "tilt_limit": Number(0, 180, below=True),
+        "tilt_limit": Number(0, 180, below=True), "speed_limit": POSITIVE,
     }
 
     def validate(self) -> None:
