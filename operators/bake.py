@@ -10,6 +10,8 @@ NLA track named after it. `preview=True` keys a temporary "Flap Preview (…)" a
 instead, replaced by the next preview (or bake), with no fake user.
 
 Everything is checked and computed before the scene is touched: a refusal changes nothing.
+A flight that failed or exploded in the simulation is refused; one that ended within a
+second (the champion fell at once) is keyed, as few frames as it flew, with a warning.
 A bake's size is bounded (frames times bodies, Blender's last frame: animation.bake; the
 flight's duration by the settings, limits.py). Invoked from the UI, the flight is flown in
 a child process (`RunRecord.bake_in_child`) watched from a timer and its channels converted
@@ -233,9 +235,22 @@ def write_keys(context, job: BakeJob, motion, channels) -> Baked:
     else:
         state = f"fell to the floor ({settings.flight.floor:g} m) after {motion.flown:.2f} s"
     summary = (f"{'Previewed' if job.preview else 'Baked'} the champion of generation "
-               f"{champion.generation} into '{action.name}': {motion.frames} frames "
+               f"{champion.generation} into '{action.name}': {_frames(motion.frames)} "
                f"({int(frames[0])}–{last}) at {motion.fps:g} fps; fitness {fitness:.1f} ({same}); {state}{ends}")
-    return Baked(action, summary, _unparented_meshes(context, armature))
+    warnings = _unparented_meshes(context, armature)
+    if not evaluation.airborne[0] and motion.flown < SHORT_FLIGHT:
+        tipped = f" or it tipped past {settings.flight.tilt_limit:g}°" if settings.flight.tilt_limit > 0 else ""
+        warnings.insert(0, f"The champion's flight lasted only {motion.flown:.2f} s (its head reached the floor, "
+                           f"{settings.flight.floor:g} m{tipped}): {_frames(motion.frames)} baked. Evolve more "
+                           "generations, or Inspect the creature if every flight of the run is this short")
+    return Baked(action, summary, warnings)
+
+
+SHORT_FLIGHT = 1.0  # s: a flight ending sooner is baked with a warning saying so
+
+
+def _frames(count: int) -> str:
+    return f"{count} frame" if count == 1 else f"{count} frames"
 
 
 def _job_armature(job: BakeJob):
