@@ -24,6 +24,7 @@ PANEL_SETTINGS = (
     ("air_density", "flight", "air_density"),
     ("drag_coefficient", "flight", "drag_coefficient"),
     ("forward_axis", "creature", "forward_axis"),
+    ("physical_span", "creature", "physical_span"),
     ("mass_model", "creature", "mass_model"),
     ("total_mass", "creature", "total_mass"),
     ("density", "creature", "density"),
@@ -106,6 +107,11 @@ class FlapSettings(bpy.types.PropertyGroup):
         name="Flight Frame", items=FORWARD_AXIS_ITEMS, default=CREATURE.forward_axis,
         description="Which way the creature faces when it flies (it starts facing +X, upright): Auto reads it "
         "off the rig; choose an axis of the armature for a rig Auto reads wrong",
+    )
+    physical_span: bpy.props.FloatProperty(
+        name="Physical Span", default=CREATURE.physical_span, min=0.0, soft_max=20.0, unit="LENGTH", precision=3,
+        description="Tip-to-tip span to fly the creature at, e.g. 0.65 m to flap a game rig like a pigeon; 0 flies "
+        "it at the rig's own size. The scene is its scale model (the target too); the bake comes back at the rig's size",
     )
     mass_model: bpy.props.EnumProperty(
         name="Mass", items=MASS_MODEL_ITEMS, default=CREATURE.mass_model,

@@ -148,6 +148,7 @@ class FLAP_PT_body_settings(FlapCreatureSubPanel, bpy.types.Panel):
         layout = self.layout
         layout.use_property_split = True
         settings = context.scene.flap
+        layout.prop(settings, "physical_span")
         layout.prop(settings, "mass_model")
         if settings.mass_model == "total":
             layout.prop(settings, "total_mass")

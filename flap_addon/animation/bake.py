@@ -169,8 +169,9 @@ def rig_motion(spec: CreatureSpec, positions: NDArray[np.float64], orientations:
     torso = names.index(TORSO)
     torso_rotation = quaternion_matrix(orientations[:, torso])
     armature = np.zeros((len(positions), 4, 4))
-    armature[:, :3, :3] = torso_rotation @ to_creature[:3, :3]
-    armature[:, :3, 3] = positions[:, torso] + (torso_rotation @ to_creature[:3, 3])
+    # simulated world -> scene: the creature flown at another size comes back at the rig's
+    armature[:, :3, :3] = torso_rotation @ to_creature[:3, :3] / spec.scene_scale
+    armature[:, :3, 3] = (positions[:, torso] + (torso_rotation @ to_creature[:3, 3])) / spec.scene_scale
     armature[:, 3, 3] = 1.0
     creature_in_armature = matrix_quaternion(to_creature[:3, :3].T / scale)  # creature axes -> armature
     relative_torso = conjugate(orientations[:, torso])
@@ -190,7 +191,8 @@ def armature_to_creature(spec: CreatureSpec, armature_world: ArrayLike,
                          bone_rest: Mapping[str, ArrayLike]) -> NDArray[np.float64]:
     """A, the map from armature space to the creature frame (4x4, may scale uniformly).
 
-    creature_to_world⁻¹ · armature_world while the armature stands where it stood when
+    creature_to_world⁻¹ · S · armature_world (S: the spec's scene_scale, from the scene into the
+    simulated world) while the armature stands where it stood when
     the creature was read. If it has moved since (an earlier bake or preview animates it,
     or it was placed elsewhere), A is fitted instead to the root bones' heads, which the
     spec holds in the creature frame (each body's joint): the same A, whatever the
@@ -212,7 +214,8 @@ def armature_to_creature(spec: CreatureSpec, armature_world: ArrayLike,
     def misfit(a: NDArray[np.float64]) -> float:
         return float(np.abs(heads @ a[:3, :3].T + a[:3, 3] - joints).max())
 
-    candidate: NDArray[np.float64] = np.linalg.inv(np.asarray(spec.creature_to_world, float)) @ armature_world
+    to_simulated = np.diag([spec.scene_scale] * 3 + [1.0])  # the scene -> the simulated world (it was built there)
+    candidate: NDArray[np.float64] = np.linalg.inv(np.asarray(spec.creature_to_world, float)) @ to_simulated @ armature_world
     if misfit(candidate) <= 1e-6 * size:
         return candidate
     fitted = _similarity(heads, joints)

@@ -7,6 +7,7 @@ no mass). The flight frame is read off the rig: left from the wings, forward
 from the torso's long axis (or the head), up from those two.
 """
 
+import dataclasses
 import math
 from dataclasses import asdict, dataclass, replace
 from typing import ClassVar
@@ -79,6 +80,9 @@ class CreatureSettings:
     # Which way the creature faces: "auto" (read off the rig: build._flight_frame) or an axis of
     # the armature object, "+x" … "-z", for a rig auto reads wrong.
     forward_axis: str = "auto"
+    # m tip to tip to fly the creature at (0: the rig's own): a 4 m game rig flown as a pigeon
+    # flaps like one. The scene is then its scale model, and the flight is baked back to it.
+    physical_span: float = 0.0
 
     FIELDS: ClassVar[dict[str, Kind]] = {
         **dict.fromkeys(("density", "shell_thickness", "servo_frequency", "elastic_frequency", "elastic_range",
@@ -87,6 +91,7 @@ class CreatureSettings:
                         NON_NEGATIVE),
         "dense_mesh_triangles": Number(0, whole=True),
         "mass_model": Text(MASS_MODELS), "total_mass": NON_NEGATIVE, "forward_axis": Text(FORWARD_AXES),
+        "physical_span": NON_NEGATIVE,
     }
 
     def validate(self) -> None:
@@ -104,7 +109,29 @@ class _Piece:
 
 def build_creature(rig: Rig, settings: CreatureSettings = CreatureSettings(),
                    overrides: dict[str, str] | None = None) -> CreatureSpec:
+    """The creature, at the rig's own size or, with settings.physical_span, scaled to that span:
+    its spec then holds `scene_scale`, the simulated length per scene length."""
     settings.validate()
+    if not settings.physical_span:
+        return _build(rig, settings, overrides)
+    own = _build(rig, dataclasses.replace(settings, physical_span=0.0), overrides)
+    scale = settings.physical_span / own.span
+    spec = _build(_scaled_rig(rig, scale), settings, overrides)
+    decision = (f"Flown at a span of {settings.physical_span:.3g} m, the rig's {own.span:.3g} m × {scale:.3g}: the "
+                "scene is its scale model (start, target and floor too), and the flight is baked back at the rig's size")
+    return replace(spec, source={**spec.source, "scene_scale": scale,
+                                 "decisions": [*spec.source.get("decisions", ()), decision]})
+
+
+def _scaled_rig(rig: Rig, scale: float) -> Rig:
+    """The rig scaled about the world origin: bones, meshes (not the axes)."""
+    bones = tuple(dataclasses.replace(b, head=np.asarray(b.head, float) * scale, tail=np.asarray(b.tail, float) * scale)
+                  for b in rig.bones)
+    meshes = tuple(dataclasses.replace(m, vertices=np.asarray(m.vertices, float) * scale) for m in rig.meshes)
+    return dataclasses.replace(rig, bones=bones, meshes=meshes)
+
+
+def _build(rig: Rig, settings: CreatureSettings, overrides: dict[str, str] | None) -> CreatureSpec:
     if not rig.meshes:
         raise MeshError(f"Armature '{rig.name}' has no skinned mesh: give a mesh an Armature modifier "
                         "pointing at it, with vertex groups named after its bones")

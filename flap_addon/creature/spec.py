@@ -108,6 +108,11 @@ class CreatureSpec:
         return sum(b.surface.count for b in self.bodies)
 
     @property
+    def scene_scale(self) -> float:
+        """Simulated metres per scene metre (CreatureSettings.physical_span; 1: the rig's own size)."""
+        return float(self.source.get("scene_scale", 1.0))
+
+    @property
     def span(self) -> float:
         """Tip to tip along the creature's left-right axis, in the rest pose."""
         lateral = [self.in_creature_frame(b, b.vertices)[:, 1] for b in self.bodies if len(b.vertices)]

@@ -86,7 +86,9 @@ class FlightSimulator:
             raise ValueError(f"Creature '{spec.name}' has no servo on {', '.join(missing)}")
         self.spec, self.flight, self.capacity = spec, flight, capacity
         head = spec.body(head_body(spec))
-        start_offset = np.asarray(flight.start, float) - spec.in_creature_frame(head, head.com)
+        scale = spec.scene_scale  # the task is in the scene's lengths, the creature in simulated ones
+        start = np.asarray(flight.start, float) * scale
+        start_offset = start - spec.in_creature_frame(head, head.com)
         self.air = AeroBatch(spec, flight, capacity, start_offset, threads, drag_model)
         model = self.air.model
         self._head = model.body(head.name).id
@@ -94,9 +96,10 @@ class FlightSimulator:
         self._servo_columns = np.array([model.actuator(WINGS[name]).id for name in controller.TARGET_NAMES])
         self._angle_columns = np.array([model.jnt_qposadr[model.joint(WINGS[name]).id]
                                         for name in controller.TARGET_NAMES])
-        self._target = np.asarray(flight.target, float)
+        self._target = np.asarray(flight.target, float) * scale
+        self._floor = flight.floor * scale
         self._upright = math.cos(math.radians(flight.tilt_limit))  # least z of the torso's up axis
-        self._start_distance = max(float(np.linalg.norm(self._target - np.asarray(flight.start, float))), 1e-9)
+        self._start_distance = max(float(np.linalg.norm(self._target - start)), 1e-9)
         air = self.air
         self._qpos, self._ctrl, self._xipos, self._xmat = air.qpos, air.ctrl, air.xipos, air.xmat
         self._subtree_com, self._xquat = air.subtree_com, air.xquat
@@ -155,7 +158,7 @@ class FlightSimulator:
             distance = np.sqrt((to_target * to_target).sum(axis=1))
             forward = self._xmat[rows, self._head][:, 0::3]
             facing = (forward * to_target).sum(axis=1) / np.maximum(distance, 1e-12)
-            landed = head[:, 2] <= flight.floor
+            landed = head[:, 2] <= self._floor
             if flight.tilt_limit > 0:  # tipped over: as good as on the floor
                 landed |= self._xmat[rows, self._torso][:, 8] < self._upright
             flying = ~bad & ~(landed & early_stop)
