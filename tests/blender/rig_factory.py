@@ -383,3 +383,67 @@ def rotation_z(degrees) -> np.ndarray:
     angle = math.radians(degrees)
     c, s = math.cos(angle), math.sin(angle)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+RIGIFY_BIRD = """
+import bpy  # first: it puts Blender's modules (addon_utils) on the path
+import addon_utils
+import sys
+from mathutils import Vector
+bpy.ops.wm.read_factory_settings(use_empty=True)
+addon_utils.enable("rigify", default_set=False)
+bpy.ops.object.armature_bird_metarig_add()
+armature = bpy.context.active_object
+
+def primitive(add, location, scale, **options):
+    add(location=location, **options)
+    obj = bpy.context.active_object
+    obj.scale = scale
+    bpy.ops.object.transform_apply(scale=True)
+    return obj
+
+trunk = primitive(bpy.ops.mesh.primitive_uv_sphere_add, (0, 0.045, 0.095), (0.03, 0.075, 0.03), segments=16,
+                  ring_count=8)
+primitive(bpy.ops.mesh.primitive_uv_sphere_add, (0, -0.07, 0.163), (0.018, 0.024, 0.018), segments=12, ring_count=6)
+primitive(bpy.ops.mesh.primitive_cylinder_add, (0, -0.04, 0.135), (0.011, 0.011, 0.03), vertices=10)
+for side in (1.0, -1.0):  # the membranes: from the shoulder out along the hand, back over the feathers
+    corners = [Vector((side * 0.01, -0.01, 0.12)), Vector((side * 0.25, -0.02, 0.12)),
+               Vector((side * 0.2, 0.06, 0.115)), Vector((side * 0.03, 0.09, 0.115))]
+    bpy.ops.mesh.primitive_grid_add(x_subdivisions=6, y_subdivisions=6, size=1.0)
+    grid = bpy.context.active_object
+    for vertex in grid.data.vertices:  # the unit grid's (u, v) in [-0.5, 0.5]² onto the quad
+        u, v = vertex.co.x + 0.5, vertex.co.y + 0.5
+        vertex.co = corners[0].lerp(corners[1], u).lerp(corners[3].lerp(corners[2], u), v)
+    if side < 0:
+        grid.data.flip_normals()
+bpy.ops.object.select_all(action="DESELECT")
+for obj in bpy.context.scene.objects:
+    obj.select_set(obj.type == "MESH")
+bpy.context.view_layer.objects.active = trunk
+bpy.ops.object.join()
+armature.select_set(True)
+bpy.context.view_layer.objects.active = armature
+bpy.ops.object.parent_set(type="ARMATURE_AUTO")
+bpy.ops.wm.save_as_mainfile(filepath=sys.argv[-1])
+"""
+
+
+def rigify_bird(directory):
+    """Rigify's bird metarig (Rigify ships with Blender), skinned as an artist would start:
+    an ellipsoid trunk, a sphere head, a cylinder neck and a flat membrane under each wing,
+    joined and parented with automatic weights (bone heat). Opened here; returns the armature.
+
+    Made in a Blender of its own: Rigify, once enabled, leaves classes behind that
+    tests/blender/test_registration.py would find in the state it compares."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    path = Path(directory) / "rigify_bird.blend"
+    if getattr(bpy.app, "module", False):  # the bpy module: this interpreter runs it
+        command = [sys.executable, "-c", RIGIFY_BIRD, str(path)]
+    else:  # the Blender program
+        command = [bpy.app.binary_path, "-b", "--factory-startup", "--python-expr", RIGIFY_BIRD, "--", str(path)]
+    subprocess.run(command, check=True, capture_output=True, timeout=300)
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    return next(obj for obj in bpy.data.objects if obj.type == "ARMATURE")

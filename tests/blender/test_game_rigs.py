@@ -11,6 +11,7 @@ import bpy
 import numpy as np
 import pytest
 
+from tests.blender import rig_factory
 from tests.blender.test_rigs import flap_module, inspect_lines, roles_of, spec_of
 
 CORPUS = Path(__file__).resolve().parents[2].parent / "shared" / "rigs" / "quaternius"
@@ -70,11 +71,23 @@ def _fcurves(action):
             for bag in strip.channelbags for curve in bag.fcurves]
 
 
-@pytest.mark.parametrize("name", NAMED_WINGS + ["Hywirl"])
+def test_rigifys_bird_metarig_skinned_with_automatic_weights_is_a_sound_bird(tmp_path):
+    armature = rig_factory.rigify_bird(tmp_path)
+    spec = spec_of(armature)
+    masses = {body.name: body.mass for body in spec.bodies}
+    assert max(masses, key=masses.get) == "body" and min(masses.values()) >= 0.01 * spec.total_mass, masses
+    assert spec.source["roots"]["head"] == "head" and {"neck.001", "neck.002"} <= set(roles_of(spec)["body"])
+    assert {"Wing.L", "Wing.001.L", "Wing.002.L"} <= set(roles_of(spec)["wing_left"])
+    loading, _area = flap_module("flap_addon.creature.mass_model").wing_loading(spec.bodies)
+    assert 5 < loading < 250 and not spec.warnings, (loading, spec.warnings)
+    np.testing.assert_allclose(spec.creature_to_world[:3, 2], [0, 0, 1], atol=1e-5)  # its rest pose is 11° nose-up
+
+
+@pytest.mark.parametrize("name", NAMED_WINGS + ["Hywirl", "Rigify bird"])
 def test_two_generations_of_the_default_preset_fly_without_failures_and_bake_facing_plus_x_upright(name, tmp_path):
-    armature = import_rig(name)
+    armature = rig_factory.rigify_bird(tmp_path) if name == "Rigify bird" else import_rig(name)
     game_actions = actions_now()
-    assert game_actions, "the rig brings its game animations"
+    assert game_actions or name == "Rigify bird", "the rig brings its game animations"
     run_record, scene_rig = flap_module("flap_addon.run_record"), flap_module("blender.scene_rig")
     run_storage = flap_module("blender.run_storage")
     _found, spec = scene_rig.creature_from_scene(bpy.context)
