@@ -38,7 +38,8 @@ FORWARD_AXIS_ITEMS = (("auto", "Auto", "Read off the rig: along a lying torso, o
     (axis, f"Forward {axis.upper()}", f"The creature faces the armature's {axis.upper()} axis")
     for axis in ("+x", "-x", "+y", "-y", "+z", "-z"))
 MASS_MODEL_ITEMS = (
-    ("auto", "Auto", "The density's mass where no animal's wings would refuse it, else a bird's with these wings"),
+    ("auto", "Auto", "The density's mass, but no heavier than a pigeon's wing loading (60 N/m²): what "
+     "flapping carries here"),
     ("animal", "Animal", "A bird's mass for the wings' area (S = 0.16 m²·M^0.72, Rayner 1988)"),
     ("total", "Total Mass", "The total mass below, shared as the density shares it"),
     ("density", "Density", "Every body at the density below (the study: balsa, 100 kg/m³)"),

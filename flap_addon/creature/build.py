@@ -72,8 +72,7 @@ class CreatureSettings:
     feather_range: float = math.pi / 4
     dense_mesh_triangles: int = 50_000  # above this, warn that drag gets slow
     # "density" (the study's), "total" (total_mass kg), "animal" (a bird's mass for the wings)
-    # or "auto" (the density's unless no animal flies at its wing loading, then the animal's):
-    # creature/mass_model.py. Flap's default preset takes "auto"; here, and so in a run stored
+    # or "auto" (the density's, but no heavier than a pigeon's wing loading): creature/mass_model.py. Flap's default preset takes "auto"; here, and so in a run stored
     # before the setting existed, the density decides.
     mass_model: str = "density"
     total_mass: float = 0.0  # kg, for mass_model "total"
@@ -211,8 +210,11 @@ def _weighed(properties: dict[str, mass_properties.MassProperties], settings: Cr
                   f"({mass_model.STANDARD_GRAVITY * density_mass / wing_area:.3g} N/m² on its wings)")
     if settings.mass_model == "total":
         why = f"Mass: {target:.3g} kg as set ({at_density})"
-    else:
+    elif settings.mass_model == "animal":
         why = f"Mass: {target:.3g} kg, a bird's with {wing_area:.3g} m² of wings ({at_density})"
+    else:
+        why = (f"Mass: {target:.3g} kg, a pigeon's {mass_model.AUTO_WING_LOADING:g} N/m² on {wing_area:.3g} m² of "
+               f"wings, what flapping here carries ({at_density})")
     factor = target / density_mass
     return {role: mass_model.scaled(p, factor) for role, p in properties.items()}, why
 

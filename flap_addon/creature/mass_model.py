@@ -12,8 +12,11 @@ Three models (CreatureSettings.mass_model):
   0.65 m² 7.0 kg, a 28 g sparrow's 0.009 m² 18 g: a little light, so a little easy to fly,
   and the wing loading is a bird's, 62·M^0.28 N/m², whatever the rig's shape. (Not the span:
   these game rigs' wings are narrow, and a bird of their span would load them at 300 N/m².)
-- "auto" (Flap's default preset): the density's mass where it gives a wing loading flying
-  animals have (the paper creature: 22 N/m²), else the animal's (a game rig at 100 kg/m³).
+- "auto" (Flap's default preset): the density's mass, but no heavier than a wing loading of
+  AUTO_WING_LOADING, a pigeon's: what this simulation's flapping carries. Measured on the
+  game rigs, 50 generations of the default preset each: at the bird regression's 150-175 N/m²
+  none of four stayed up 20 s, at 121-122 N/m² all three did, and at 60 N/m² the four that
+  had not flew within 30 generations. The paper creature (22 N/m²) keeps its density.
 The fractions between the bodies are the density's in every model: only the scale changes.
 """
 
@@ -32,6 +35,7 @@ WING_AREA_PER_MASS = 0.16  # m² of wing at 1 kg (Rayner 1988)
 WING_AREA_EXPONENT = 0.72
 STANDARD_GRAVITY = 9.80665  # m/s², for a wing loading in N/m²
 FLYING_WING_LOADING = (5.0, 250.0)  # N/m²: from small insects and bats to swans and bustards
+AUTO_WING_LOADING = 60.0  # N/m²: a rock pigeon's is 54 (0.35 kg on 0.063 m² of wing)
 
 
 def animal_mass(wing_area: float) -> float:
@@ -51,8 +55,8 @@ def target_mass(model: str, total_mass: float, wing_area: float, density_mass: f
     if model == "animal":
         return animal_mass(wing_area)
     if model == "auto":
-        flies = wing_loading_warning(density_mass * STANDARD_GRAVITY / wing_area if wing_area > 0 else math.inf) is None
-        return None if flies else animal_mass(wing_area)
+        carried = AUTO_WING_LOADING * wing_area / STANDARD_GRAVITY
+        return None if density_mass <= carried else carried
     raise SettingError(f"Unknown mass model '{model}': the models are {', '.join(MASS_MODELS)}")
 
 

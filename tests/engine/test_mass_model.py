@@ -58,15 +58,17 @@ def test_the_animal_model_weighs_a_bird_with_such_wings(paper):
     assert mass_model.wing_loading_warning(loading) is None
 
 
-def test_auto_keeps_a_flyable_density_and_weighs_an_unflyable_one_as_a_bird(paper):
+def test_auto_keeps_a_light_density_and_weighs_a_heavy_one_at_a_pigeons_wing_loading(paper):
     assert build_creature(paper_rig(), CreatureSettings(mass_model="auto")).total_mass == paper.total_mass
     dense = CreatureSettings(density=3000.0)  # 62 kg of solid plates: 671 N/m²
     stone = build_creature(paper_rig(), dense)
     assert any("Wing loading 671 N/m² is above flying animals' 5-250 N/m²" in w for w in stone.warnings)
     auto = build_creature(paper_rig(), dataclasses.replace(dense, mass_model="auto"))
-    assert auto.total_mass == pytest.approx(build_creature(paper_rig(), CreatureSettings(mass_model="animal")).total_mass)
+    assert mass_model.wing_loading(auto.bodies)[0] == pytest.approx(60.0, rel=0.02)
+    np.testing.assert_allclose(shares(auto), shares(paper), rtol=1e-9)
     assert not auto.warnings
-    assert "Mass: 11.1 kg, a bird's with 0.908 m² of wings (at 3000 kg/m³ it would weigh 62.1 kg" in auto.source["decisions"][-1]
+    assert ("Mass: 5.56 kg, a pigeon's 60 N/m² on 0.908 m² of wings, what flapping here carries (at 3000 kg/m³ "
+            "it would weigh 62.1 kg") in auto.source["decisions"][-1]
 
 
 def test_flaps_default_preset_weighs_by_auto_and_the_paper_preset_by_density():
