@@ -106,3 +106,15 @@ def test_two_generations_of_the_default_preset_fly_without_failures_and_bake_fac
     after = actions_now()
     assert {key: after[key] for key in game_actions} == game_actions
     assert len(after) == len(game_actions) + 1  # the bake's own action beside them
+
+
+def test_a_rig_with_no_bone_named_wing_flies_the_largest_skinned_side_chains_as_wings():
+    """Hywirl has arms and fingers and no bone named wing: its arms, which carry its wings'
+    skin, are the wings, and the inspection says how they were found."""
+    spec = spec_of(import_rig("Hywirl"))
+    for side, suffix in (("wing_left", ".L"), ("wing_right", ".R")):
+        assert spec.source["roots"][side] == f"Shoulder{suffix}"
+        assert {f"UpperArm{suffix}", f"LowerArm{suffix}", f"Index3{suffix}"} <= set(roles_of(spec)[side])
+        assert spec.source["found_by"][side] == "skinned area"
+    assert spec.body("wing_left").mass == pytest.approx(spec.body("wing_right").mass, rel=0.1)
+    assert any(line.startswith("Left wing: Shoulder.L") and "[skinned area]" in line for line in inspect_lines())
