@@ -11,7 +11,8 @@
 # FLAP_DEBIAN_MIRROR the Debian mirror (default http://deb.debian.org/debian)
 #
 # `run` mounts /proc, /sys, /dev (with /dev/pts and /dev/shm) and a fresh /tmp in a private
-# mount namespace (unshare), and binds the checkout at its own path inside the root, so paths
+# mount namespace (unshare), and binds the checkout at its own path inside the root (and
+# ../shared beside it, read-only, where it exists), so paths
 # given to CMD are the same inside and out. CMD gets a clean environment with
 # FLAP_IN_BLENDER_ROOT=1 (pass more with `run env NAME=VALUE… CMD`). The mounts go when CMD
 # ends, however it ends (even killed): they belong to the namespace, not to the host.
@@ -46,6 +47,11 @@ in_root() {
         mount -t tmpfs -o mode=1777 tmpfs "$root/tmp"
         mkdir -p "$root$repo"
         mount --bind "$repo" "$root$repo"
+        shared=$(dirname "$repo")/shared  # the rigs the tests fly, read-only beside the checkout
+        if [ -d "$shared" ]; then
+            mkdir -p "$root$shared"
+            mount --bind -o ro "$shared" "$root$shared"
+        fi
         exec chroot "$root" /usr/bin/env -i HOME=/root LANG=C.UTF-8 TERM="${TERM:-dumb}" FLAP_IN_BLENDER_ROOT=1 \
             PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin \
             /bin/sh -c "cd \"\$0\" && exec \"\$@\"" "$repo" "$@"

@@ -215,8 +215,8 @@ def _weighed(properties: dict[str, mass_properties.MassProperties], settings: Cr
     else:
         why = (f"Mass: {target:.3g} kg, a pigeon's {mass_model.AUTO_WING_LOADING:g} N/m² on {wing_area:.3g} m² of "
                f"wings, what flapping here carries ({at_density})")
-    factor = target / density_mass
-    return {role: mass_model.scaled(p, factor) for role, p in properties.items()}, why
+    factors = mass_model.factors({role: p.mass for role, p in properties.items()}, target)
+    return {role: mass_model.scaled(p, factors[role]) for role, p in properties.items()}, why
 
 
 def _merge_light_parts(roles: RoleAssignment, pieces: dict[str, list[_Piece]],

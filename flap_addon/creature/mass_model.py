@@ -17,7 +17,8 @@ Three models (CreatureSettings.mass_model):
   game rigs, 50 generations of the default preset each: at the bird regression's 150-175 N/m²
   none of four stayed up 20 s, at 121-122 N/m² all three did, and at 60 N/m² the four that
   had not flew within 30 generations. The paper creature (22 N/m²) keeps its density.
-The fractions between the bodies are the density's in every model: only the scale changes.
+The fractions between the bodies are the density's in every model, but that a model that sets
+the mass gives each wing at least 5% of it (`factors`).
 """
 
 import math
@@ -35,6 +36,7 @@ WING_AREA_PER_MASS = 0.16  # m² of wing at 1 kg (Rayner 1988)
 WING_AREA_EXPONENT = 0.72
 STANDARD_GRAVITY = 9.80665  # m/s², for a wing loading in N/m²
 FLYING_WING_LOADING = (5.0, 250.0)  # N/m²: from small insects and bats to swans and bustards
+LIGHTEST_WING = 0.05  # each wing's least share of the whole where a mass model sets the mass (measured: factors)
 AUTO_WING_LOADING = 60.0  # N/m²: a rock pigeon's is 54 (0.35 kg on 0.063 m² of wing)
 
 
@@ -58,6 +60,20 @@ def target_mass(model: str, total_mass: float, wing_area: float, density_mass: f
         carried = AUTO_WING_LOADING * wing_area / STANDARD_GRAVITY
         return None if density_mass <= carried else carried
     raise SettingError(f"Unknown mass model '{model}': the models are {', '.join(MASS_MODELS)}")
+
+
+def factors(masses: dict[str, float], target: float) -> dict[str, float]:
+    """Per body, what to multiply its density's mass by for the creature to weigh `target`:
+    one factor for all, but a wing under LIGHTEST_WING of the whole is raised to it (the torso
+    and the rest give the difference). A game rig's thin wings on a solid trunk are 2% of it:
+    so light for their area that the drag, explicit in the step, sets them ringing (8 of 40
+    random controllers failed, 5 of them exploding, on Alpaking at 60 N/m²)."""
+    total = sum(masses.values())
+    wings = {role: mass for role, mass in masses.items() if role.startswith("wing") and mass > 0}
+    raised = {role: max(mass / total, LIGHTEST_WING) * target / mass for role, mass in wings.items()}
+    rest = total - sum(wings.values())
+    rest_target = target - sum(raised[role] * mass for role, mass in wings.items())
+    return {role: raised.get(role, rest_target / rest if rest > 0 else 0.0) for role in masses}
 
 
 def scaled(properties: MassProperties, factor: float) -> MassProperties:

@@ -86,7 +86,8 @@ def check_stable(spec: CreatureSpec, flight: FlightSettings = FlightSettings()) 
     held = rollout.run(lambda _time: np.zeros(rollout.model.nu))
     if held is None:
         fallen = _free_fall_error(rollout, flight)
-        held = f"its centre of mass fell {fallen:.3g} times off free fall" if fallen > FREE_FALL_TOLERANCE else None
+        held = (f"its centre of mass fell {fallen:.3g} times off free fall; {rollout.ringing()}"
+                if fallen > FREE_FALL_TOLERANCE else None)
     if held:
         raise SpecError(f"Creature '{spec.name}' is not stable with its servos held still in vacuum: {held}. "
                         "Lower the servo or elastic frequency, or raise the servo armature")

@@ -95,3 +95,16 @@ def test_a_joint_is_set_against_the_lighter_of_its_sides(paper):
     omega = 2 * math.pi * CreatureSettings().elastic_frequency
     joints = {j.name: j for j in paper.joints}
     assert joints["head_pitch"].stiffness == pytest.approx(own * omega**2, rel=1e-12)
+
+
+def test_where_a_model_sets_the_mass_each_wing_gets_at_least_five_percent():
+    """A game rig's thin wings on a solid trunk are 2% of it at one density: too light for their
+    area under explicit drag. Raised to 5% each, the torso and head give the difference alike."""
+    factors = mass_model.factors({"body": 95.0, "head": 1.0, "wing_left": 2.0, "wing_right": 2.0}, target=10.0)
+    masses = {"body": 95.0 * factors["body"], "head": 1.0 * factors["head"],
+              "wing_left": 2.0 * factors["wing_left"], "wing_right": 2.0 * factors["wing_right"]}
+    assert masses["wing_left"] == masses["wing_right"] == pytest.approx(0.5)
+    assert sum(masses.values()) == pytest.approx(10.0)
+    assert masses["body"] / masses["head"] == pytest.approx(95.0)
+    heavy_wings = mass_model.factors({"body": 6.0, "wing_left": 2.0, "wing_right": 2.0}, target=5.0)
+    assert set(heavy_wings.values()) == {0.5}  # wings over 5% keep the density's shares

@@ -23,7 +23,9 @@ def test_the_builtin_creature_is_stable_and_falls_as_free_fall(preset):
 @pytest.mark.parametrize("settings, joint, how", [
     (CreatureSettings(servo_frequency=300.0), "wing_left_flap", " with its servos held still in vacuum"),
     (CreatureSettings(elastic_frequency=200.0), "tail_pitch", " with its servos held still in vacuum"),
-    (CreatureSettings(servo_armature=0.0), "wing_left_flap", ": driving servo 'wing_left_flap' across its range"),
+    # held still or driven, as MuJoCo's build rounds (Blender 4.3's Python 3.13 wheel: held)
+    (CreatureSettings(servo_armature=0.0), "wing_left_flap",
+     "( with its servos held still in vacuum|: driving servo 'wing_left_flap' across its range)"),
 ])
 def test_a_creature_built_to_explode_is_refused_naming_the_joint(settings, joint, how):
     spec = build_creature(paper_rig(), settings)
