@@ -246,7 +246,13 @@ def _merge_light_parts(roles: RoleAssignment, pieces: dict[str, list[_Piece]],
 def _check_torso_heaviest(rig: Rig, roles: RoleAssignment, properties: dict[str, mass_properties.MassProperties]) -> None:
     """The torso carries the others: a head or wing heavier than it moves it like a rag
     (and a joint set against the lighter side rings far above the step's rate)."""
-    torso = properties["body"].mass
+    torso, total = properties["body"].mass, sum(p.mass for p in properties.values())
+    for role in ("wing_left", "wing_right"):
+        if properties[role].mass < LIGHTEST_SHARE * total:
+            raise RigError(f"In armature '{rig.name}' the {ROLE_LABELS[role].lower()} ({', '.join(roles.bones[role])}) "
+                           f"weighs {properties[role].mass / total:.2%} of the creature, under {LIGHTEST_SHARE:.0%}: "
+                           "too light for its area to fly stably. Choose the mass model Auto (each wing 5%), or a "
+                           "larger Sheet Thickness")
     for role in ROLES[1:]:
         if properties[role].mass > torso:
             raise RigError(f"In armature '{rig.name}' the {ROLE_LABELS[role].lower()} "

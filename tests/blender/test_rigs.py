@@ -42,6 +42,13 @@ def flap_module(name):
 # --- helpers ------------------------------------------------------------------------
 
 
+@pytest.fixture(autouse=True)
+def at_the_density(empty_file):
+    """These rigs' masses are checked against their boxes at the density (the default preset's
+    Auto would lighten the bird, 96 N/m², to a pigeon's 60)."""
+    bpy.context.scene.flap.mass_model = "density"
+
+
 def spec_of(armature=None):
     if armature is not None:
         bpy.context.scene.flap.armature = armature
@@ -294,6 +301,7 @@ def test_gltf_round_trip_keeps_roles_frame_and_masses(gltf, tmp_path, build, sha
     assert path.stat().st_size > 0
 
     bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.context.scene.flap.mass_model = "density"  # the new file's scene has the panel's defaults again
     assert len(bpy.data.objects) == 0
     bpy.ops.import_scene.gltf(filepath=str(path), bone_heuristic=bone_heuristic)
     armatures = [obj for obj in bpy.context.scene.objects if obj.type == "ARMATURE"]
