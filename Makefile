@@ -50,7 +50,7 @@ extension: $(STAMP)
 # The Linux zip is installed with Blender's own command line into build/blender-user, then
 # the Blender, engine, tools and UI tests run in that Blender's Python (tests/run.py); test-ui runs
 # the UI test alone, from this venv.
-.PHONY: test-blender test-ui blender-install
+.PHONY: test-blender test-ui blender-install rig-screenshots
 BLENDER_USER := $(CURDIR)/build/blender-user
 IN_BLENDER := tools/blender_root.sh run env BLENDER_USER_RESOURCES=$(BLENDER_USER) blender
 BLENDER_PYTEST := build/blender-pytest/.stamp
@@ -60,6 +60,14 @@ test-blender: blender-install
 
 test-ui: blender-install
 	$(VENV)/bin/python -m pytest tests/ui -p no:cacheprovider
+
+# The README's "Bring your own rig" pictures (docs/rig_inspected.png, docs/rig_baked.png): a glTF
+# rig of ../shared/rigs imported and inspected in the real Blender's UI under Xvfb, then its
+# champion of docs/runs/rigs baked (tools/rig_screenshots.py).
+rig-screenshots: blender-install
+	mkdir -p build/rigs && cp ../shared/rigs/quaternius/Alpaking.gltf build/rigs/
+	tools/blender_root.sh run env BLENDER_USER_RESOURCES=$(BLENDER_USER) xvfb-run -a -s "-screen 0 1440x900x24" \
+		blender -p 0 0 1440 900 --python tools/rig_screenshots.py -- build/rigs/Alpaking.gltf docs/runs/rigs/Alpaking docs
 
 blender-install: extension $(BLENDER_PYTEST)
 	tools/blender_root.sh prepare

@@ -29,14 +29,16 @@ Any error is recorded in the observations (never only printed), and Blender stil
 
 import json
 import re
-import subprocess
 import sys
 import time
-import traceback
 from pathlib import Path
 
 import addon_utils
 import bpy
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the checkout: its tools/
+from tools import ui_screen  # noqa: E402
+from tools.ui_screen import view3d  # noqa: E402
 
 OUT = Path(sys.argv[sys.argv.index("--") + 1])
 MODULE = "bl_ext.user_default.flap"
@@ -137,13 +139,6 @@ def counted_draw(name, draw):
     return counted
 
 
-def view3d():
-    window = bpy.context.window_manager.windows[0]
-    area = next(area for area in window.screen.areas if area.type == "VIEW_3D")
-    regions = {region.type: region for region in area.regions}
-    return window, area, regions["WINDOW"], regions["UI"]
-
-
 def rect(region):
     return {"x": region.x, "y": region.y, "width": region.width, "height": region.height}
 
@@ -214,9 +209,7 @@ photo_times = []  # (start, end) of each photograph: the scenario's own pause, n
 
 def photograph(*names):
     began = time.monotonic()
-    xwd = subprocess.run(["xwd", "-root", "-silent"], capture_output=True, check=True).stdout
-    for name in names:
-        subprocess.run(["convert", "xwd:-", str(OUT / name)], input=xwd, check=True)
+    ui_screen.photograph(*(OUT / name for name in names))
     photo_times.append((began, time.monotonic()))
 
 
@@ -577,22 +570,6 @@ STEPS = [step_setup, step_open_tab, step_wait_for_draws, step_photograph, step_o
          step_bake_reopened, step_wait_baked_reopened, step_after_undo, step_after_redo]
 
 
-def run_steps():
-    """One timer that runs the steps in turn, STEP apart; a step that waits for something
-    returns the delay before it is called again, and None when it is done."""
-    try:
-        again = STEPS[0]()
-        if again is not None:
-            return again
-        STEPS.pop(0)
-        if STEPS:
-            return STEP
-    except Exception:
-        observations["errors"].append(traceback.format_exc())
-    finish()
-    return None
-
-
 def finish():
     note("quit")
     (OUT / "observations.json").write_text(json.dumps(observations, indent=2), encoding="utf-8")
@@ -607,6 +584,7 @@ def start():
     preferences = bpy.context.preferences
     preferences.view.show_splash = False  # it would cover the viewport
     preferences.use_preferences_save = False  # the session changes nothing of the user's
+    run_steps = ui_screen.in_turn(STEPS, STEP, observations["errors"].append, finish)
     bpy.app.timers.register(run_steps, first_interval=1.0, persistent=True)  # across the reopened file
 
 
