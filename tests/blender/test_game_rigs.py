@@ -118,3 +118,29 @@ def test_a_rig_with_no_bone_named_wing_flies_the_largest_skinned_side_chains_as_
         assert spec.source["found_by"][side] == "skinned area"
     assert spec.body("wing_left").mass == pytest.approx(spec.body("wing_right").mass, rel=0.1)
     assert any(line.startswith("Left wing: Shoulder.L") and "[skinned area]" in line for line in inspect_lines())
+
+
+def test_a_game_rig_flown_at_a_pigeons_span_is_baked_back_at_its_own_size(tmp_path):
+    """Physical Span 0.65 m: the 4.3 m Alpaking is built and flown 0.15 times its size, and the
+    bake brings it back: the armature keeps its scale, and its torso starts where the
+    simulation started it, scaled back into the scene (the scene is the flight's scale model)."""
+    armature = import_rig("Alpaking")
+    bpy.context.scene.flap.physical_span = 0.65
+    spec = spec_of(armature)
+    scale = spec.scene_scale
+    assert spec.span == pytest.approx(0.65, rel=1e-9) and scale == pytest.approx(0.65 / 4.30, rel=0.01)
+    settings = bpy.context.scene.flap.run_settings(bpy.context)
+    settings = settings.replace("evolution", population=4).replace("flight", duration=1.0)
+    run = flap_module("flap_addon.evolution.run").EvolutionRun.start(tmp_path, spec, settings, seed=0, threads=1)
+    run.step()
+    flap_module("blender.run_storage").store_run(armature, flap_module("flap_addon.run_record").RunRecord.pack(tmp_path))
+    at_rest = np.linalg.inv(np.array(armature.matrix_world))
+    torso_in_armature = at_rest @ np.append(spec.creature_to_world[:3, 3] / scale, 1.0)  # the torso's centre of mass
+    assert bpy.ops.flap.bake() == {"FINISHED"}
+    scene = bpy.context.scene
+    scene.frame_set(scene.frame_start)
+    flying = np.array(armature.matrix_world)
+    np.testing.assert_allclose(np.linalg.det(flying[:3, :3]), 1.0, rtol=1e-5)  # the rig at its own size
+    head = spec.body("head")
+    started = (np.array(settings.flight.start) * scale - spec.in_creature_frame(head, head.com)) / scale
+    np.testing.assert_allclose((flying @ torso_in_armature)[:3], started, atol=1e-3)
