@@ -1,13 +1,14 @@
 """From a rig (bones + skinned meshes) to a creature spec.
 
-Each role becomes one rigid body made of the triangles its bones dominate.
-Closed surfaces are solids and open sheets are shells of a set thickness (a wing
-membrane modelled as one sheet has no volume, so a solid treatment would give it
-no mass). The flight frame is read off the rig: left from the wings, forward
-from the torso's long axis (or the head), up from those two.
+Each role becomes one rigid body made of the triangles its bones dominate (a head or tail
+triangle behind its joint's plane is trunk). Closed surfaces, and those with small holes
+capped, are solids and open sheets are shells of a set thickness (a wing membrane modelled
+as one sheet has no volume, so a solid treatment would give it no mass); the mass model then
+sets the creature's weight. The flight frame is read off the rig: left from the wings,
+forward from the torso's long axis (or the head), up from those two, or the rig's own up
+where that frame is pitched off it (a standing character). docs/creature.md has it all.
 """
 
-import dataclasses
 import math
 from dataclasses import asdict, dataclass, replace
 from typing import ClassVar
@@ -72,8 +73,9 @@ class CreatureSettings:
     feather_range: float = math.pi / 4
     dense_mesh_triangles: int = 50_000  # above this, warn that drag gets slow
     # "density" (the study's), "total" (total_mass kg), "animal" (a bird's mass for the wings)
-    # or "auto" (the density's, but no heavier than a pigeon's wing loading): creature/mass_model.py. Flap's default preset takes "auto"; here, and so in a run stored
-    # before the setting existed, the density decides.
+    # or "auto" (the density's, but no heavier than a pigeon's wing loading): creature/mass_model.py.
+    # Flap's default preset takes "auto"; here, and so in a run stored before the setting
+    # existed, the density decides.
     mass_model: str = "density"
     total_mass: float = 0.0  # kg, for mass_model "total"
     # Which way the creature faces: "auto" (read off the rig: build._flight_frame) or an axis of
@@ -113,7 +115,7 @@ def build_creature(rig: Rig, settings: CreatureSettings = CreatureSettings(),
     settings.validate()
     if not settings.physical_span:
         return _build(rig, settings, overrides)
-    own = _build(rig, dataclasses.replace(settings, physical_span=0.0), overrides)
+    own = _build(rig, replace(settings, physical_span=0.0), overrides)
     scale = settings.physical_span / own.span
     spec = _build(_scaled_rig(rig, scale), settings, overrides)
     decision = (f"Flown at a span of {settings.physical_span:.3g} m, the rig's {own.span:.3g} m × {scale:.3g}: the "
@@ -124,10 +126,10 @@ def build_creature(rig: Rig, settings: CreatureSettings = CreatureSettings(),
 
 def _scaled_rig(rig: Rig, scale: float) -> Rig:
     """The rig scaled about the world origin: bones, meshes (not the axes)."""
-    bones = tuple(dataclasses.replace(b, head=np.asarray(b.head, float) * scale, tail=np.asarray(b.tail, float) * scale)
+    bones = tuple(replace(b, head=np.asarray(b.head, float) * scale, tail=np.asarray(b.tail, float) * scale)
                   for b in rig.bones)
-    meshes = tuple(dataclasses.replace(m, vertices=np.asarray(m.vertices, float) * scale) for m in rig.meshes)
-    return dataclasses.replace(rig, bones=bones, meshes=meshes)
+    meshes = tuple(replace(m, vertices=np.asarray(m.vertices, float) * scale) for m in rig.meshes)
+    return replace(rig, bones=bones, meshes=meshes)
 
 
 def _build(rig: Rig, settings: CreatureSettings, overrides: dict[str, str] | None) -> CreatureSpec:
@@ -159,7 +161,7 @@ def _build(rig: Rig, settings: CreatureSettings, overrides: dict[str, str] | Non
     if weighed:
         roles = replace(roles, decisions=roles.decisions + (weighed,))
     _check_simulable(rig, properties)
-    _check_torso_heaviest(rig, roles, properties)
+    _check_masses(rig, roles, properties)
     present = [role for role in ROLES if properties[role].mass > 0]
     if any("side by position" not in roles.found_by.get(w, "") for w in ("wing_left", "wing_right")):
         if rotation[:, 2] @ rig.up_hint < 0:
@@ -223,7 +225,8 @@ def _merge_light_parts(roles: RoleAssignment, pieces: dict[str, list[_Piece]],
                        properties: dict[str, mass_properties.MassProperties],
                        settings: CreatureSettings) -> RoleAssignment:
     """A head or tail under LIGHTEST_SHARE of the creature stays part of the body (its bones
-    follow the torso): a body of a few grams on a joint is no part a flight could use."""
+    follow the torso): a body of a few grams on a joint is no part a flight could use.
+    `pieces` and `properties` are changed in place; the roles are returned."""
     total = sum(p.mass for p in properties.values())
     bones, decisions = dict(roles.bones), list(roles.decisions)
     for role in ("head", "tail"):
@@ -243,9 +246,9 @@ def _merge_light_parts(roles: RoleAssignment, pieces: dict[str, list[_Piece]],
                    found_by={r: m for r, m in roles.found_by.items() if r in bones}, decisions=tuple(decisions))
 
 
-def _check_torso_heaviest(rig: Rig, roles: RoleAssignment, properties: dict[str, mass_properties.MassProperties]) -> None:
-    """The torso carries the others: a head or wing heavier than it moves it like a rag
-    (and a joint set against the lighter side rings far above the step's rate)."""
+def _check_masses(rig: Rig, roles: RoleAssignment, properties: dict[str, mass_properties.MassProperties]) -> None:
+    """Each wing at least LIGHTEST_SHARE of the creature, and the torso the heaviest: it carries
+    the others, and a head or wing heavier than it moves it like a rag."""
     torso, total = properties["body"].mass, sum(p.mass for p in properties.values())
     for role in ("wing_left", "wing_right"):
         if properties[role].mass < LIGHTEST_SHARE * total:
