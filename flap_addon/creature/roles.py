@@ -167,14 +167,14 @@ def detect_roles(rig: Rig, overrides: dict[str, str] | None = None) -> RoleAssig
     tree = _Tree(rig)
     role: dict[str, str] = {}
     found_by: dict[str, str] = {}
-    decisions: list[str] = []
+    necks_with_body: list[str] = []
     for name in tree.top_down:
         own = role_word(name)
         parent = tree.parent[name]
         inherited = role[parent] if parent is not None else "body"
         if own == "head" and is_neck(name) and inherited != "head" and _head_follows(tree, name):
             own = None
-            decisions.append(f"Neck '{name}' goes with the body: the head starts at the head bone after it")
+            necks_with_body.append(name)
         role[name] = own or inherited
     if any(r == "head" for r in role.values()):
         found_by["head"] = "name"
@@ -211,9 +211,10 @@ def detect_roles(rig: Rig, overrides: dict[str, str] | None = None) -> RoleAssig
     bones = {r: tuple(name for name in tree.names if role[name] == r) for r in ROLES}
     _require_roles(rig, bones)
     roots = {r: _root_bone(tree, bones[r]) for r in ROLES if bones[r]}
-    kept = [d for d in decisions if role[d.split("'")[1]] == "body"]  # an override may have taken the neck back
+    decisions = tuple(f"Neck '{name}' goes with the body: the head starts at the head bone after it"
+                      for name in necks_with_body if role[name] == "body")  # unless an override took it back
     return RoleAssignment(bones={r: b for r, b in bones.items() if b}, roots=roots,
-                          found_by={r: m for r, m in found_by.items() if bones.get(r)}, decisions=tuple(kept))
+                          found_by={r: m for r, m in found_by.items() if bones.get(r)}, decisions=decisions)
 
 
 def _head_follows(tree: _Tree, neck: str) -> bool:
