@@ -1,8 +1,8 @@
 """How heavy a creature is, and whether that is a weight wings can carry.
 
-Three models (CreatureSettings.mass_model):
+Four models (CreatureSettings.mass_model):
 - "density": every solid and sheet at `density` (the study: balsa, 100 kg/m³). A 4 m game
-  monster so weighs 130-300 kg, with a wing loading of 300-420 N/m², where flying animals
+  monster so weighs 130-300 kg, with a wing loading of 830-2,270 N/m², where flying animals
   span roughly 5-250.
 - "total": the creature weighs `total_mass`, spread over its bodies as the density would.
 - "animal": the mass of a bird with wings of this planform, from the regression over birds
@@ -15,8 +15,9 @@ Three models (CreatureSettings.mass_model):
 - "auto" (Flap's default preset): the density's mass, but no heavier than a wing loading of
   AUTO_WING_LOADING, a pigeon's: what this simulation's flapping carries. Measured on the
   game rigs, 50 generations of the default preset each: at the bird regression's 150-175 N/m²
-  none of four stayed up 20 s, at 121-122 N/m² all three did, and at 60 N/m² the four that
-  had not flew within 30 generations. The paper creature (22 N/m²) keeps its density.
+  none of four stayed up 20 s, at 121-122 N/m² all three did, at 60 N/m² two of the four
+  that had not flew within 30 generations, and at 60 N/m² with the wings at 5% (below) all
+  seven stayed up (docs/runs/rigs). The paper creature (22 N/m²) keeps its density.
 The fractions between the bodies are the density's in every model, but that a model that sets
 the mass gives each wing at least 5% of it (`factors`).
 """
