@@ -35,18 +35,22 @@ class _Rollout:
         self.data = mujoco.MjData(self.model)
         self.speed_limit = flight.speed_limit
         self.ranges = self.model.actuator_ctrlrange.copy()
+        self.drop = (0.0, 0.0)  # set by a sound run()
 
     def run(self, targets: Callable[[float], NDArray[np.float64]]) -> str | None:
-        """None if the creature stayed sound, else what went wrong and which joint moved most."""
+        """None if the creature stayed sound, else what went wrong and which joint rings.
+        A sound run leaves `drop`: how far the whole creature's centre of mass fell, and in what time."""
         mujoco.mj_resetData(self.model, self.data)
         mujoco.mj_forward(self.model, self.data)
-        fastest = np.zeros(self.model.nv - 6)  # each joint's fastest turn so far (rad/s): the one ringing up
-        for step in range(int(round(CHECK_SECONDS / self.model.opt.timestep))):
+        start = float(self.data.subtree_com[0][2])
+        steps = int(round(CHECK_SECONDS / self.model.opt.timestep))
+        for step in range(steps):
             self.data.ctrl[:] = targets(step * self.model.opt.timestep)
             mujoco.mj_step(self.model, self.data)
             problem = self._problem()
             if problem:
                 return f"{problem} after {step + 1} steps; {self.ringing()}"
+        self.drop = (start - float(self.data.subtree_com[0][2]), steps * self.model.opt.timestep)
         return None
 
     def ringing(self) -> str:
@@ -85,7 +89,7 @@ def check_stable(spec: CreatureSpec, flight: FlightSettings = FlightSettings()) 
     rollout = _Rollout(spec, flight)
     held = rollout.run(lambda _time: np.zeros(rollout.model.nu))
     if held is None:
-        fallen = _free_fall_error(rollout, flight)
+        fallen = free_fall_error(rollout.drop, flight.gravity)
         held = (f"its centre of mass fell {fallen:.3g} times off free fall; {rollout.ringing()}"
                 if fallen > FREE_FALL_TOLERANCE else None)
     if held:
@@ -103,14 +107,8 @@ def check_stable(spec: CreatureSpec, flight: FlightSettings = FlightSettings()) 
                     "Lower the servo frequency or set a motor force limit")
 
 
-def _free_fall_error(rollout: _Rollout, flight: FlightSettings) -> float:
-    """Relative error of the whole creature's centre-of-mass drop against ½gt² (vacuum, no contact)."""
-    mujoco.mj_resetData(rollout.model, rollout.data)
-    mujoco.mj_forward(rollout.model, rollout.data)
-    start = rollout.data.subtree_com[0].copy()
-    steps = int(round(CHECK_SECONDS / rollout.model.opt.timestep))
-    for _ in range(steps):
-        mujoco.mj_step(rollout.model, rollout.data)
-    elapsed = steps * rollout.model.opt.timestep
-    expected = 0.5 * flight.gravity * elapsed**2
-    return float(abs((start[2] - rollout.data.subtree_com[0][2]) - expected) / expected)
+def free_fall_error(drop: tuple[float, float], gravity: float) -> float:
+    """Relative error of a centre of mass's drop (m, in s) against ½gt² (vacuum, no contact)."""
+    fallen, elapsed = drop
+    expected = 0.5 * gravity * elapsed**2
+    return abs(fallen - expected) / expected

@@ -17,7 +17,8 @@ def test_the_builtin_creature_is_stable_and_falls_as_free_fall(preset):
     stability.check_stable(spec)
     rollout = stability._Rollout(spec, FlightSettings())
     assert rollout.run(rollout.square_wave(range(rollout.model.nu))) is None
-    assert stability._free_fall_error(rollout, FlightSettings()) < 1e-9
+    assert rollout.run(lambda _time: [0.0] * rollout.model.nu) is None  # held still
+    assert stability.free_fall_error(rollout.drop, FlightSettings().gravity) < 1e-9
 
 
 @pytest.mark.parametrize("settings, joint, how", [
