@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from tests.blender import rig_factory
+from tests.blender.test_bake import fcurves
 from tests.blender.test_rigs import flap_module, inspect_lines, roles_of, spec_of
 
 CORPUS = Path(__file__).resolve().parents[2].parent / "shared" / "rigs" / "quaternius"
@@ -60,15 +61,8 @@ def test_an_override_that_changes_nothing_says_so_and_a_head_heavier_than_the_tr
 def actions_now():
     """Every action's keys, as plain numbers: a bake must leave the game's own as they were."""
     return {action.name: [(curve.data_path, curve.array_index, tuple(point.co[:]) + tuple(point.handle_left[:]))
-                          for curve in _fcurves(action) for point in curve.keyframe_points]
+                          for curve in fcurves(action) for point in curve.keyframe_points]
             for action in bpy.data.actions}
-
-
-def _fcurves(action):
-    if hasattr(action, "fcurves") and len(action.fcurves):  # Blender 4
-        return list(action.fcurves)
-    return [curve for layer in getattr(action, "layers", ()) for strip in layer.strips  # Blender 5: slotted actions
-            for bag in strip.channelbags for curve in bag.fcurves]
 
 
 def test_rigifys_bird_metarig_skinned_with_automatic_weights_is_a_sound_bird(tmp_path):
