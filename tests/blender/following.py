@@ -3,6 +3,20 @@ fire in background mode); the timeouts only stop a stuck test, they time nothing
 
 import time
 
+import bpy
+
+# A run that ends in seconds: the quick preset, six creatures flying half a second.
+SMALL = {"preset": "quick", "population": 6, "duration": 0.5, "seed": 3}
+
+
+def small_settings(generations: int | None = None) -> None:
+    """The scene's Flap settings set for a SMALL run (the preset first: it loads its values),
+    of `generations` if given."""
+    for name, value in SMALL.items():
+        setattr(bpy.context.scene.flap, name, value)
+    if generations is not None:
+        bpy.context.scene.flap.generations = generations
+
 
 def follow(live_run, timeout: float = 120.0) -> None:
     """Tick until the run ends."""

@@ -12,10 +12,7 @@ import signal
 import bpy
 import pytest
 
-from tests.blender.following import follow, wait_for_generations
-
-SMALL = {"preset": "quick", "population": 6, "duration": 0.5, "seed": 3}
-
+from tests.blender.following import follow, small_settings, wait_for_generations
 
 @pytest.fixture(autouse=True)
 def modules(extension_module):
@@ -27,8 +24,7 @@ def modules(extension_module):
 @pytest.fixture
 def creature():
     bpy.ops.flap.add_creature()
-    for name, value in SMALL.items():
-        setattr(bpy.context.scene.flap, name, value)
+    small_settings()
     return bpy.context.scene.flap.armature
 
 

@@ -13,10 +13,7 @@ import signal
 import bpy
 import pytest
 
-from tests.blender.following import follow, wait_for_generations
-
-SMALL = {"preset": "quick", "population": 6, "duration": 0.5, "seed": 3}
-
+from tests.blender.following import follow, small_settings, wait_for_generations
 
 @pytest.fixture(autouse=True)
 def modules(extension_module):
@@ -26,13 +23,6 @@ def modules(extension_module):
     yield
     if live_run.current() is not None:  # a failed test must not leave a child running
         live_run.cancel()
-
-
-def _small_settings(generations):
-    flap = bpy.context.scene.flap
-    for name, value in SMALL.items():
-        setattr(flap, name, value)
-    flap.generations = generations
 
 
 @pytest.fixture
@@ -55,7 +45,7 @@ def _flap_texts():
 
 
 def test_a_run_survives_renaming_its_armature_before_the_first_generation(creature):
-    _small_settings(2)
+    small_settings(2)
     bpy.ops.flap.evolve(mode="CHILD_PROCESS")
     creature.name = "Renamed at once"
     assert summary(bpy.context).state == "running"  # the panel follows the rename
@@ -67,7 +57,7 @@ def test_a_run_survives_renaming_its_armature_before_the_first_generation(creatu
 
 
 def test_a_run_survives_renaming_its_armature_and_its_text_during_the_run(creature):
-    _small_settings(4)
+    small_settings(4)
     bpy.ops.flap.evolve(mode="CHILD_PROCESS")
     wait_for_generations(live_run, 1)
     creature.flap_run.name = "My run"
@@ -97,7 +87,7 @@ def _tamper_champion(directory):
 @pytest.mark.parametrize("tamper", [_tamper_history, _tamper_champion], ids=["history row", "champion"])
 def test_a_run_file_blender_cannot_read_ends_the_run_with_a_message_and_keeps_what_was_stored(
         creature, tamper, capfd):
-    _small_settings(2)
+    small_settings(2)
     bpy.ops.flap.evolve(mode="CHILD_PROCESS")
     wait_for_generations(live_run, 1)
     live = live_run.current()
@@ -116,7 +106,7 @@ def test_a_run_file_blender_cannot_read_ends_the_run_with_a_message_and_keeps_wh
 
 
 def test_a_run_file_blender_cannot_read_during_the_run_stops_the_child(creature):
-    _small_settings(1000)
+    small_settings(1000)
     bpy.ops.flap.evolve(mode="CHILD_PROCESS")
     wait_for_generations(live_run, 1)
     live = live_run.current()
@@ -140,7 +130,7 @@ def library(tmp_path):
     for obj in list(bpy.context.scene.collection.objects):
         collection.objects.link(obj)
         bpy.context.scene.collection.objects.unlink(obj)
-    _small_settings(1)
+    small_settings(1)
     bpy.ops.flap.evolve()
     path = tmp_path / "library.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path))
@@ -160,7 +150,7 @@ def test_a_linked_armature_is_refused_up_front_and_nothing_is_written(library):
     armature = bpy.data.objects["FlapCreatureRig"]
     assert armature.library is not None
     bpy.context.scene.flap.armature = armature
-    _small_settings(2)
+    small_settings(2)
     for evolve in ({}, {"mode": "CHILD_PROCESS"}, {"resume": True}):
         with pytest.raises(RuntimeError, match=r"Armature 'FlapCreatureRig' is linked from '.*library.blend': "
                            r"a run or keys on it would not be saved in this file. Make it a library override"):
@@ -191,7 +181,7 @@ def _reopen(path):
 
 def test_an_overridden_armature_keeps_its_run_and_keys_across_save_and_reopen(library, tmp_path):
     armature = _override_creature(library)
-    _small_settings(2)
+    small_settings(2)
     bpy.ops.flap.evolve()
     stored = _stored(armature)
     assert bpy.ops.flap.bake() == {"FINISHED"}
@@ -200,7 +190,7 @@ def test_an_overridden_armature_keeps_its_run_and_keys_across_save_and_reopen(li
     assert _stored(armature) == stored
     assert armature.animation_data.action.name == "Flap Flight (FlapCreatureRig)"
     assert bpy.ops.flap.bake() == {"FINISHED"}  # baked again from the run in this file
-    _small_settings(3)
+    small_settings(3)
     assert bpy.ops.flap.evolve(resume=True) == {"FINISHED"}
     assert _stored(_reopen(tmp_path / "shot.blend"))["generation"] == 3
 
@@ -210,7 +200,7 @@ def test_resuming_the_librarys_run_on_an_override_writes_a_run_of_this_file(libr
     linked_text = armature.flap_run
     assert linked_text.library is not None  # the run evolved in the library's own file
     library_run = linked_text.as_string()
-    _small_settings(2)
+    small_settings(2)
     bpy.ops.flap.evolve(mode="CHILD_PROCESS", resume=True)
     follow(live_run)
     assert armature.flap_run.library is None and _stored(armature)["generation"] == 2
