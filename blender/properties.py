@@ -34,9 +34,10 @@ PANEL_SETTINGS = (
 DEFAULT_PRESET = "default"
 _DEFAULTS = presets.settings(DEFAULT_PRESET)  # Flap's own: a user's preset of that name does not change them
 CREATURE, FLIGHT, EVOLUTION = _DEFAULTS.creature, _DEFAULTS.flight, _DEFAULTS.evolution
-FORWARD_AXIS_ITEMS = (("auto", "Auto", "Read off the rig: along a lying torso, or the level way a standing one faces"),) + tuple(
-    (axis, f"Forward {axis.upper()}", f"The creature faces the armature's {axis.upper()} axis")
-    for axis in ("+x", "-x", "+y", "-y", "+z", "-z"))
+FORWARD_AXIS_ITEMS = tuple(  # the engine's choices: "auto", then the armature's axes
+    ("auto", "Auto", "Read off the rig: along a lying torso, or the level way a standing one faces") if axis == "auto"
+    else (axis, f"Forward {axis.upper()}", f"The creature faces the armature's {axis.upper()} axis")
+    for axis in presets.CreatureSettings.FIELDS["forward_axis"].choices)
 MASS_MODEL_ITEMS = (
     ("auto", "Auto", "The density's mass, but no heavier than a pigeon's wing loading (60 N/m²): what "
      "flapping carries here"),

@@ -78,6 +78,8 @@ def test_the_evolution_settings_exist_with_tooltips_and_the_default_presets_valu
     assert settings().mass_model == default.creature.mass_model == "auto"  # a game rig flies untouched
     mass_models = [item.identifier for item in properties["mass_model"].enum_items]
     assert sorted(mass_models) == sorted(engine_mass_model.MASS_MODELS)
+    assert [item.identifier for item in properties["forward_axis"].enum_items] == list(
+        engine_presets.CreatureSettings.FIELDS["forward_axis"].choices)
 
 
 def test_the_bone_overrides_are_the_engines_roles_labelled_as_in_the_panel():
