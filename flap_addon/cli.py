@@ -44,8 +44,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     replay.add_argument("--cd", type=float, help="drag coefficient (default: the run's)")
 
     robust = commands.add_parser("robustness", help="fly a run's champion as recorded, from perturbed "
-                                 "starts and under both drag rules; print a table")
-    robust.add_argument("run", type=Path, help="run directory written by evolve")
+                                 "starts and under both drag rules, and in vacuum; print a table")
+    robust.add_argument("run", type=Path, help="run directory written by evolve, or a champion .json")
     robust.add_argument("--starts", type=int, default=10, help="perturbed starts per drag rule (default 10; "
                         "±1 cm position, ±0.1 m/s velocity per axis)")
     robust.add_argument("--seed", type=int, default=0, help="fixes the perturbed starts (default 0)")

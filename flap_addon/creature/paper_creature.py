@@ -14,6 +14,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..rig import Bone, Rig, SkinnedMesh
 
 NAME = "FlapCreature"
+RIG_NAME = NAME + "Rig"  # the armature's, and so the built-in creature's (champion.json's "creature")
 SPAN = 2.4
 _HALF_SPAN = SPAN / 2
 _TORSO_HALF = np.array([0.065, 0.30, 0.055])
@@ -78,7 +79,7 @@ def paper_rig(origin: ArrayLike = (0.0, 0.0, 0.0)) -> Rig:
     weight_bone = np.concatenate([np.full(len(v), names.index(b)) for b, v in asset.vertex_groups.items()])
     mesh = SkinnedMesh(NAME, asset.vertices + offset, asset.triangles(), weight_vertex, weight_bone,
                        np.ones(len(weight_vertex)))
-    return Rig(NAME + "Rig", bones, (mesh,))
+    return Rig(RIG_NAME, bones, (mesh,))
 
 
 def _box(lo: NDArray[np.float64], hi: NDArray[np.float64],

@@ -7,8 +7,11 @@ from pathlib import Path
 import numpy as np
 
 from ..animation.quaternions import roll_pitch_yaw
+from ..creature.paper_creature import RIG_NAME
 from ..creature.spec import CreatureSpec
+from ..errors import SettingError
 from ..evolution.champion import Champion
+from ..evolution.run import builtin_creature
 from ..evolution.trials import flight_count
 from ..flight import controller
 from ..flight.simulator import Evaluation, FlightSimulator
@@ -21,6 +24,28 @@ TRACE_COLUMNS = ("time", "head_x", "head_y", "head_z", "com_x", "com_y", "com_z"
 def load_champion(directory: Path | str) -> tuple[Champion, CreatureSpec]:
     """A run directory's champion and the creature it was evolved on."""
     return Champion.of_run(directory), CreatureSpec.load(Path(directory) / "creature.npz")
+
+
+def load_champion_file(path: Path | str) -> tuple[Champion, CreatureSpec]:
+    """A champion file (champion.json's form) and the creature it was evolved on: the
+    creature.npz beside it, else the built-in creature built with the champion's own creature
+    settings when the champion names it (as the shipped example does), else a SettingError."""
+    path = Path(path)
+    champion = Champion.read(path)
+    named = champion.document.get("creature")
+    beside = path.parent / "creature.npz"
+    if beside.is_file():
+        spec = CreatureSpec.load(beside)
+        if named is not None and spec.name != named:
+            raise SettingError(f"The champion file '{path}' was evolved on creature '{named}', but the "
+                               f"creature.npz beside it is '{spec.name}': put the champion beside its own creature")
+        return champion, spec
+    if named == RIG_NAME:
+        return champion, builtin_creature(champion.settings)
+    creature = "a creature it does not name" if named is None else f"creature '{named}'"
+    raise SettingError(f"The champion file '{path}' was evolved on {creature}, which is not built in, and there is "
+                       f"no creature.npz beside it ('{beside}'): put the creature it was evolved on there (the "
+                       "creature.npz of its run directory)")
 
 
 def replay(directory: Path | str, drag: str | None = None, drag_coefficient: float | None = None,

@@ -14,15 +14,21 @@
 Every flight reports its fitness, whether it stayed airborne the whole duration (head
 above the floor, 10 m, for all 20 s under the paper's settings), its closest approach to
 the target and whether that came within `REACH` (3 m). The recorded flight under the run's
-own drag rule is also kept (`RecordedFlight`, for figures) and measured: wingbeat frequency,
-body roll and pitch ranges and the share of time upside down (from the torso's pose after
-every physics substep: a light torso under unlimited motors turns tens of degrees in one
-control step, too fast for roll sampled at 60 Hz to be unwrapped), time above the floor,
-when the head first came within `REACH` of the target and how often its path turned around
-(the study's champion circled).
+own drag rule is also kept (`RecordedFlight`, for figures) and measured: wingbeat frequency
+against the creature's natural one (a bird of its size's, creature.allometry), body roll and
+pitch ranges and the shares of time upright (tilted under `UPRIGHT_TILT`) and upside down
+(from the torso's pose after every physics substep: a light torso under unlimited motors
+turns tens of degrees in one control step, too fast for roll sampled at 60 Hz to be
+unwrapped), time above the floor, when the head first came within `REACH` of the target and
+how often its path turned around (the study's champion circled); and the genome is flown
+once more in vacuum for its drift from free fall (flight.vacuum).
 From history.csv come the generations (and wall seconds) to the first best fitness of
 `FITNESS_MILESTONE` (6,700) and to the first generation in which a creature came within
 3 m while the champion stayed airborne (see `milestones`).
+
+`assess` also takes a champion file (champion.json's form, e.g. presets/champions/example.json)
+instead of a run directory: flown on its own creature (replay.load_champion_file), with no
+history, so no milestones.
 """
 
 import json
@@ -36,6 +42,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..animation.quaternions import roll_pitch_yaw
+from ..creature.allometry import natural_wingbeat
 from ..creature.spec import CreatureSpec
 from ..evolution.champion import Champion
 from ..evolution.ga import EvolutionSettings
@@ -43,9 +50,11 @@ from ..evolution.history import read_history
 from ..evolution.trials import flight_count, reproduces
 from ..flight.simulator import Evaluation, FlightSimulator
 from ..flight.task import DRAG_RULES
-from .replay import load_champion
+from ..flight import vacuum
+from .replay import load_champion, load_champion_file
 
 REACH = 3.0  # m: "came to the target"
+UPRIGHT_TILT = 60.0  # degrees: a torso whose up axis is nearer than this to world vertical is upright
 TURN_CHORD = 1.0  # s: a path's heading is read over chords this long (the head wobbles with each beat)
 FITNESS_MILESTONE = 6700.0  # the study's 10,000 over 30 s, on our 20 s scale (PAPER.md)
 # Each axis of the start, uniform in ±these: the jitters a run's own trial starts default to.
@@ -106,14 +115,17 @@ class FlightMeasures:
     """The shape of one flight, from its trace (the rows flown above the floor)."""
 
     wingbeat_hz: float  # flapping cycles per second of the wing that swings more; nan if it did not cycle twice
+    natural_wingbeat_hz: float  # a bird of the creature's size's (creature.allometry); nan if not known
     # Degrees, min and max; unwrapped, so whole turns add 360 each. Near pitch ±90 roll is ill
     # defined (a small turn can swing it by up to 180 in one substep): read it as turns, roughly.
     roll_range: tuple[float, float]
     pitch_range: tuple[float, float]  # degrees, min and max (nose up positive)
+    upright: float  # share of the flight's substeps with the torso tilted under UPRIGHT_TILT
     inverted: float  # share of the flight's substeps with the torso's up axis pointing down
     time_above_floor: float  # s until the head first came down to the floor (the duration if never)
     arrival: float  # s until the head first came within REACH of the target; nan if never
     turns: float  # whole turns of the path seen from above, positive to the left (path_turns)
+    vacuum_drift: float  # m, the genome's centre of mass from free fall in vacuum (flight.vacuum); nan if not known
 
 
 @dataclass(frozen=True)
@@ -170,14 +182,18 @@ class Robustness:
         return json.dumps(self.to_dict(), indent=1, allow_nan=False)
 
 
-def assess(directory: Path | str, starts: int = 10, seed: int = 0, threads: int = 1,
+def assess(run: Path | str, starts: int = 10, seed: int = 0, threads: int = 1,
            position_jitter: float = POSITION_JITTER, velocity_jitter: float = VELOCITY_JITTER) -> Robustness:
-    """The champion of the run in `directory`, with its history's milestones."""
-    directory = Path(directory)
-    champion, spec = load_champion(directory)
-    history = read_history(directory / "history.csv")
+    """The champion of the run directory `run`, with its history's milestones, or of the
+    champion file `run` on its own creature (no history: no milestones)."""
+    run = Path(run)
+    if run.is_file():
+        (champion, spec), history = load_champion_file(run), []
+    else:
+        champion, spec = load_champion(run)
+        history = read_history(run / "history.csv")
     return assess_champion(champion, spec, history, starts, seed, threads, position_jitter, velocity_jitter,
-                           name=str(directory))
+                           name=str(run))
 
 
 def assess_champion(champion: Champion, spec: CreatureSpec, history: Sequence[Mapping[str, float]] = (),
@@ -209,7 +225,7 @@ def assess_champion(champion: Champion, spec: CreatureSpec, history: Sequence[Ma
                                          bool(evaluation.failed[index])))
         if drag == own:
             result.recorded_flight = RecordedFlight.of(evaluation, 0)
-            result.measures = measure(result.recorded_flight, flight.control_step, flight.target)
+            result.measures = measure_champion(champion, spec, result.recorded_flight, threads)
     result.to_fitness, result.to_reach = milestones(history)
     return result
 
@@ -251,19 +267,36 @@ def wingbeat_frequency(time: NDArray[np.float64], angle: NDArray[np.float64]) ->
     return frequency
 
 
-def measure(flight: RecordedFlight, control_step: float, target: ArrayLike) -> FlightMeasures:
-    """Wingbeat, roll and pitch ranges, time upside down and above the floor, arrival at
-    `target` and turns of one flight."""
+def measure_champion(champion: Champion, spec: CreatureSpec, recorded: RecordedFlight | None = None,
+                     threads: int = 1) -> FlightMeasures:
+    """Every measure of a champion's flight on its creature under its own settings: those of
+    `recorded` (its flight from its plain start, flown here when not given), its creature's
+    natural wingbeat and its drift in vacuum (which flies the genome once more)."""
+    flight = champion.settings.flight
+    if recorded is None:
+        simulator = FlightSimulator(spec, flight, capacity=1, threads=threads)
+        recorded = RecordedFlight.of(simulator.evaluate(champion.genome[None], trace=True, poses=True), 0)
+    return measure(recorded, flight.control_step, flight.target,
+                   natural_wingbeat_hz=natural_wingbeat(spec, flight.gravity, flight.air_density),
+                   vacuum_drift=float(vacuum.vacuum_drift(spec, flight, champion.genome, threads)[0]))
+
+
+def measure(flight: RecordedFlight, control_step: float, target: ArrayLike,
+            natural_wingbeat_hz: float = math.nan, vacuum_drift: float = math.nan) -> FlightMeasures:
+    """Wingbeat, roll and pitch ranges, time upright, upside down and above the floor, arrival
+    at `target` and turns of one flight; the two measures not read off a flight are given
+    (nan: not known)."""
     roll, pitch = flight.roll, flight.pitch
     _, x, y, _ = flight.body_orientation.T
-    up_z = 1.0 - 2.0 * (x * x + y * y)  # the torso's z axis, world z component
+    up_z = 1.0 - 2.0 * (x * x + y * y)  # the torso's z axis, world z component: the cosine of its tilt
     near = np.flatnonzero(np.linalg.norm(flight.head - np.asarray(target, float), axis=1) < REACH)
     flapping = flight.angles[:, int(np.argmax(flight.angles[:, :2].std(axis=0)))]  # a wing may all but rest
-    return FlightMeasures(wingbeat_frequency(flight.time, flapping),
+    return FlightMeasures(wingbeat_frequency(flight.time, flapping), natural_wingbeat_hz,
                           (float(roll.min()), float(roll.max())), (float(pitch.min()), float(pitch.max())),
+                          float(np.mean(up_z > math.cos(math.radians(UPRIGHT_TILT)))),
                           float(np.mean(up_z < 0.0)), len(flight.time) * control_step,
                           float(flight.time[near[0]]) if len(near) else math.nan,
-                          path_turns(flight.time, flight.head))
+                          path_turns(flight.time, flight.head), vacuum_drift)
 
 
 def path_turns(time: NDArray[np.float64], head: NDArray[np.float64], chord: float = TURN_CHORD) -> float:
@@ -307,8 +340,9 @@ def describe(result: Robustness) -> str:
     """A short readable table of `result`: a row per drag rule and start kind (for the
     perturbed starts, counts of n and the medians of fitness and closest approach)."""
     trained = "" if result.training_flights == 1 else f"{result.trial_fitness} of {result.training_flights} flights, "
-    lines = [f"{result.run}: seed {result.seed}, {result.generations} generations "
-             f"({result.wall_seconds / 60:.1f} min), champion of generation {result.champion_generation}, "
+    run = (f"{result.generations} generations ({result.wall_seconds / 60:.1f} min)" if result.generations
+           else "a champion without its run's history")
+    lines = [f"{result.run}: seed {result.seed}, {run}, champion of generation {result.champion_generation}, "
              f"fitness {result.recorded_fitness:.1f} ({trained}"
              f"{'reproduced exactly' if result.reproduced else 'NOT reproduced'}), drag '{result.drag}'",
              f"  {'flights':<22} {'fitness':>10} {'airborne':>9} {'closest m':>10} {'< 3 m':>6} {'both':>6}"]
@@ -326,14 +360,19 @@ def describe(result: Robustness) -> str:
                          f"{sum(f.reached for f in flights):>3}/{n:<2} {k:>3}/{n:<2}")
     if result.measures is not None:
         m = result.measures
-        lines.append(f"recorded flight: wingbeat {m.wingbeat_hz:.2f} Hz, roll {m.roll_range[0]:.0f} to "
-                     f"{m.roll_range[1]:.0f} deg, pitch {m.pitch_range[0]:.0f} to {m.pitch_range[1]:.0f} deg, "
-                     f"upside down {m.inverted:.0%} of the time, {m.time_above_floor:.2f} s above the floor, "
+        lines.append(f"recorded flight: upright {m.upright:.0%} of the time (tilted under {UPRIGHT_TILT:g} deg), "
+                     f"upside down {m.inverted:.0%}, wingbeat {m.wingbeat_hz:.2f} Hz against a natural "
+                     f"{m.natural_wingbeat_hz:.2f} Hz, vacuum drift {m.vacuum_drift:.2f} m, roll "
+                     f"{m.roll_range[0]:.0f} to {m.roll_range[1]:.0f} deg, pitch {m.pitch_range[0]:.0f} to "
+                     f"{m.pitch_range[1]:.0f} deg, {m.time_above_floor:.2f} s above the floor, "
                      f"within {REACH:g} m of the target "
                      + ("never" if math.isnan(m.arrival) else f"from {m.arrival:.1f} s")
                      + f", {m.turns:+.1f} turns (+: left)")
-    lines.append(f"to best fitness {FITNESS_MILESTONE:,.0f}: {format_milestone(result.to_fitness)}; "
-                 f"to a creature within {REACH:g} m, champion airborne: {format_milestone(result.to_reach)}")
+    if result.generations:
+        lines.append(f"to best fitness {FITNESS_MILESTONE:,.0f}: {format_milestone(result.to_fitness)}; "
+                     f"to a creature within {REACH:g} m, champion airborne: {format_milestone(result.to_reach)}")
+    else:
+        lines.append("milestones: none, a champion file has no history.csv (assess its run directory for them)")
     return "\n".join(lines)
 
 

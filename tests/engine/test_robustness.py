@@ -8,10 +8,14 @@ import numpy as np
 import pytest
 
 from flap_addon import cli, presets
+from flap_addon.creature.allometry import natural_wingbeat
+from flap_addon.errors import SettingError
+from flap_addon.evolution.champion import Champion
 from flap_addon.evolution.run import EvolutionRun, builtin_creature
 from flap_addon.evolution.trials import trial_starts
+from flap_addon.flight.vacuum import vacuum_drift
 from flap_addon.study import robustness
-from flap_addon.study.replay import describe, replay
+from flap_addon.study.replay import describe, load_champion_file, replay
 
 # Small and short: 8 creatures flying 2 s each, drag recomputed every substep.
 SMALL = presets.settings("quick").replace("evolution", population=8).replace("flight", duration=2.0)
@@ -100,18 +104,19 @@ def test_the_result_is_plain_json(assessed):
     values = json.loads(assessed.to_json())
     assert len(values["flights"]) == 8 and values["robust"]["held"][1] == 3
     assert values["flights"][0]["reached"] == assessed.flights[0].reached
-    assert set(values["measures"]) == {"wingbeat_hz", "roll_range", "pitch_range", "inverted", "time_above_floor",
-                                       "arrival", "turns"}
+    assert set(values["measures"]) == {"wingbeat_hz", "natural_wingbeat_hz", "roll_range", "pitch_range", "upright",
+                                       "inverted", "time_above_floor", "arrival", "turns", "vacuum_drift"}
 
 
 def test_not_finite_numbers_become_null():
     flight = robustness.AssessedFlight("recorded", "held", [0.0] * 6, -math.inf, False, math.inf, True)
     result = robustness.Robustness("r", 1, 0, 0.0, 0, 1.0, False, 1, "mean", "held", 0, [flight],
-                                   robustness.FlightMeasures(math.nan, (0.0, 1.0), (0.0, 1.0), 0.0, 0.5,
-                                                             math.nan, 0.0))
+                                   robustness.FlightMeasures(math.nan, 1.7, (0.0, 1.0), (0.0, 1.0), 1.0, 0.0, 0.5,
+                                                             math.nan, 0.0, math.inf))
     values = json.loads(result.to_json())
     assert values["flights"][0]["fitness"] is None and values["flights"][0]["closest"] is None
     assert values["measures"]["wingbeat_hz"] is None and values["to_fitness"] is None
+    assert values["measures"]["vacuum_drift"] is None and values["measures"]["natural_wingbeat_hz"] == 1.7
 
 
 def test_the_command_prints_a_table_and_writes_json(run_directory, tmp_path, capsys):
@@ -149,6 +154,8 @@ def test_roll_is_unwrapped_through_a_whole_turn():
     assert measures.time_above_floor == pytest.approx(50 / 60)
     assert math.isnan(measures.arrival) and measures.turns == 0.0  # it stayed at the origin
     assert measures.inverted == pytest.approx(0.5, abs=0.01)  # from 1/4 to 3/4 of a turn, and past 5/4
+    assert measures.upright == pytest.approx(1 / 3, abs=0.01)  # under 60° from upright: 180° of the 540
+    assert math.isnan(measures.natural_wingbeat_hz) and math.isnan(measures.vacuum_drift)  # not given
 
 
 def history(best, closest, airborne, seconds=2.0):
@@ -203,3 +210,78 @@ def test_the_wingbeat_is_read_off_the_wing_that_flaps():
     flight = robustness.RecordedFlight(time, np.zeros((600, 3)), angles, angles, time,
                                        np.tile([1.0, 0, 0, 0], (600, 1)), np.zeros(600), np.zeros(600))
     assert robustness.measure(flight, 1 / 60, target=(40.0, 40.0, 40.0)).wingbeat_hz == pytest.approx(7.5, rel=2e-3)
+
+
+# The example champion, cut to 2 s, as a champion file: its creature is the built-in one.
+SHORT_EXAMPLE = Champion.example().settings.replace("flight", duration=2.0)
+
+
+def champion_file(path, creature="FlapCreatureRig"):
+    """The example champion's genome under SHORT_EXAMPLE, as a champion file naming `creature`."""
+    example = Champion.example()
+    Champion.new(example.genome, example.fitness, example.generation, SHORT_EXAMPLE, example.seed, creature=creature,
+                 airborne=True, closest=1.0, versions={}).write(path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def example_file(tmp_path_factory):
+    return champion_file(tmp_path_factory.mktemp("champion") / "short.json")
+
+
+@pytest.fixture(scope="module")
+def example_assessed(example_file):
+    return robustness.assess(example_file, starts=0)
+
+
+def test_the_flight_quality_measures_of_an_evolved_champion(example_assessed):
+    measures, spec = example_assessed.measures, builtin_creature(SHORT_EXAMPLE)
+    assert 0.0 <= measures.upright <= 1.0 and measures.upright + measures.inverted <= 1.0
+    flight, genome = SHORT_EXAMPLE.flight, Champion.example().genome
+    assert measures.natural_wingbeat_hz == natural_wingbeat(spec, flight.gravity, flight.air_density)
+    assert 1.0 < measures.natural_wingbeat_hz < 3.0  # a 2 kg creature of 2.4 m: a bird's 1.7 Hz
+    assert measures.wingbeat_hz > 0.0  # it flaps: measured, not nan
+    assert math.isfinite(measures.vacuum_drift) and measures.vacuum_drift >= 0.0
+    assert measures.vacuum_drift == vacuum_drift(spec, flight, genome)[0]
+    flown = robustness.measure_champion(Champion.read(example_assessed.run), spec)  # flying its flight again
+    assert repr(flown) == repr(measures)  # exactly (repr: a nan arrival equals itself)
+
+
+def test_a_champion_file_is_assessed_as_a_run_directory_holding_it(tmp_path, example_file, example_assessed):
+    directory = tmp_path / "run"
+    directory.mkdir()
+    champion_file(directory / "champion.json")
+    builtin_creature(SHORT_EXAMPLE).save(directory / "creature.npz")
+    from_directory = robustness.assess(directory, starts=0).to_dict()
+    from_file = example_assessed.to_dict()
+    assert from_file.pop("run") == str(example_file) and from_directory.pop("run") == str(directory)
+    assert from_file == from_directory
+    assert "a champion without its run's history" in robustness.describe(example_assessed)
+    assert "a champion file has no history.csv" in robustness.describe(example_assessed)
+
+
+def test_a_champion_file_is_flown_on_the_creature_beside_it(tmp_path):
+    path = champion_file(tmp_path / "bird.json", creature="Bird")
+    with pytest.raises(SettingError, match=r"'.*bird\.json' was evolved on creature 'Bird', which is not built in, "
+                       r"and there is no creature\.npz beside it"):
+        load_champion_file(path)
+    builtin = builtin_creature(SHORT_EXAMPLE)
+    light = builtin_creature(SHORT_EXAMPLE.replace("creature", density=50.0))  # the study's shape, half its mass
+    light.save(tmp_path / "creature.npz")
+    with pytest.raises(SettingError, match="the creature.npz beside it is 'FlapCreatureRig'"):
+        load_champion_file(path)  # not the Bird's
+    champion, flown = load_champion_file(champion_file(tmp_path / "paper.json"))
+    assert flown.total_mass == pytest.approx(light.total_mass) and flown.total_mass < 0.6 * builtin.total_mass
+    assert champion.settings == SHORT_EXAMPLE
+
+
+def test_the_command_takes_a_champion_file(example_file, tmp_path, capsys):
+    out = tmp_path / "robust.json"
+    assert cli.main(["robustness", str(example_file), "--starts", "0", "--json", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "upright" in printed and "against a natural" in printed and "vacuum drift" in printed
+    measures = json.loads(out.read_text())["measures"]
+    assert {"upright", "natural_wingbeat_hz", "vacuum_drift"} <= set(measures)
+    assert json.loads(out.read_text())["generations"] == 0
+    assert cli.main(["robustness", str(champion_file(tmp_path / "bird.json", creature="Bird"))]) == 2
+    assert "bird.json' was evolved on creature 'Bird'" in capsys.readouterr().err
