@@ -48,6 +48,8 @@ class AeroBatch:
     subtree_com: NDArray[np.float64]
     xquat: NDArray[np.float64]
     xpos: NDArray[np.float64]
+    actuator_force: NDArray[np.float64]
+    actuator_velocity: NDArray[np.float64]
 
     def __init__(self, spec: CreatureSpec, flight: FlightSettings, capacity: int,
                  position: ArrayLike = (0.0, 0.0, 0.0), threads: int = 0,
@@ -60,7 +62,8 @@ class AeroBatch:
         self.batch = mujoco.batch.Batch(self.model, capacity, threads, persistent=True)
         # triangles merged into panels when drag_merge_angle > 0
         self.surfaces = DragSurfaces.from_bodies(spec.bodies, flight.air_density, flight.drag_coefficient,
-                                                 surfaces=merged_surfaces(spec.bodies, flight.drag_merge_angle))
+                                                 surfaces=merged_surfaces(spec.bodies, flight.drag_merge_angle),
+                                                 aero=flight.aero)
         self.drag = drag_model(self.surfaces, capacity)
         self.bodies = np.array([self.model.body(b.name).id for b in spec.bodies])
         if not np.array_equal(self.bodies, np.arange(1, self.model.nbody)):
@@ -70,6 +73,7 @@ class AeroBatch:
         self.qpos, self.qvel, self.ctrl, self.xfrc = bind("qpos"), bind("qvel"), bind("ctrl"), bind("xfrc_applied")
         self.sensors, self.xipos, self.xmat = bind("sensordata"), bind("xipos"), bind("xmat")
         self.subtree_com, self.xquat, self.xpos = bind("subtree_com"), bind("xquat"), bind("xpos")
+        self.actuator_force, self.actuator_velocity = bind("actuator_force"), bind("actuator_velocity")
         # (physics steps per call, calls) for one control step
         self._schedule = (1, flight.substeps) if flight.drag == "substep" else (flight.substeps, 1)
 

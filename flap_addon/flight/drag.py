@@ -7,7 +7,16 @@ fixed matrix J, so for a whole batch of creatures
     t = J · twist,   f = -½·ρ·Cd·A ⊙ t|t|,   wrench = Jᵀ · f
 
 with the force along each normal, against its motion, and the torque about the
-body's centre of mass. `NumpyDrag` is the reference implementation behind the
+body's centre of mass: the study's drag (aero "drag"). Its force is ½·ρ·Cd·A·|v|²·sin²α
+for a triangle meeting the air at angle of attack α, so a wing at a small angle gets
+almost nothing. A flat plate's normal force instead follows sin α (aero "lift"),
+½·ρ·Cd·A·|v|²·sin α = ½·ρ·Cd·A·|v|·v_n: the quasi-steady law that Dickinson, Lehmann &
+Sane (Science 1999) measured on a flapping plate and that Sane (J. Exp. Biol. 2003) sums
+up, the force normal to the wing with C_N(α) = C_N,max·sin α; Hoerner's flat plates
+(Fluid-Dynamic Lift, 1985) follow it past stall. C_N,max is the study's Cd, so at 90°
+the two agree; at small α the plate lifts with a slope of Cd per radian, its glide ratio
+cot α. It needs each centroid's speed |v| too: with r the lever and [v, ω] the twist,
+|v + ω×r|² = |v|² + 2·r·(v×ω) + |ω|²·|r|² − (ω·r)², two more products per body. `NumpyDrag` is the reference implementation behind the
 `wrenches(twists)` interface; a compiled one can replace it and be checked
 against it and against `reference_wrenches`, the slow world-frame loop.
 
@@ -35,19 +44,23 @@ class DragSurfaces:
     coefficient: NDArray[np.float64]  # (T,): ½·ρ·Cd·A
     body_index: NDArray[np.intp]  # (T,): which body (index into the creature's bodies)
     body_count: int
+    lever: NDArray[np.float64]  # (T, 3): centroid - com, body frame
+    aero: str = "drag"  # FlightSettings.aero: the force law
 
     @classmethod
     def from_bodies(cls, bodies: tuple[BodySpec, ...], air_density: float, drag_coefficient: float,
-                    surfaces: Sequence[DragSurface] | None = None) -> "DragSurfaces":
+                    surfaces: Sequence[DragSurface] | None = None, aero: str = "drag") -> "DragSurfaces":
         """`surfaces` replaces each body's own triangles (e.g. merged panels)."""
-        rows, coefficients, owners = [], [], []
+        rows, coefficients, owners, levers = [], [], [], []
         for index, body in enumerate(bodies):
             surface = body.surface if surfaces is None else surfaces[index]
             lever = surface.centroids - body.com
             rows.append(np.hstack([surface.normals, np.cross(lever, surface.normals)]))
             coefficients.append(0.5 * air_density * drag_coefficient * surface.areas)
             owners.append(np.full(surface.count, index))
-        return cls(np.vstack(rows), np.concatenate(coefficients), np.concatenate(owners), len(bodies))
+            levers.append(lever)
+        return cls(np.vstack(rows), np.concatenate(coefficients), np.concatenate(owners), len(bodies),
+                   np.vstack(levers), aero)
 
     @property
     def count(self) -> int:
@@ -71,6 +84,11 @@ class NumpyDrag:
         self._rows = [np.ascontiguousarray(jacobian[triangles]) for triangles in self._triangles]  # (T_b, 6)
         self._columns = [np.ascontiguousarray(rows.T) for rows in self._rows]  # (6, T_b)
         self._negative_coefficient = -surfaces.coefficient[order]
+        self._lift = surfaces.aero == "lift"
+        lever = surfaces.lever[order]
+        self._levers = [np.ascontiguousarray(lever[triangles].T) for triangles in self._triangles]  # (3, T_b)
+        self._lever_squared = (lever * lever).sum(axis=1)
+        self._speed = np.empty((capacity, surfaces.count))
         self._normal_speed = np.empty((capacity, surfaces.count))
         self._force = np.empty_like(self._normal_speed)
         self._wrenches = np.empty((capacity, surfaces.body_count, 6))
@@ -87,17 +105,39 @@ class NumpyDrag:
         speed, force, wrench = self._normal_speed[:count], self._force[:count], self._wrenches[:count]
         for body, triangles in enumerate(self._triangles):
             np.einsum("nk,kt->nt", twists[:, body], self._columns[body], out=speed[:, triangles])
-        np.abs(speed, out=force)
+        if self._lift:
+            self._centroid_speeds(twists, speed, force)
+        else:
+            np.abs(speed, out=force)
         np.multiply(force, speed, out=force)
         np.multiply(force, self._negative_coefficient, out=force)
         for body, triangles in enumerate(self._triangles):
             np.einsum("nt,tk->nk", force[:, triangles], self._rows[body], out=wrench[:, body])
         return wrench
 
+    def _centroid_speeds(self, twists: NDArray[np.float64], normal: NDArray[np.float64],
+                         out: NDArray[np.float64]) -> None:
+        """Each centroid's speed |v + ω×r| into `out` (n, T), never under its normal speed's size."""
+        count = len(twists)
+        squared = self._speed[:count]
+        linear, spin = twists[..., :3], twists[..., 3:]
+        for body, triangles in enumerate(self._triangles):
+            v, w = linear[:, body], spin[:, body]
+            cross = np.cross(v, w)
+            np.einsum("nk,kt->nt", cross, self._levers[body], out=squared[:, triangles])
+            squared[:, triangles] *= 2.0
+            along = np.einsum("nk,kt->nt", w, self._levers[body])
+            squared[:, triangles] -= along * along
+            squared[:, triangles] += (w * w).sum(axis=1)[:, None] * self._lever_squared[triangles]
+            squared[:, triangles] += (v * v).sum(axis=1)[:, None]
+        np.multiply(normal, normal, out=out)
+        np.maximum(squared, out, out=squared)  # rounding must not make it less
+        np.sqrt(squared, out=out)
+
 
 def reference_wrenches(bodies: tuple[BodySpec, ...], air_density: float, drag_coefficient: float,
                        positions: NDArray[np.float64], rotations: NDArray[np.float64], linear: NDArray[np.float64],
-                       angular: NDArray[np.float64]) -> NDArray[np.float64]:
+                       angular: NDArray[np.float64], aero: str = "drag") -> NDArray[np.float64]:
     """The slow, obvious world-frame version, one triangle at a time, for tests.
 
     positions: each body's origin (world), rotations its axes (world, 3×3), linear the
@@ -113,7 +153,8 @@ def reference_wrenches(bodies: tuple[BodySpec, ...], air_density: float, drag_co
             world_normal = rotation @ normal
             velocity = linear[index] + np.cross(angular[index], point - com)
             normal_speed = float(world_normal @ velocity)
-            force = -0.5 * air_density * drag_coefficient * area * normal_speed * abs(normal_speed) * world_normal
+            size = float(np.linalg.norm(velocity)) if aero == "lift" else abs(normal_speed)
+            force = -0.5 * air_density * drag_coefficient * area * normal_speed * size * world_normal
             result[index, :3] += force
             result[index, 3:] += np.cross(point - com, force)
     return result
