@@ -62,8 +62,9 @@ def genome_length(hidden: int, variant: str = "paper", inputs: int = INPUTS) -> 
 
 
 def input_count(flight: FlightSettings) -> int:
-    """The network's inputs under these FlightSettings: the study's nine, and roll if asked."""
-    return INPUTS + int(flight.roll_input)
+    """The network's inputs under these FlightSettings: the study's nine, then roll and the
+    torso's roll and pitch rates if asked."""
+    return INPUTS + int(flight.roll_input) + 2 * int(flight.rate_inputs)
 
 
 def genes(flight: FlightSettings) -> int:
@@ -122,12 +123,15 @@ def wing_targets(outputs: NDArray[np.float64], phase: NDArray[np.float64], flap_
     return targets
 
 
-def wing_controller(flight: FlightSettings, count: int) -> "PaperWings | ModulatedWings":
-    """The state that turns each step's outputs into targets, for `count` creatures."""
-    kinds: dict[str, type[PaperWings] | type[ModulatedWings]] = {"paper": PaperWings, "modulated": ModulatedWings}
-    if flight.controller not in kinds:
-        raise ValueError(f"Unknown controller '{flight.controller}'; controllers are: {', '.join(CONTROLLERS)}")
-    return kinds[flight.controller](flight, count)
+def wing_controller(flight: FlightSettings, count: int,
+                    frequencies: tuple[float, float] | None = None) -> "PaperWings | ModulatedWings":
+    """The state that turns each step's outputs into targets, for `count` creatures;
+    `frequencies` (Hz) the modulated controller's range (FREQUENCY_RANGE if None)."""
+    if flight.controller == "paper":
+        return PaperWings(flight, count)
+    if flight.controller == "modulated":
+        return ModulatedWings(flight, count, frequencies or FREQUENCY_RANGE)
+    raise ValueError(f"Unknown controller '{flight.controller}'; controllers are: {', '.join(CONTROLLERS)}")
 
 
 class PaperWings:
@@ -182,7 +186,8 @@ class ModulatedWings:
     """A per-beat modulated oscillator (a central pattern generator with sensory modulation).
 
     Every step the phase advances by the network's frequency, f = f_min + (f_max − f_min)·o0
-    (FREQUENCY_RANGE): H += 2π·f·Δt. When H passes a multiple of 2π (and at the start) a
+    (`frequencies`, FREQUENCY_RANGE unless FlightSettings.wingbeat_range sets them from the
+    creature's natural wingbeat): H += 2π·f·Δt. When H passes a multiple of 2π (and at the start) a
     new beat begins and the step's outputs o1..o10 are latched as its shape
     (modulated_parameters); within a beat the shape stays, so each beat is one clean stroke
     decided by what the creature sensed at its start:
@@ -190,8 +195,9 @@ class ModulatedWings:
     clipped to ±A1 and ±A2 (a guard only: |b| + a ≤ A already).
     """
 
-    def __init__(self, flight: FlightSettings, count: int):
+    def __init__(self, flight: FlightSettings, count: int, frequencies: tuple[float, float] = FREQUENCY_RANGE):
         self._flight = flight
+        self._frequencies = frequencies
         self.phase = np.zeros(count)  # H, radians
         self.beats = np.full(count, -1.0)  # the beat (⌊H/2π⌋) whose shape is latched; -1: none yet
         self.latched = np.zeros((count, 10))  # modulated_parameters of that beat
@@ -201,7 +207,7 @@ class ModulatedWings:
     def targets(self, rows: NDArray[np.intp], outputs: NDArray[np.float64]) -> NDArray[np.float64]:
         """(len(rows), 11) outputs of creatures `rows` -> (len(rows), 4) targets; H advances."""
         flight = self._flight
-        low, high = FREQUENCY_RANGE
+        low, high = self._frequencies
         frequency = low + (high - low) * outputs[:, 0]
         phase = self.phase[rows] + 2 * math.pi * flight.control_step * frequency
         beat = np.floor(phase / (2 * math.pi))

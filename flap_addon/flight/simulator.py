@@ -18,9 +18,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ..creature.allometry import natural_wingbeat
 from ..creature.spec import CreatureSpec
+from ..errors import SettingError
 from ..evolution.ga import FAILED
 from . import controller, portable_math
+from .objective import natural_factor, servo_power
 from .aero_batch import AeroBatch
 from .drag import DragModel, DragSurfaces, NumpyDrag
 from .task import FlightSettings
@@ -106,6 +109,19 @@ class FlightSimulator:
         self._bodies = slice(1, model.nbody)
         # the furthest a body's centre of mass may move in a control step (squared)
         self._reach = (flight.speed_limit * flight.control_step) ** 2
+        self.natural_wingbeat = natural_wingbeat(spec, flight.gravity, flight.air_density)  # Hz
+        self._frequencies = self._wingbeat_frequencies()
+        self._power_budget = spec.total_mass * flight.power_scale  # W
+
+    def _wingbeat_frequencies(self) -> tuple[float, float] | None:
+        """The modulated controller's range (Hz) from FlightSettings.wingbeat_range; None: its own."""
+        low, high = self.flight.wingbeat_range
+        if (low, high) == (0.0, 0.0):
+            return None
+        if not self.natural_wingbeat > 0:
+            raise SettingError(f"Setting 'wingbeat_range' needs the creature's natural wingbeat, and creature "
+                               f"'{self.spec.name}' has none (no wing area, or no air or gravity): set it to (0, 0)")
+        return (low * self.natural_wingbeat, high * self.natural_wingbeat)
 
     def evaluate(self, genomes: NDArray[np.float64], early_stop: bool = True, trace: bool = False,
                  poses: bool = False, starts: NDArray[np.float64] | None = None) -> Evaluation:
@@ -122,9 +138,9 @@ class FlightSimulator:
             raise ValueError(f"{count} genomes for a batch of {self.capacity}")
         network = controller.Network.from_genomes(genomes, flight.hidden_units, flight.controller,
                                                   controller.input_count(flight))
-        wings = controller.wing_controller(flight, count)
+        wings = controller.wing_controller(flight, count, self._frequencies)
         ids = np.arange(count)
-        self.air.reset(ids, None if starts is None else np.asarray(starts, float).reshape(count, 6))
+        self.air.reset(ids, self._starts(count, starts))
         fitness = np.zeros(count)
         failed, steps = np.zeros(count, bool), np.zeros(count, int)
         exploded = np.zeros(count, bool)
@@ -163,6 +179,10 @@ class FlightSimulator:
                 landed |= self._xmat[rows, self._torso][:, 8] < self._upright
             flying = ~bad & ~(landed & early_stop)
             gain = 900.0 / (1.0 + distance * distance) + np.sign(facing) * facing * facing
+            if flight.objective == "natural":
+                gain *= natural_factor(self._xmat[rows, self._torso][:, 8],
+                                       servo_power(self.air.actuator_force[rows], self.air.actuator_velocity[rows]),
+                                       self._power_budget)
             fitness[rows] += np.where(flying, gain, 0.0)
             steps[rows] += flying & ~landed
             closest[rows] = np.where(flying, np.minimum(closest[rows], distance), closest[rows])
@@ -179,6 +199,20 @@ class FlightSimulator:
         return Evaluation(fitness, failed, exploded, steps, closest, total_steps, traced,
                           None if recorder is None else recorder.poses(self.spec, flight.timestep))
 
+    def _starts(self, count: int, starts: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
+        """The (count, 6) starts AeroBatch.reset takes: the perturbations, plus the launch."""
+        if self.flight.launch_speed == 0:
+            return None if starts is None else np.asarray(starts, float).reshape(count, 6)
+        launched = np.zeros((count, 6)) if starts is None else np.array(starts, float).reshape(count, 6)
+        launched[:, 3:] += self.launch_velocity
+        return launched
+
+    @property
+    def launch_velocity(self) -> NDArray[np.float64]:
+        """(3,) m/s: FlightSettings.launch_speed level along the creature's heading (the
+        simulation's x: it flies in the creature frame); a physical speed, not scaled."""
+        return np.array([self.flight.launch_speed, 0.0, 0.0])
+
     def _too_fast(self, rows: NDArray[np.intp], before: NDArray[np.float64]) -> NDArray[np.bool_]:
         """Whether a body of each creature exploded in the control step just flown: its centre of
         mass faster than the speed limit now, or moved further since `before` (its positions
@@ -194,7 +228,8 @@ class FlightSimulator:
     def _inputs(self, rows: NDArray[np.intp],
                 previous_flaps: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The network's nine inputs (PAPER.md), angles in radians, distance in start distances;
-        a tenth, the torso's roll, with FlightSettings.roll_input."""
+        then the torso's roll with FlightSettings.roll_input, and its roll and pitch rates
+        (rad/s, its own axes: the torso's gyro) with rate_inputs."""
         head_axes = self._xmat[rows, self._head].reshape(-1, 3, 3)  # columns: forward, left, up
         to_target = self._target - self._xipos[rows, self._head]
         local = (head_axes * to_target[:, :, None]).sum(axis=1)
@@ -210,6 +245,9 @@ class FlightSimulator:
         if self.flight.roll_input:
             torso_axes = self._xmat[rows, self._torso]  # row-major: [7], [8] are the left and up axes' z
             columns.append(portable_math.atan2(torso_axes[:, 7], torso_axes[:, 8]))
+        if self.flight.rate_inputs:
+            spin = self.air.sensors[rows, 3:5]  # the torso's gyro (its body comes first): about forward, left
+            columns.extend(spin.T)
         return np.column_stack(columns), flaps
 
     def _record(self, records: dict[str, list[NDArray[np.float64]]], time: float, rows: NDArray[np.intp], count: int,

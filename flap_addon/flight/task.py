@@ -10,11 +10,14 @@ from typing import ClassVar
 
 from ..errors import SettingError
 from ..limits import LIMITS
-from ..schema import FINITE, NON_NEGATIVE, POINT, POSITIVE, Flag, Kind, Number, Text, check_settings, number_text
+from ..schema import (FINITE, NON_NEGATIVE, POINT, POSITIVE, Flag, Kind, Listing, Number, Text, check_settings,
+                      number_text)
 
 DRAG_RULES = ("substep", "held")
 INTEGRATORS = ("rk4", "implicitfast", "implicit", "euler")
 CONTROLLERS = ("paper", "modulated")
+AERO_MODELS = ("drag", "lift")
+OBJECTIVES = ("approach", "natural")
 
 
 @dataclass(frozen=True)
@@ -58,6 +61,26 @@ class FlightSettings:
     # default preset), so the bound is the speed of sound, where the drag law (incompressible
     # air) means nothing and which no flapping animal nears. Explosions seen: 74,000 m/s.
     speed_limit: float = 340.0
+    # Each triangle's force, along its normal (drag.py): "drag", the study's, ½·ρ·Cd·A·v_n²,
+    # which gives a plate at a small angle of attack α almost nothing (∝ sin²α); "lift", a
+    # flat plate's, ½·ρ·Cd·A·|v|²·sin α (∝ sin α, the study's at 90°), so wings lift and glide.
+    aero: str = "drag"
+    # Two more network inputs: the torso's roll rate and pitch rate (rad/s, its own axes),
+    # what a bird's inner ear and eyes tell it to stabilise by.
+    rate_inputs: bool = False
+    # The modulated controller's wingbeat frequencies, as multiples of the creature's natural
+    # (allometric) wingbeat (creature/allometry.py); (0, 0): controller.FREQUENCY_RANGE's fixed
+    # 1-9.5 Hz, whatever the creature's size.
+    wingbeat_range: tuple[float, float] = (0.0, 0.0)
+    # "approach": eq. (10), approaching and facing the target; "natural": eq. (10)'s term
+    # multiplied each step by factors in [0, 1] for flight as an animal flies (objective.py):
+    # upright, and sparing with the servos' power.
+    objective: str = "approach"
+    power_scale: float = 20.0  # W/kg: the servos' mechanical power at which "natural" halves the reward
+    # m/s: the creature starts flying level at this speed, head first (0: from rest, the study's
+    # start). A bird is filmed in flight, not dropped: from rest it has first to fall to
+    # gather the speed its wings lift at.
+    launch_speed: float = 0.0
 
     FIELDS: ClassVar[dict[str, Kind]] = {
         "control_step": POSITIVE, "substeps": Number(1, whole=True), "integrator": Text(INTEGRATORS),
@@ -66,7 +89,10 @@ class FlightSettings:
         "start": POINT, "target": POINT, "floor": FINITE, "flap_amplitude": POSITIVE,
         "feather_amplitude": POSITIVE, "hidden_units": Number(1, whole=True, limit=LIMITS["hidden_units"]),
         "drag_merge_angle": Number(0, 90, below=True), "controller": Text(CONTROLLERS), "roll_input": Flag(),
-        "tilt_limit": Number(0, 180, below=True), "speed_limit": POSITIVE,
+        "tilt_limit": Number(0, 180, below=True), "speed_limit": POSITIVE, "aero": Text(AERO_MODELS),
+        "rate_inputs": Flag(), "wingbeat_range": Listing(NON_NEGATIVE, length=2, wanted="two numbers (low, high)"),
+        "objective": Text(OBJECTIVES), "power_scale": POSITIVE,
+        "launch_speed": NON_NEGATIVE,
     }
 
     def validate(self) -> None:
@@ -80,6 +106,17 @@ class FlightSettings:
                                f"and {self.substeps} substeps is {number_text(steps)} physics steps; at most "
                                f"{number_text(limit.value)} (the limit: {limit.reason}): shorten 'duration' or "
                                "lengthen 'control_step'")
+        if self.launch_speed >= self.speed_limit:
+            raise SettingError(f"Setting 'launch_speed' ({self.launch_speed:g} m/s) must be below 'speed_limit' "
+                               f"({self.speed_limit:g} m/s), past which a creature counts as exploded")
+        low, high = self.wingbeat_range
+        if (low, high) != (0.0, 0.0):
+            if not 0 < low < high:
+                raise SettingError(f"Setting 'wingbeat_range' must be (0, 0) or two multiples of the natural "
+                                   f"wingbeat, low below high and above 0, not ({low:g}, {high:g})")
+            if self.controller != "modulated":
+                raise SettingError("Setting 'wingbeat_range' needs the controller 'modulated' (the paper "
+                                   f"controller's wingbeat is its own output), not '{self.controller}'")
         if self.control_steps < 1:
             raise SettingError(f"Setting 'duration' must be at least one control step ({self.control_step:g} s), "
                                f"not {self.duration:g}")

@@ -50,7 +50,9 @@ BEFORE = {
 @pytest.mark.parametrize("drag", sorted(BEFORE))
 def test_the_paper_controller_flies_as_before(spec, drag):
     assert FlightSettings().controller == "paper"
-    assert all(presets.settings(name).flight.controller == "paper" for name in presets.available())
+    # the study's controller in every preset but natural flight's (whose wingbeat is the creature's own)
+    assert all(presets.settings(name).flight.controller == "paper" for name in presets.available()
+               if name != "natural")
     settings = QUICK.replace("flight", duration=1.0, drag=drag)
     flown = FlightSimulator(spec, settings.flight, capacity=1, threads=1).evaluate(formula_genome(418), trace=True)
     got = (float(flown.fitness[0]), float(flown.closest[0]), flown.trace["head"][-1, 0].tolist(),
