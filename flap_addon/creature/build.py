@@ -21,6 +21,7 @@ from ..rig import ROLE_LABELS, ROLES, Rig, SkinnedMesh
 from ..schema import NON_NEGATIVE, POSITIVE, Kind, Number, Text, check_settings
 from . import mass_model, mass_properties
 from .mass_model import MASS_MODELS
+from .portable_linalg import dot, matmul, norm, quadratic_form, symmetric_eigen
 from .roles import RoleAssignment, detect_roles
 from .spec import BodySpec, CreatureSpec, DragSurface, JointSpec, ServoSpec
 
@@ -164,7 +165,7 @@ def _build(rig: Rig, settings: CreatureSettings, overrides: dict[str, str] | Non
     _check_masses(rig, roles, properties)
     present = [role for role in ROLES if properties[role].mass > 0]
     if any("side by position" not in roles.found_by.get(w, "") for w in ("wing_left", "wing_right")):
-        if rotation[:, 2] @ rig.up_hint < 0:
+        if dot(rotation[:, 2], rig.up_hint) < 0:
             warnings.append("The wings named left and right are mirrored for the rig's up axis "
                             "(the creature would fly upside down): check the side names")
     origin = properties["body"].com
@@ -330,7 +331,7 @@ def _check_simulable(rig: Rig, properties: dict[str, mass_properties.MassPropert
     for role, body in properties.items():
         if body.mass <= 0:
             continue
-        smallest_moment = float(np.linalg.eigvalsh(body.inertia).min())
+        smallest_moment = float(symmetric_eigen(body.inertia)[0][0])
         if not (body.mass >= MUJOCO_SMALLEST and smallest_moment >= MUJOCO_SMALLEST):
             raise MeshError(f"{ROLE_LABELS[role]} of armature '{rig.name}' weighs {body.mass:.3g} kg with a smallest "
                             f"moment of inertia of {smallest_moment:.3g} kg·m²: MuJoCo takes masses and inertias "
@@ -350,7 +351,7 @@ def _joint_boundaries(rig: Rig, roles: RoleAssignment) -> dict[str, tuple[NDArra
         if role in roles.roots:
             root = bones[roles.roots[role]]
             direction = np.asarray(root.tail, float) - np.asarray(root.head, float)
-            if np.linalg.norm(direction) > 1e-9:
+            if norm(direction) > 1e-9:
                 planes[role] = (np.asarray(root.head, float), _unit(direction))
     return planes
 
@@ -379,8 +380,8 @@ def _split_meshes(rig: Rig, roles: RoleAssignment,
             warnings.append(f"Mesh '{mesh.name}': {non_finite} vertices have non-finite coordinates (NaN or "
                             f"infinite): their {np.count_nonzero(~finite)} triangles are left out")
         with np.errstate(invalid="ignore", over="ignore"):
-            doubled = np.linalg.norm(mass_properties.area_vectors(corners), axis=1)
-            longest = np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2).max(axis=1)
+            doubled = norm(mass_properties.area_vectors(corners))
+            longest = norm(corners - np.roll(corners, 1, axis=1)).max(axis=1)
             valid = finite & (doubled > _DEGENERATE_HEIGHT * longest**2)
         degenerate += int(np.count_nonzero(~valid))
         triangles = triangles[valid]
@@ -441,7 +442,7 @@ def _mass(pieces: list[_Piece], settings: CreatureSettings) -> mass_properties.M
 
 
 def _unit(vector: NDArray[np.float64]) -> NDArray[np.float64]:
-    unit: NDArray[np.float64] = vector / np.linalg.norm(vector)
+    unit: NDArray[np.float64] = vector / norm(vector)
     return unit
 
 
@@ -455,25 +456,25 @@ def _flight_frame(properties: dict[str, mass_properties.MassProperties],
     left wing says (forward = left × up): it flies as it stands, not beak-down.
     """
     lateral = properties["wing_left"].com - properties["wing_right"].com
-    if np.linalg.norm(lateral) < 1e-9:
+    if norm(lateral) < 1e-9:
         raise RigError("The left and right wings have the same centre of mass: cannot tell the "
                        "creature's left-right axis")
     left = _unit(lateral)
     toward_head = properties["head"].com - properties["body"].com
-    toward_head = toward_head - left * (toward_head @ left)
-    if np.linalg.norm(toward_head) < 1e-9:
+    toward_head = toward_head - left * dot(toward_head, left)
+    if norm(toward_head) < 1e-9:
         raise RigError("The head lies on the line between the wings: cannot tell forward")
     forward, forward_from = _unit(toward_head), "head direction"
-    moments, axes = np.linalg.eigh(properties["body"].inertia)
-    long_axis = axes[:, 0] - left * (axes[:, 0] @ left)
-    if moments[0] < 0.5 * moments[1] and np.linalg.norm(long_axis) > 0.5:
-        long_axis = _unit(long_axis) * np.sign(long_axis @ forward)
-        if long_axis @ forward > math.cos(math.radians(45)):
+    moments, axes = symmetric_eigen(properties["body"].inertia)
+    long_axis = axes[:, 0] - left * dot(axes[:, 0], left)
+    if moments[0] < 0.5 * moments[1] and norm(long_axis) > 0.5:
+        long_axis = _unit(long_axis) * np.sign(dot(long_axis, forward))
+        if dot(long_axis, forward) > math.cos(math.radians(45)):
             forward, forward_from = long_axis, "torso long axis"
     up = np.cross(forward, left)
-    upright = rig_up - left * (rig_up @ left)
-    if np.linalg.norm(upright) > 0.5:
-        pitch = math.degrees(math.acos(min(1.0, float(up @ _unit(upright)))))
+    upright = rig_up - left * dot(rig_up, left)
+    if norm(upright) > 0.5:
+        pitch = math.degrees(math.acos(min(1.0, float(dot(up, _unit(upright))))))
         if pitch > LEVEL_TOLERANCE:
             up = _unit(upright)
             return (np.column_stack([np.cross(left, up), left, up]),
@@ -486,8 +487,8 @@ def _chosen_frame(rig: Rig, properties: dict[str, mass_properties.MassProperties
     """Forward along the armature's axis the user chose; left from the wings, made square to it."""
     forward = _unit(np.asarray(rig.axes, float)[:, "xyz".index(axis[1])] * (1.0 if axis[0] == "+" else -1.0))
     lateral = properties["wing_left"].com - properties["wing_right"].com
-    left = lateral - forward * (lateral @ forward)
-    if not np.linalg.norm(left) > 1e-9 * max(float(np.linalg.norm(lateral)), 1e-300):
+    left = lateral - forward * dot(lateral, forward)
+    if not norm(left) > 1e-9 * max(float(norm(lateral)), 1e-300):
         raise SettingError(f"Forward axis {axis.upper()} of armature '{rig.name}' runs from one wing to the other: "
                            "it cannot be the way the creature faces; choose another axis, or Auto")
     left = _unit(left)
@@ -506,14 +507,15 @@ def _body(role: str, roles: RoleAssignment, pieces: list[_Piece], world: mass_pr
     vertices, faces, closed = _local_mesh(pieces, body_origin, to_local)
     corners = vertices[faces]
     doubled = mass_properties.area_vectors(corners)
-    areas = 0.5 * np.linalg.norm(doubled, axis=1)
+    areas = 0.5 * norm(doubled)
     surface = DragSurface(centroids=corners.mean(axis=1), normals=doubled / (2 * areas[:, None]),
                           areas=areas, closed=closed)
     kinds = {"solid" if c else "shell" for c in np.unique(closed)}  # one of each, not one per triangle
     return BodySpec(
         name=role, bones=roles.bones[role], parent=None if role == "body" else "body",
-        pos=np.zeros(3) if role == "body" else to_local @ (body_origin - origin),
-        mass=world.mass, com=to_local @ (world.com - body_origin), inertia=to_local @ world.inertia @ rotation,
+        pos=np.zeros(3) if role == "body" else matmul(to_local, body_origin - origin),
+        mass=world.mass, com=matmul(to_local, world.com - body_origin),
+        inertia=matmul(matmul(to_local, world.inertia), rotation),
         mass_model=" + ".join(sorted(kinds, reverse=True)), vertices=vertices, faces=faces, surface=surface)
 
 
@@ -522,7 +524,7 @@ def _local_mesh(pieces: list[_Piece], body_origin: NDArray[np.float64], to_local
     vertices, faces, closed, offset = [], [], [], 0
     for piece in pieces:
         used, inverse = np.unique(piece.triangles, return_inverse=True)
-        vertices.append((piece.vertices[used] - body_origin) @ to_local.T)
+        vertices.append(matmul(piece.vertices[used] - body_origin, to_local.T))
         faces.append(inverse.reshape(-1, 3) + offset)
         closed.append(piece.closed)
         offset += len(used)
@@ -532,8 +534,8 @@ def _local_mesh(pieces: list[_Piece], body_origin: NDArray[np.float64], to_local
 def _moment_about_axis(body: BodySpec, axis: NDArray[np.float64]) -> float:
     """The body's moment of inertia about an axis through its origin (its joint)."""
     r = body.com
-    about_origin = body.inertia + body.mass * (r @ r * np.eye(3) - np.outer(r, r))
-    return float(axis @ about_origin @ axis)
+    about_origin = body.inertia + body.mass * (dot(r, r) * np.eye(3) - np.outer(r, r))
+    return quadratic_form(about_origin, axis)
 
 
 def _moved_moment(bodies: tuple[BodySpec, ...], body: BodySpec, axis: NDArray[np.float64]) -> float:
@@ -549,8 +551,8 @@ def _moment_about_point(body: BodySpec, joint_to_origin: NDArray[np.float64], ax
     """A body's moment about an axis through a point (a joint), given the vector from that point
     to the body's origin (every body frame has the creature frame's axes)."""
     r = joint_to_origin + body.com
-    about = body.inertia + body.mass * (r @ r * np.eye(3) - np.outer(r, r))
-    return float(axis @ about @ axis)
+    about = body.inertia + body.mass * (dot(r, r) * np.eye(3) - np.outer(r, r))
+    return quadratic_form(about, axis)
 
 
 def _joints(bodies: tuple[BodySpec, ...],
@@ -569,8 +571,8 @@ def _joints(bodies: tuple[BodySpec, ...],
         elif body.name.startswith("wing"):
             forward: NDArray[np.float64] = np.array([1.0, 0.0, 0.0])
             flap_axis = forward * (1 if body.name == "wing_left" else -1)
-            span = body.com - flap_axis * (body.com @ flap_axis)
-            feather_axis: NDArray[np.float64] = _unit(span) * np.sign(span @ right) if np.linalg.norm(span) > 1e-9 else right
+            span = body.com - flap_axis * dot(body.com, flap_axis)
+            feather_axis: NDArray[np.float64] = _unit(span) * np.sign(dot(span, right)) if norm(span) > 1e-9 else right
             omega = 2 * math.pi * settings.servo_frequency
             for kind, axis, limit in (("flap", flap_axis, settings.flap_range),
                                       ("feather", feather_axis, settings.feather_range)):

@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from ..errors import SettingError
 from .mass_properties import MassProperties
+from .portable_linalg import dot
 from .spec import BodySpec
 
 MASS_MODELS = ("density", "total", "animal", "auto")
@@ -86,7 +87,7 @@ def scaled(properties: MassProperties, factor: float) -> MassProperties:
 def planform_area(area_vectors: NDArray[np.float64], closed: NDArray[np.bool_], up: NDArray[np.float64]) -> float:
     """m²: the shadow on the plane normal to `up` of triangles given by their doubled-area
     vectors; a solid's top and bottom cast one shadow."""
-    shadow = 0.5 * np.abs(area_vectors @ up)
+    shadow = 0.5 * np.abs(dot(area_vectors, up))
     return float(shadow[~closed].sum() + 0.5 * shadow[closed].sum())
 
 

@@ -19,6 +19,8 @@ from typing import Iterable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .portable_linalg import dot, norm, sum_of_outer_products, weighted_sum
+
 # A solid whose volume is within this many machine epsilons of what the
 # round-off of its vertex positions and of the sum could produce is flat
 # (e.g. a capped open sheet): dividing by that volume would give a
@@ -165,12 +167,11 @@ def solid_triangles(
     # A loop's cap area is the length of its fan's vector area: the area of a flat loop, the
     # projected area of a bent one, and for holes that touch at a vertex (one loop through it
     # twice) at most the sum of theirs, whatever the apex.
-    loop_area = np.linalg.norm(
-        np.stack([np.bincount(loop, fan[:, axis], len(loop_nodes)) for axis in range(3)], 1), axis=1)
+    loop_area = norm(np.stack([np.bincount(loop, fan[:, axis], len(loop_nodes)) for axis in range(3)], 1))
     piece_of_loop = np.zeros(len(loop_nodes), dtype=np.int64)
     piece_of_loop[loop] = cap_piece
 
-    areas = 0.5 * np.linalg.norm(area_vectors(vertices[triangles]), axis=1)
+    areas = 0.5 * norm(area_vectors(vertices[triangles]))
     piece_area = np.bincount(piece, areas, triangle_count)
     cap_area = np.bincount(piece_of_loop, loop_area, triangle_count)
     solid: NDArray[np.bool_] = ((cap_area == 0.0) | (cap_area < largest_cap_fraction * piece_area))[piece]
@@ -206,7 +207,7 @@ def solid_properties(vertices: ArrayLike, triangles: ArrayLike, density: float) 
     )  # (K, 3 corners, 3 coordinates), closed surface
 
     first, second, third = corners[:, 0], corners[:, 1], corners[:, 2]
-    tetra_volumes = np.einsum("ij,ij->i", first, np.cross(second, third)) / 6.0
+    tetra_volumes = dot(first, np.cross(second, third)) / 6.0
     total_volume = tetra_volumes.sum()
     if _is_flat(total_volume, tetra_volumes, corners, np.abs(vertices[triangles]).max()):
         return MassProperties(mass=0.0, com=reference, inertia=np.zeros((3, 3)), volume=0.0)
@@ -216,7 +217,7 @@ def solid_properties(vertices: ArrayLike, triangles: ArrayLike, density: float) 
     volume = orientation * total_volume
     # The fourth tetrahedron corner is the reference (origin): it adds nothing.
     corner_sums = corners.sum(axis=1)
-    first_moment = weights @ corner_sums / 4.0
+    first_moment = weighted_sum(weights, corner_sums) / 4.0
     second_moment = _weighted_second_moment(weights / 20.0, corners, corner_sums)
     return _properties_from_moments(volume, first_moment, second_moment, density, reference)
 
@@ -245,17 +246,17 @@ def shell_properties(
     reference = vertices[np.unique(triangles)].mean(axis=0)
     corners = (vertices - reference)[triangles]
     doubled_normals = area_vectors(corners)
-    areas = 0.5 * np.linalg.norm(doubled_normals, axis=1)
+    areas = 0.5 * norm(doubled_normals)
     area = areas.sum()
     if area <= 0.0:
         return MassProperties(mass=0.0, com=reference, inertia=np.zeros((3, 3)), volume=0.0)
 
     corner_sums = corners.sum(axis=1)
-    first_moment = areas @ corner_sums / 3.0
+    first_moment = weighted_sum(areas, corner_sums) / 3.0
     second_moment = _weighted_second_moment(areas / 12.0, corners, corner_sums)
     thickness = float(thickness)
     normals = doubled_normals / np.maximum(2.0 * areas, np.finfo(float).tiny)[:, None]
-    through_thickness = np.einsum("t,ti,tj->ij", areas * thickness**3 / 12.0, normals, normals)
+    through_thickness = sum_of_outer_products(normals * (areas * thickness**3 / 12.0)[:, None], normals)
     return _properties_from_moments(
         area * thickness,
         first_moment * thickness,
@@ -284,14 +285,14 @@ def combine(parts: Iterable[MassProperties]) -> MassProperties:
     total_mass = masses.sum()
     total_volume = volumes.sum()
     if total_mass > 0.0:
-        com = masses @ coms / total_mass
+        com = weighted_sum(masses, coms) / total_mass
     elif total_volume > 0.0:
-        com = volumes @ coms / total_volume
+        com = weighted_sum(volumes, coms) / total_volume
     else:
         com = coms.mean(axis=0)
 
     offsets = coms - com
-    offset_second_moment = (offsets * masses[:, None]).T @ offsets
+    offset_second_moment = sum_of_outer_products(offsets * masses[:, None], offsets)
     inertia = inertias.sum(axis=0) + _inertia_from_second_moment(offset_second_moment)
     return MassProperties(mass=total_mass, com=com, inertia=_symmetric(inertia), volume=total_volume)
 
@@ -384,7 +385,7 @@ def _is_flat(
     the volume by at most that times the surface area; summing the
     tetrahedra adds eps·Σ|Vᵢ|.
     """
-    surface_area = 0.5 * np.linalg.norm(area_vectors(corners), axis=1).sum()
+    surface_area = 0.5 * norm(area_vectors(corners)).sum()
     round_off: float = np.finfo(float).eps * (largest_coordinate * surface_area + np.abs(tetra_volumes).sum())
     return abs(total_volume) <= _FLAT_SOLID_ROUND_OFF_FACTOR * round_off
 
@@ -396,9 +397,8 @@ def _weighted_second_moment(
     corner_count = corners.shape[1]
     flat_corners = corners.reshape(-1, 3)
     corner_weights = np.repeat(weights, corner_count)
-    moment: NDArray[np.float64] = (flat_corners * corner_weights[:, None]).T @ flat_corners + (
-        corner_sums * weights[:, None]
-    ).T @ corner_sums
+    moment: NDArray[np.float64] = (sum_of_outer_products(flat_corners * corner_weights[:, None], flat_corners)
+                                   + sum_of_outer_products(corner_sums * weights[:, None], corner_sums))
     return moment
 
 

@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from ..errors import RigError
 from ..rig import ROLE_LABELS, ROLES, Rig, SkinnedMesh
 from .mass_properties import area_vectors
+from .portable_linalg import dot, norm
 
 # Checked in this order: a "wing_root" bone is a wing, a "head_root" a head.
 _ROLE_WORDS = (
@@ -129,7 +130,7 @@ def skinned_area_by_bone(rig: Rig) -> tuple[dict[str, float], dict[str, NDArray[
             continue
         dominant = _dominant_bone(mesh)
         corners = mesh.vertices[mesh.triangles]
-        tri_area = 0.5 * np.linalg.norm(area_vectors(corners), axis=1)
+        tri_area = 0.5 * norm(area_vectors(corners))
         tri_area = np.where(np.isfinite(tri_area), tri_area, 0.0)
         centroid = np.nan_to_num(corners.mean(axis=1))
         for corner in range(3):
@@ -239,7 +240,7 @@ def _wings_by_area(tree: _Tree, role: dict[str, str], area: dict[str, float],
     core_center = np.mean([tree.midpoint[n] for n in core], axis=0)
     heads = [tree.midpoint[n] for n in tree.names if role[n] == "head"]
     forward = np.mean(heads, axis=0) - core_center if heads else np.zeros(3)
-    forward = forward / np.linalg.norm(forward) if np.linalg.norm(forward) > 0 else forward
+    forward = forward / norm(forward) if norm(forward) > 0 else forward
     candidates = []
     for parent in core:
         for child in tree.children[parent]:
@@ -251,13 +252,13 @@ def _wings_by_area(tree: _Tree, role: dict[str, str], area: dict[str, float],
                 continue
             center = sum(area.get(n, 0.0) * centroid.get(n, np.zeros(3)) for n in chain) / chain_area
             offset = center - core_center
-            offset = offset - forward * (offset @ forward)
+            offset = offset - forward * dot(offset, forward)
             candidates.append((chain_area, offset, chain))
     if not candidates:
         return []
     candidates.sort(key=lambda c: -c[0])
     first = candidates[0]
-    opposite = [c for c in candidates[1:] if c[1] @ first[1] < 0]
+    opposite = [c for c in candidates[1:] if dot(c[1], first[1]) < 0]
     return [first[2], opposite[0][2]] if opposite else [first[2]]
 
 
@@ -282,11 +283,11 @@ def _wing_sides(tree: _Tree, role: dict[str, str], up_hint: NDArray[np.float64])
         heads = [tree.midpoint[n] for n in tree.names if role[n] == "head"]
         forward = (np.mean(heads, axis=0) - center) if heads else np.zeros(3)
         left_axis = np.cross(up_hint, forward)
-        if np.linalg.norm(left_axis) < 1e-9:
+        if norm(left_axis) < 1e-9:
             raise RigError("Cannot tell the left wing from the right: no bone names a side and no head "
                            "bone shows where forward is; name the sides (.L/.R) or set the wing overrides")
         for name in unnamed:
-            sides[name] = "left" if (tree.midpoint[name] - center) @ left_axis > 0 else "right"
+            sides[name] = "left" if dot(tree.midpoint[name] - center, left_axis) > 0 else "right"
     return sides, bool(unnamed)
 
 

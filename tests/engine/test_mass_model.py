@@ -40,7 +40,9 @@ def test_a_total_mass_scales_every_body_alike(paper):
     np.testing.assert_allclose(shares(heavier), shares(paper), rtol=1e-12)
     factor = 5.0 / paper.total_mass
     for light, heavy in zip(paper.bodies, heavier.bodies):
-        np.testing.assert_allclose(heavy.inertia, light.inertia * factor, rtol=1e-12)
+        # off-diagonal entries of 1e-32 of the diagonal are the rotation's round-off, not a share
+        np.testing.assert_allclose(heavy.inertia, light.inertia * factor, rtol=1e-12,
+                                   atol=1e-15 * np.abs(heavy.inertia).max())
         np.testing.assert_allclose(heavy.com, light.com, rtol=1e-12, atol=1e-15)
     assert heavier.source["decisions"][-1].startswith("Mass: 5 kg as set (at 100 kg/m³ it would weigh 2.07 kg")
     with pytest.raises(SettingError, match="Mass model 'total' needs a total mass above 0 kg"):
