@@ -35,7 +35,8 @@ def test_the_example_champion_flies_to_the_target_from_its_start_and_ten_perturb
 
 def test_the_example_champion_stays_up_under_held_drag_too():
     """Not a flight that only one drag rule's sampling carries: under the study's held drag
-    it keeps flying from all but one of the same starts (it does not reach the target there)."""
+    it keeps flying from all but at most one of the same starts (from all 11 as re-flown on the
+    portable build, from 10 before), though it does not reach the target there."""
     champion, settings = shipped()
     assert "held" in settings.evolution.trial_drags  # it was bred under both
     flown = fly(champion, settings, "held")

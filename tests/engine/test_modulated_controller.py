@@ -34,16 +34,18 @@ def formula_genome(length):
 # --- the paper controller is unchanged ------------------------------------------------------
 
 # First flown with the code before FlightSettings.controller existed (commit 18d525f), then
-# again when the flight's arithmetic became the same on every CPU (flight/portable_math.py):
+# again when the flight's arithmetic became the same on every CPU (flight/portable_math.py),
+# and when the creature's build did too (creature/portable_linalg.py: OpenBLAS's SkylakeX
+# kernels had built another paper creature than its Haswell ones):
 # the genome formula_genome(418), the quick preset cut to 1 s, alone on one thread. Fitness,
 # closest approach, and the head position and target angles after the last step.
 BEFORE = {
-    "substep": (26.602620883705296, 59.779650608415274,
-                [0.11832457824698807, 0.7848882590513825, 17.891580443704417],
-                [-0.2753379371751654, 0.0917719298072408, -0.16914387971432762, 0.001647477231555353]),
-    "held": (39.52720027690884, 59.779636691899654,
-             [0.06146096624782198, 0.6040713244337889, 17.82343577539589],
-             [0.8120350087384727, 0.4190573676474895, 0.15638461997022265, 0.3757564354299885]),
+    "substep": (26.602620883705395, 59.779650608415274,
+                [0.1183245782469582, 0.784888259051381, 17.891580443704402],
+                [-0.2753379371751328, 0.0917719298072598, -0.16914387971431896, 0.0016474772315682533]),
+    "held": (39.52720027690903, 59.77963669189965,
+             [0.06146096624782714, 0.6040713244338015, 17.8234357753959],
+             [0.8120350087384536, 0.4190573676474836, 0.15638461997021597, 0.37575643542998155]),
 }
 
 
