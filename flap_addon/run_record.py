@@ -40,6 +40,7 @@ if TYPE_CHECKING:  # the simulation (mujoco) is imported only by what flies
     from .animation.bake import BakedMotion
     from .animation.bake_child import BakeInChild
     from .evolution.child_run import ChildRun
+    from .study.robustness import FlightMeasures
 
 __all__ = ["RunRecord", "NewRun", "EvolutionHere", "evolve_in_child", "continuous"]
 
@@ -175,6 +176,15 @@ class RunRecord:
         if self.champion_document is None:
             raise SettingError("The stored run has no champion yet: evolve at least one generation")
         return Champion.from_document(self.champion_document, self.where)
+
+    def flight_quality(self, threads: int = 1) -> tuple["FlightMeasures", tuple[str, ...]]:
+        """The champion's flight measured on the creature as evolved (study.robustness.measure_champion:
+        it flies twice, once in vacuum) and which of its upright share, wingbeat against the natural
+        one and vacuum drift make it one not to render (study.robustness.shortcomings)."""
+        from .study.robustness import measure_champion, shortcomings
+
+        measures = measure_champion(self._bakeable_champion(), self.creature(), threads=threads)
+        return measures, shortcomings(measures)
 
     def bake(self, fps: float, armature_world: NDArray[np.float64], bone_rest: dict[str, NDArray[np.float64]],
              threads: int = 1, first_frame: int = 0) -> "BakedMotion":

@@ -55,6 +55,10 @@ from .replay import load_champion, load_champion_file
 
 REACH = 3.0  # m: "came to the target"
 UPRIGHT_TILT = 60.0  # degrees: a torso whose up axis is nearer than this to world vertical is upright
+# A flight to render (issue 14): upright this share of the time at the least, beating within these
+# times its natural wingbeat, drifting in vacuum no more than flight.vacuum.HONEST_DRIFT.
+UPRIGHT_SHARE = 0.95
+WINGBEAT_BAND = (0.5, 1.5)
 TURN_CHORD = 1.0  # s: a path's heading is read over chords this long (the head wobbles with each beat)
 FITNESS_MILESTONE = 6700.0  # the study's 10,000 over 30 s, on our 20 s scale (PAPER.md)
 # Each axis of the start, uniform in ±these: the jitters a run's own trial starts default to.
@@ -299,6 +303,18 @@ def measure(flight: RecordedFlight, control_step: float, target: ArrayLike,
                           path_turns(flight.time, flight.head), vacuum_drift)
 
 
+def shortcomings(measures: FlightMeasures) -> tuple[str, ...]:
+    """The measures that make a flight one not to render, of "upright" (under UPRIGHT_SHARE),
+    "wingbeat" (outside WINGBEAT_BAND times the natural wingbeat) and "vacuum_drift" (over
+    flight.vacuum.HONEST_DRIFT); a measure not known (nan) is one of them."""
+    low, high = WINGBEAT_BAND
+    natural = measures.natural_wingbeat_hz
+    return tuple(name for name, good in (("upright", measures.upright >= UPRIGHT_SHARE),
+                                         ("wingbeat", low * natural <= measures.wingbeat_hz <= high * natural),
+                                         ("vacuum_drift", measures.vacuum_drift <= vacuum.HONEST_DRIFT))
+                 if not good)
+
+
 def path_turns(time: NDArray[np.float64], head: NDArray[np.float64], chord: float = TURN_CHORD) -> float:
     """Whole turns of a path seen from above, positive to the left (anticlockwise): the
     unwrapped change of the heading of its successive `chord`-second chords, over 360°.
@@ -367,7 +383,8 @@ def describe(result: Robustness) -> str:
                      f"{m.pitch_range[1]:.0f} deg, {m.time_above_floor:.2f} s above the floor, "
                      f"within {REACH:g} m of the target "
                      + ("never" if math.isnan(m.arrival) else f"from {m.arrival:.1f} s")
-                     + f", {m.turns:+.1f} turns (+: left)")
+                     + f", {m.turns:+.1f} turns (+: left); "
+                     + (f"not one to render ({', '.join(poor)})" if (poor := shortcomings(m)) else "one to render"))
     if result.generations:
         lines.append(f"to best fitness {FITNESS_MILESTONE:,.0f}: {format_milestone(result.to_fitness)}; "
                      f"to a creature within {REACH:g} m, champion airborne: {format_milestone(result.to_reach)}")

@@ -14,6 +14,7 @@ from flap_addon.evolution.champion import Champion
 from flap_addon.evolution.run import EvolutionRun, builtin_creature
 from flap_addon.evolution.trials import trial_starts
 from flap_addon.flight.vacuum import vacuum_drift
+from flap_addon.run_record import RunRecord
 from flap_addon.study import robustness
 from flap_addon.study.replay import describe, load_champion_file, replay
 
@@ -285,3 +286,26 @@ def test_the_command_takes_a_champion_file(example_file, tmp_path, capsys):
     assert json.loads(out.read_text())["generations"] == 0
     assert cli.main(["robustness", str(champion_file(tmp_path / "bird.json", creature="Bird"))]) == 2
     assert "bird.json' was evolved on creature 'Bird'" in capsys.readouterr().err
+
+
+def quality(upright=0.97, wingbeat=1.6, natural=1.7, drift=0.03):
+    return robustness.FlightMeasures(wingbeat, natural, (0.0, 1.0), (0.0, 1.0), upright, 0.0, 2.0, math.nan, 0.0,
+                                     drift)
+
+
+def test_a_flight_to_render_is_upright_beats_near_its_natural_wingbeat_and_does_not_drift():
+    assert robustness.shortcomings(quality()) == ()
+    assert robustness.shortcomings(quality(upright=0.94)) == ("upright",)
+    assert robustness.shortcomings(quality(wingbeat=0.8)) == ("wingbeat",)  # under half of 1.7
+    assert robustness.shortcomings(quality(wingbeat=2.6)) == ("wingbeat",)  # over 1.5 times 1.7
+    assert robustness.shortcomings(quality(wingbeat=2.5, upright=0.95)) == ()
+    assert robustness.shortcomings(quality(drift=0.51)) == ("vacuum_drift",)
+    assert robustness.shortcomings(quality(wingbeat=math.nan, drift=math.inf)) == ("wingbeat", "vacuum_drift")
+
+
+def test_the_stored_champions_flight_quality_is_its_robustness_measures(example_file, example_assessed):
+    record = RunRecord.from_champion(Champion.read(example_file), builtin_creature(SHORT_EXAMPLE))
+    measures, poor = record.flight_quality()
+    assert repr(measures) == repr(example_assessed.measures) and poor == robustness.shortcomings(measures)
+    poor_here = ", ".join(poor)
+    assert (f"not one to render ({poor_here})" if poor else "one to render") in robustness.describe(example_assessed)
