@@ -7,6 +7,8 @@ child writes, and after every generation copies the whole run into the armature'
 (`run_storage.store_run`), so the .blend holds it even if Blender dies next. Esc cancels
 it (a keymap item for flap.cancel). A timer that raises is dropped without a word, so
 `tick` never does: whatever goes wrong ends the run, says why, and keeps what was stored.
+When it ends, its champion's flight quality is measured (`flight_quality`: the timer's one
+long step, a second or two for a 20 s flight).
 
 Nothing here holds a Blender ID between ticks (undo and file loads replace them): the
 armature and the Text are found again each time by their session id (`ID.session_uid`,
@@ -22,6 +24,7 @@ import bpy
 
 from ..flap_addon.errors import FlapError
 from ..flap_addon.run_record import RunRecord
+from .flight_quality import measure_flight
 from .run_storage import store_run
 
 POLL_INTERVAL = 0.2  # s between looks at the run directory
@@ -188,6 +191,8 @@ def _end(live: LiveRun, how: str, readable: bool = True) -> None:
     if not readable and live.record is not None:
         live.store(live.record.with_ended(how))
     live.ended = how
+    if readable and live.record is not None:
+        measure_flight(live.armature(), live.record)  # the champion it ended with, once
     if readable and (live.text() is not None or not live.history):
         shutil.rmtree(live.child.directory, ignore_errors=True)  # all of it is in the Text now
     else:

@@ -46,6 +46,13 @@ MASS_MODEL_ITEMS = (
     ("density", "Density", "Every body at the density below (the study: balsa, 100 kg/m³)"),
 )
 
+# The measures of a flight's quality that can be poor (the engine's names: study.robustness.shortcomings).
+FLIGHT_QUALITY_ITEMS = (
+    ("upright", "Upright", "Upright less than 95% of the flight"),
+    ("wingbeat", "Wingbeat", "A wingbeat outside 0.5 to 1.5 times the natural one"),
+    ("vacuum_drift", "Vacuum Drift", "A drift from free fall in vacuum over 0.5 m"),
+)
+
 
 def _is_armature(_settings, obj):
     return obj.type == "ARMATURE"
@@ -181,6 +188,31 @@ class FlapSettings(bpy.types.PropertyGroup):
     inspection: bpy.props.CollectionProperty(type=FlapInspectionLine, description="Last inspection")
     inspected_armature: bpy.props.StringProperty(
         name="Inspected Armature", description="The armature the last inspection is about",
+    )
+    # The flight quality of the last champion measured (blender/flight_quality.py), shown in Results
+    # while its run still holds that champion; Flap writes them, a script reads them.
+    flight_quality_of: bpy.props.StringProperty(
+        name="Flight Quality Of", description="The champion the flight quality below was measured of: its "
+        "run's Text, generation and fitness (empty: none measured)",
+    )
+    flight_upright: bpy.props.FloatProperty(
+        name="Upright", subtype="FACTOR", min=0.0, max=1.0,
+        description="Share of the champion's flight with its torso tilted under 60° from upright",
+    )
+    flight_wingbeat: bpy.props.FloatProperty(
+        name="Wingbeat", description="The champion's wingbeat in Hz (nan: its wings did not beat twice)",
+    )
+    flight_natural_wingbeat: bpy.props.FloatProperty(
+        name="Natural Wingbeat", description="The wingbeat in Hz of a bird of the creature's mass, span "
+        "and wing area in the flight's air (Pennycuick 2008)",
+    )
+    flight_vacuum_drift: bpy.props.FloatProperty(
+        name="Vacuum Drift", description="How far in m the champion's centre of mass strays from free fall "
+        "flown with no air and no floor: momentum the physics made from nothing (nan: that flight failed)",
+    )
+    flight_poor: bpy.props.EnumProperty(
+        name="Poor Measures", items=FLIGHT_QUALITY_ITEMS, options={"ENUM_FLAG"},
+        description="The measures of the champion's flight that make it one not to render",
     )
 
     def overrides(self) -> dict:

@@ -15,6 +15,7 @@ from pathlib import Path
 import bpy
 
 from ..blender import live_run
+from ..blender.flight_quality import measure_flight
 from ..blender.refusals import reports_refusals
 from ..blender.run_storage import require_saved_here, store_run, stored_record
 from ..blender.scene_rig import ReadsCreature, creature_from_scene, find_armature
@@ -115,6 +116,7 @@ class FLAP_OT_evolve(ReadsCreature, bpy.types.Operator):
                 window_manager.progress_update(evolution.generation)
         finally:
             window_manager.progress_end()
+        measure_flight(armature, record)
         champion = record.champion()
         self.report({"INFO"}, f"Evolved '{armature.name}' to {evolution.generation} generations: champion fitness "
                     f"{champion.fitness:.1f} (generation {champion.generation}), stored in Text '{text.name}'")

@@ -2,11 +2,12 @@
 
 The champion shipped in presets/champions/ was evolved on the built-in creature (the
 one `flap.add_creature` makes). It is stored on that creature as a run of its own (a
-champion only: it bakes, it does not resume) and baked at once.
+champion only: it bakes, it does not resume), baked at once and its flight quality measured.
 """
 
 import bpy
 
+from ..blender.flight_quality import measure_flight
 from ..blender.refusals import reports_refusals
 from ..blender.run_storage import store_run
 from ..blender.scene_rig import find_armature
@@ -36,11 +37,13 @@ class FLAP_OT_load_example_champion(bpy.types.Operator):
         before = set(bpy.data.objects)
         bpy.ops.flap.add_creature()  # the creature it was evolved on, at the 3D cursor
         try:
-            store_run(find_armature(context), record)
+            armature = find_armature(context)
+            store_run(armature, record)
             baked = bake(context)
         except FlapError:
             _remove_added(before)
             raise
+        measure_flight(armature, record)
         for warning in baked.warnings:
             self.report({"WARNING"}, warning)
         self.report({"INFO"}, "Example champion: " + baked.summary)

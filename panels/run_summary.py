@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..blender import live_run
+from ..blender.flight_quality import champion_key
 from ..blender.run_storage import stored_record
 from ..blender.scene_rig import find_armature
 from ..flap_addon.errors import FlapError
@@ -32,6 +33,7 @@ class RunSummary:
     elapsed: float  # s
     eta: float | None = None  # s left, while running and once a generation is in
     error: str | None = None
+    champion: str | None = None  # which champion it holds (flight_quality.champion_key); None while running
 
     @property
     def running(self) -> bool:
@@ -84,4 +86,5 @@ def summary(context) -> RunSummary | None:
     history = record.history
     state, error = (record.state, None) if record.state in SOUND_STATES else ("failed", record.state)
     return RunSummary(armature.name, state, record.generations or len(history), history,
-                      sum(row["seconds"] for row in history), error=error)
+                      sum(row["seconds"] for row in history), error=error,
+                      champion=champion_key(armature.flap_run, record))

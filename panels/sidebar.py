@@ -3,7 +3,8 @@
 Creature (with Roles, Physical Build, Inspection), Target, Evolution Settings, Evolve
 and Results, top to bottom. The Evolve panel draws the evolution's and the bake's
 buttons (operators/evolve.py, operators/bake.py); Results shows the run's summary
-(`run_summary`), the same data as the viewport's fitness plot.
+(`run_summary`), the same data as the viewport's fitness plot, and its champion's flight
+quality once measured (blender/flight_quality.py), a warning beside each poor measure.
 """
 
 import math
@@ -89,6 +90,21 @@ def results_rows(run: RunSummary) -> list[tuple[str, str]]:
         rows.append(("Time Left", format_seconds(run.eta)))
     rows.append(("Failures", str(run.failures)))
     return rows
+
+
+def format_number(value, digits: int, unit: str = "") -> str:
+    return f"{value:.{digits}f}{unit}" if math.isfinite(value) else "–"
+
+
+def quality_rows(settings) -> list[tuple[str, str, bool]]:
+    """The Results panel's flight quality rows (label, value, whether it is poor) from the
+    measures kept on Scene.flap (blender/flight_quality.py)."""
+    poor = settings.flight_poor
+    wingbeat = (f"{format_number(settings.flight_wingbeat, 1, ' Hz')} "
+                f"(natural {format_number(settings.flight_natural_wingbeat, 1)})")
+    return [("Upright", f"{settings.flight_upright:.0%}", "upright" in poor),
+            ("Wingbeat", wingbeat, "wingbeat" in poor),
+            ("Vacuum Drift", format_number(settings.flight_vacuum_drift, 2, " m"), "vacuum_drift" in poor)]
 
 
 def progress(run: RunSummary) -> tuple[float, str]:
@@ -256,6 +272,13 @@ class FLAP_PT_results(FlapPanel, bpy.types.Panel):
                 split = column.split(factor=0.5)
                 split.label(text=label)
                 split.label(text=value)
+            if run.champion is not None and run.champion == settings.flight_quality_of:
+                column = layout.column(align=True)
+                column.label(text="Flight Quality")
+                for label, value, poor in quality_rows(settings):
+                    split = column.split(factor=0.5)
+                    split.label(text=label, icon="ERROR" if poor else "CHECKMARK")
+                    split.label(text=value)
         layout.prop(settings, "show_plot", icon="GRAPH")
 
 

@@ -57,6 +57,7 @@ def test_background_evolve_runs_to_the_end_and_prints_a_line_per_generation(crea
     assert len(record["champion"]["genome"]) == 418
     assert record["champion"]["settings"]["evolution"]["population"] == 6
     assert creature.flap_run.name == "Flap Run: FlapCreatureRig"
+    assert bpy.context.scene.flap.flight_quality_of == summary(bpy.context).champion  # its flight measured
 
 
 def test_the_child_process_run_followed_tick_by_tick_equals_the_run_in_this_process(creature, no_live_run):
@@ -75,6 +76,8 @@ def test_the_child_process_run_followed_tick_by_tick_equals_the_run_in_this_proc
     assert not live.child.directory.exists()  # everything is in the .blend now
     shown = summary(bpy.context)
     assert (shown.state, shown.error, shown.generation, shown.running) == ("finished", None, 3, False)
+    assert shown.champion.startswith(creature.flap_run.name + ": generation ")
+    assert bpy.context.scene.flap.flight_quality_of == shown.champion  # measured when the run ended
 
 
 def test_cancel_ends_the_child_at_once_and_keeps_the_champion(creature, no_live_run):

@@ -23,7 +23,7 @@ EVOLUTION_DEFAULTS = {"target": None, "preset": "default", "population": 40, "ge
 @pytest.fixture(autouse=True)
 def modules(extension_module):
     global properties, blender_presets, errors, sidebar, presets_menu, run_summary, run_record, run_storage
-    global extension_presets, scene_rig
+    global extension_presets, scene_rig, allometry, robustness
     module = importlib.import_module
     properties = module(f"{extension_module}.blender.properties")
     blender_presets = module(f"{extension_module}.blender.presets")
@@ -35,6 +35,8 @@ def modules(extension_module):
     run_storage = module(f"{extension_module}.blender.run_storage")
     extension_presets = module(f"{extension_module}.flap_addon.presets")
     scene_rig = module(f"{extension_module}.blender.scene_rig")
+    allometry = module(f"{extension_module}.flap_addon.creature.allometry")
+    robustness = module(f"{extension_module}.flap_addon.study.robustness")
 
 
 @pytest.fixture
@@ -464,6 +466,46 @@ def test_results_panel_shows_a_damaged_run_as_an_error(tmp_path):
     assert shown.state == "unreadable" and shown.error.startswith("Text 'Flap Run: FlapCreatureRig' is not valid")
     labels = [(given["text"], given.get("icon")) for name, given in draw_all()["FLAP_PT_results"] if name == "label"]
     assert (shown.error, "ERROR") in labels
+
+
+def test_results_panel_shows_the_example_champions_flight_quality():
+    bpy.ops.flap.load_example_champion()
+    flap = settings()
+    shown = run_summary.summary(bpy.context)
+    assert shown.champion.startswith("Flap Run: FlapCreatureRig: generation 99, fitness ")
+    assert flap.flight_quality_of == shown.champion  # measured once, of this champion
+    record = run_storage.stored_record(flap.armature)
+    spec, flight = record.creature(), record.champion().settings.flight
+    natural = allometry.natural_wingbeat(spec, flight.gravity, flight.air_density)
+    assert flap.flight_natural_wingbeat == pytest.approx(natural, rel=1e-6) and 1.0 < natural < 3.0
+    assert 0.0 <= flap.flight_upright <= 1.0 and flap.flight_wingbeat > 0.0
+    assert math.isfinite(flap.flight_vacuum_drift) and flap.flight_vacuum_drift >= 0.0
+    low, high = robustness.WINGBEAT_BAND
+    assert flap.flight_poor == {name for name, poor in (
+        ("upright", flap.flight_upright < robustness.UPRIGHT_SHARE),
+        ("wingbeat", not low * natural <= flap.flight_wingbeat <= high * natural),
+        ("vacuum_drift", flap.flight_vacuum_drift > robustness.vacuum.HONEST_DRIFT)) if poor}
+    calls = draw_all()["FLAP_PT_results"]
+    labels = {given["text"]: given.get("icon") for name, given in calls if name == "label"}
+    for label, poor in (("Upright", "upright"), ("Wingbeat", "wingbeat"), ("Vacuum Drift", "vacuum_drift")):
+        assert labels[label] == ("ERROR" if poor in flap.flight_poor else "CHECKMARK"), label
+    assert f"{flap.flight_upright:.0%}" in labels and f"{flap.flight_vacuum_drift:.2f} m" in labels
+    assert f"{flap.flight_wingbeat:.1f} Hz (natural {natural:.1f})" in labels
+    flap.flight_quality_of = "Flap Run: another creature's"  # measures of another champion are not shown
+    assert "Flight Quality" in labels and "Flight Quality" not in _texts(draw_all()["FLAP_PT_results"])
+
+
+def test_the_flight_quality_rows_say_what_is_not_known():
+    flap = settings()
+    flap.flight_upright, flap.flight_wingbeat, flap.flight_natural_wingbeat = 0.975, math.nan, 1.68
+    flap.flight_vacuum_drift, flap.flight_poor = math.nan, {"wingbeat", "vacuum_drift"}
+    assert sidebar.quality_rows(flap) == [("Upright", "98%", False), ("Wingbeat", "– (natural 1.7)", True),
+                                          ("Vacuum Drift", "–", True)]
+    descriptions = [item.description for item in
+                    bpy.types.Scene.bl_rna.properties["flap"].fixed_type.properties["flight_poor"].enum_items]
+    low, high = robustness.WINGBEAT_BAND
+    assert f"{robustness.UPRIGHT_SHARE:.0%}" in descriptions[0] and f"{low:g} to {high:g}" in descriptions[1]
+    assert f"{robustness.vacuum.HONEST_DRIFT:g} m" in descriptions[2]  # the tooltips say the engine's bounds
 
 
 def test_results_rows_and_progress_for_a_live_run():
