@@ -24,7 +24,9 @@ and the tables say so rather than stop. Into OUT, per run NAME (LABEL-sSEED) of 
   angles, right and left wing, over the first --seconds s (Fig. 3);
 - NAME-path-top.svg (x-y) and NAME-path-side.svg (x-z): the head's path, start and
   target marked, equal axes;
-- NAME.json: the robustness result, with the re-flown fitness (`reflown_fitness`);
+- NAME.json: the robustness result, with the re-flown fitness (`reflown_fitness`) and the
+  run's settings (`settings`, champion.json's with the defaults of keys added since; read by
+  tools/natural_targets.py);
 
 and roll-NAME.svg for each `--roll` item (or, without any, roll.svg over every group when
 there are two or more): the body roll of every champion of those groups over its flight,
@@ -163,9 +165,10 @@ def reflown_fitness(directory: Path, threads: int) -> float:
 
 
 def result_json(run: Run) -> str:
-    """The robustness result as JSON, with the re-flown fitness (None if it failed)."""
+    """The robustness result as JSON, with the re-flown fitness (None if it failed) and the run's settings."""
     values = run.result.to_dict()
     values["reflown_fitness"] = run.reflown_fitness if np.isfinite(run.reflown_fitness) else None
+    values["settings"] = run.settings
     return json.dumps(values, indent=1, allow_nan=False)
 
 

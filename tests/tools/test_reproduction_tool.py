@@ -91,7 +91,9 @@ def test_the_tables_have_a_row_per_run(figures):
     assert cells[9] in {f"{k}/2* ({up} up)" for up in range(3) for k in range(up + 1)}  # substep: its own
     assert "Of the 2 champions, 2 scored their recorded fitness again exactly" in tables
     assert (out / "free-s3.json").is_file() and "reproduced exactly" in printed
-    assert json.loads((out / "free-s3.json").read_text())["reflown_fitness"] is not None
+    document = json.loads((out / "free-s3.json").read_text())
+    assert document["reflown_fitness"] is not None
+    assert document["settings"]["evolution"]["population"] == 8  # the run's own, for tools/natural_targets.py
 
 
 def test_a_champion_whose_recorded_fitness_does_not_come_back_is_reported_not_refused(figures):
