@@ -6,7 +6,7 @@ PYTHON ?= python3.11
 VENV := .venv
 STAMP := $(VENV)/.stamp
 
-.PHONY: test demo venv bench extension reproduction
+.PHONY: test demo venv bench extension reproduction natural-flight
 
 test: $(STAMP)
 	$(VENV)/bin/python -m mypy
@@ -39,6 +39,31 @@ reproduction: $(STAMP)
 		$(call dirs,controller-modulated,1 2 3) $(call dirs,paper,1 2 3) $(call dirs,tuned,1 2 3) \
 		> docs/figures/modulation.md
 	$(VENV)/bin/python tools/ga_tuning.py table $(RUNS)/tuning --markdown docs/figures/tuning.md
+
+# docs/natural-flight.md's evidence (issue 14; figures and targets.md in docs/figures/natural), from
+# the runs kept in docs/runs/natural, CREATURE-PRESET-sSEED (tools/natural_runs.sh evolves them):
+# the paper creature and three Quaternius rigs, each under the natural and the default preset.
+# NATURAL_RUNS names exactly the runs to read, every one of which must exist (nothing is
+# skipped): all 40 by default; list fewer seeds with NATURAL_SEEDS="1 2", or name the runs
+# themselves, e.g. make natural-flight NATURAL_RUNS="paper-natural-s1 paper-default-s1".
+# A group is a creature and preset with a run in NATURAL_RUNS; each creature with both presets'
+# groups gets a roll figure comparing them (roll-CREATURE.svg).
+NATURAL := $(RUNS)/natural
+NATURAL_FIGURES := docs/figures/natural
+NATURAL_CREATURES := paper alpaking armabee glub
+NATURAL_PRESETS := natural default
+NATURAL_SEEDS := 1 2 3 4 5
+NATURAL_RUNS = $(foreach c,$(NATURAL_CREATURES),$(foreach p,$(NATURAL_PRESETS),$(foreach s,$(NATURAL_SEEDS),$(c)-$(p)-s$(s))))
+natural_group = $(filter $(1)-s%,$(NATURAL_RUNS))
+natural_groups = $(foreach c,$(NATURAL_CREATURES),$(foreach p,$(NATURAL_PRESETS),$(if $(call natural_group,$(c)-$(p)),$(c)-$(p))))
+natural_list = $(subst $(space),$(comma),$(addprefix $(1),$(addsuffix $(2),$(call natural_group,$(3)))))
+natural_rolls = $(foreach c,$(NATURAL_CREATURES),$(if $(and $(filter $(c)-natural,$(natural_groups)),$(filter $(c)-default,$(natural_groups))),$(c)=$(c)-natural$(comma)$(c)-default))
+natural-flight: $(STAMP)
+	$(VENV)/bin/python tools/reproduction.py --out $(NATURAL_FIGURES) \
+		--runs $(foreach g,$(natural_groups),$(g)=$(call natural_list,$(NATURAL)/,,$(g))) \
+		$(if $(strip $(natural_rolls)),--roll $(natural_rolls))
+	$(VENV)/bin/python tools/natural_targets.py --out $(NATURAL_FIGURES)/targets.md \
+		--runs $(foreach g,$(natural_groups),$(g)=$(call natural_list,$(NATURAL_FIGURES)/,.json,$(g)))
 
 # The extension zips, one per platform, with mujoco-core bundled (downloaded by pip into
 # build/wheels on first use): build/extension/flap-<version>-<platform>.zip.
