@@ -162,6 +162,11 @@ class PaperWings:
 # within a second, so the wingbeat is re-shaped at least once a second; the top is about
 # the paper's (o0 ≤ 1 rad a 1/60 s step: 9.55 Hz).
 FREQUENCY_RANGE = (1.0, 9.5)
+# s: steered offsets (FlightSettings.steering_offsets) follow the network's as a first-order lag
+# of this time constant, as a wing's posture follows a bird's intent. Followed at once, a
+# network's outputs flicking between extremes every 1/60 s drove the wings at 30 Hz and pushed
+# 40 random controllers up to 6.1 m off free fall in vacuum in 20 s (0.15 m through this lag).
+STEERING_TIME = 0.1
 
 
 def modulated_parameters(outputs: NDArray[np.float64], flap_amplitude: float,
@@ -192,7 +197,10 @@ class ModulatedWings:
     (modulated_parameters); within a beat the shape stays, so each beat is one clean stroke
     decided by what the creature sensed at its start:
         θ1 = b1 + a1·sin(H),   θ2 = b2 + a2·sin(H + φ)   (each wing its own a, b, φ)
-    clipped to ±A1 and ±A2 (a guard only: |b| + a ≤ A already).
+    clipped to ±A1 and ±A2 (a guard only: |b| + a ≤ A already). With
+    FlightSettings.steering_offsets the offsets b1, b2 follow every step's outputs within
+    the room the beat's amplitudes leave, through a lag of STEERING_TIME (the wingbeat trace
+    keeps the latched ones).
     """
 
     def __init__(self, flight: FlightSettings, count: int, frequencies: tuple[float, float] = FREQUENCY_RANGE):
@@ -202,6 +210,8 @@ class ModulatedWings:
         self.beats = np.full(count, -1.0)  # the beat (⌊H/2π⌋) whose shape is latched; -1: none yet
         self.latched = np.zeros((count, 10))  # modulated_parameters of that beat
         self.frequency = np.zeros(count)  # Hz, this step's
+        self.offsets = np.full((count, 4), np.nan)  # steered flap R, L and feather R, L offsets; nan: none yet
+        self._steering = 1.0 - math.exp(-flight.control_step / STEERING_TIME)  # of the way each step
         self._limits = np.array([flight.flap_amplitude] * 2 + [flight.feather_amplitude] * 2)
 
     def targets(self, rows: NDArray[np.intp], outputs: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -217,10 +227,23 @@ class ModulatedWings:
                                                               flight.feather_amplitude)
             self.beats[rows[starts]] = beat[starts]
         self.phase[rows], self.frequency[rows] = phase, frequency
-        p = self.latched[rows]
+        p = self.latched[rows]  # (a copy)
+        if flight.steering_offsets:
+            p[:, [2, 3, 6, 7]] = self._steered(rows, p, outputs)
         flap = p[:, 2:4] + p[:, 0:2] * portable_math.sin(phase[:, None])
         feather = p[:, 6:8] + p[:, 4:6] * portable_math.sin(phase[:, None] + p[:, 8:10])
         return np.clip(np.column_stack([flap, feather]), -self._limits, self._limits)
+
+    def _steered(self, rows: NDArray[np.intp], latched: NDArray[np.float64],
+                 outputs: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(len(rows), 4) offsets moved toward this step's outputs' (within the room the beat's
+        amplitudes leave), by STEERING_TIME's share of the way; the first ones as they are."""
+        wanted = np.column_stack([(self._flight.flap_amplitude - latched[:, 0:2]) * (2 * outputs[:, 3:5] - 1),
+                                  (self._flight.feather_amplitude - latched[:, 4:6]) * (2 * outputs[:, 7:9] - 1)])
+        now = self.offsets[rows]
+        steered: NDArray[np.float64] = np.where(np.isnan(now), wanted, now + self._steering * (wanted - now))
+        self.offsets[rows] = steered
+        return steered
 
     def wingbeat(self, rows: NDArray[np.intp], outputs: NDArray[np.float64]) -> NDArray[np.float64]:
         """The step's wingbeat in WINGBEAT_NAMES terms (no flap lag: both wings share H)."""

@@ -11,18 +11,30 @@ each graded so that evolution can climb it, none a cliff:
 - energy: 1 / (1 + P / (m · power_scale)), with P the servos' mechanical power (the sum
   of |torque · joint speed|: a muscle spends on negative work too) and m the creature's
   mass: half the reward at `power_scale` W/kg, so a wingbeat harder or faster than flight
-  needs costs reward.
+  needs costs reward;
+- head first: 1 − w·(1 − cos θ)/2, θ the angle between the torso's forward axis and its
+  velocity, w = min(1, speed / HEAD_FIRST_SPEED): nothing for flying backwards, half for
+  sideways, and hovering (slower than HEAD_FIRST_SPEED) forgiven in proportion. Evolved
+  without it, upright creatures learnt to fly tail first.
 """
 
 import numpy as np
 from numpy.typing import NDArray
 
 
-def natural_factor(up_z: NDArray[np.float64], power: NDArray[np.float64],
-                   power_budget: float) -> NDArray[np.float64]:
-    """(n,) factors from each torso's up axis's world z component and the servos' power (W);
-    `power_budget` (W) is the mass times FlightSettings.power_scale."""
-    factor: NDArray[np.float64] = np.maximum(up_z, 0.0) / (1.0 + power / power_budget)
+HEAD_FIRST_SPEED = 1.0  # m/s: slower than this, flying other than head first is forgiven in proportion
+
+
+def natural_factor(up_z: NDArray[np.float64], power: NDArray[np.float64], power_budget: float,
+                   velocity: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(n,) factors from each torso's up axis's world z component, the servos' power (W) and
+    the torso's velocity (n, 3) in its own axes (forward first); `power_budget` (W) is the
+    mass times FlightSettings.power_scale."""
+    upright = np.maximum(up_z, 0.0)
+    speed = np.sqrt((velocity * velocity).sum(axis=1))
+    backward = 0.5 * (1.0 - velocity[:, 0] / np.maximum(speed, 1e-12))
+    head_first = 1.0 - np.minimum(speed / HEAD_FIRST_SPEED, 1.0) * backward
+    factor: NDArray[np.float64] = upright * head_first / (1.0 + power / power_budget)
     return factor
 
 

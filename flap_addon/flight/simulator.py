@@ -157,6 +157,8 @@ class FlightSimulator:
             inputs, flaps = self._inputs(rows, previous_flaps[rows])
             outputs = net.outputs(inputs)
             targets = wings.targets(rows, outputs)
+            if flight.roll_reflex or flight.pitch_reflex:
+                self._add_reflexes(rows, targets)
             previous_flaps[rows] = flaps
             before = self._xipos[rows, self._bodies]
             bad = ~np.isfinite(targets).all(axis=1)
@@ -182,7 +184,7 @@ class FlightSimulator:
             if flight.objective == "natural":
                 gain *= natural_factor(self._xmat[rows, self._torso][:, 8],
                                        servo_power(self.air.actuator_force[rows], self.air.actuator_velocity[rows]),
-                                       self._power_budget)
+                                       self._power_budget, self.air.sensors[rows, 0:3])
             fitness[rows] += np.where(flying, gain, 0.0)
             steps[rows] += flying & ~landed
             closest[rows] = np.where(flying, np.minimum(closest[rows], distance), closest[rows])
@@ -198,6 +200,21 @@ class FlightSimulator:
         traced = {name: np.array(values) for name, values in records.items()} if records is not None else None
         return Evaluation(fitness, failed, exploded, steps, closest, total_steps, traced,
                           None if recorder is None else recorder.poses(self.spec, flight.timestep))
+
+    def _add_reflexes(self, rows: NDArray[np.intp], targets: NDArray[np.float64]) -> None:
+        """FlightSettings.roll_reflex and pitch_reflex on the feather targets (TARGET_NAMES
+        order), in place, within the feather's amplitude."""
+        flight = self.flight
+        axes = self._xmat[rows, self._torso]  # row-major: column 0 forward, 1 left, 2 up
+        spin = self.air.sensors[rows, 3:5]  # the torso's gyro: about forward (+: left wing up), about left (+: nose down)
+        roll = portable_math.atan2(axes[:, 7], axes[:, 8]) + flight.reflex_lead * spin[:, 0]
+        forward = axes[:, 0::3]
+        pitch = portable_math.atan2(forward[:, 2], np.sqrt(forward[:, 0] ** 2 + forward[:, 1] ** 2)) \
+            - flight.reflex_lead * spin[:, 1]
+        ailerons, both = flight.roll_reflex * roll, flight.pitch_reflex * pitch
+        limit = flight.feather_amplitude
+        targets[:, 2] = np.clip(targets[:, 2] + both + ailerons, -limit, limit)
+        targets[:, 3] = np.clip(targets[:, 3] + both - ailerons, -limit, limit)
 
     def _starts(self, count: int, starts: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
         """The (count, 6) starts AeroBatch.reset takes: the perturbations, plus the launch."""

@@ -81,6 +81,19 @@ class FlightSettings:
     # start). A bird is filmed in flight, not dropped: from rest it has first to fall to
     # gather the speed its wings lift at.
     launch_speed: float = 0.0
+    # The modulated controller's stroke offsets (each wing's mean flap and feather angle)
+    # follow the network every control step instead of once a beat: a wingbeat's rhythm and
+    # size are kept for the beat, its posture steers at once, as a bird trims its wings.
+    steering_offsets: bool = False
+    # Reflexes under the network, as a bird's vestibular reflexes work under its intent: the
+    # feather targets move by roll_reflex × e_roll, opposite on the two wings (as ailerons
+    # do), and by pitch_reflex × e_pitch, alike on both, with e the torso's roll (right wing
+    # down +) or pitch (nose up +) read reflex_lead seconds ahead by its rate; rad per rad,
+    # 0: none. A flapping creature of the study's build pitches over in 0.2-0.5 s, before
+    # a slow wingbeat's next beat could react (docs/natural-flight.md).
+    roll_reflex: float = 0.0
+    pitch_reflex: float = 0.0
+    reflex_lead: float = 0.1  # s
 
     FIELDS: ClassVar[dict[str, Kind]] = {
         "control_step": POSITIVE, "substeps": Number(1, whole=True), "integrator": Text(INTEGRATORS),
@@ -92,7 +105,8 @@ class FlightSettings:
         "tilt_limit": Number(0, 180, below=True), "speed_limit": POSITIVE, "aero": Text(AERO_MODELS),
         "rate_inputs": Flag(), "wingbeat_range": Listing(NON_NEGATIVE, length=2, wanted="two numbers (low, high)"),
         "objective": Text(OBJECTIVES), "power_scale": POSITIVE,
-        "launch_speed": NON_NEGATIVE,
+        "launch_speed": NON_NEGATIVE, "steering_offsets": Flag(), "roll_reflex": FINITE, "pitch_reflex": FINITE,
+        "reflex_lead": NON_NEGATIVE,
     }
 
     def validate(self) -> None:

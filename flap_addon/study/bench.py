@@ -163,7 +163,33 @@ def run_bench(quick: bool = False) -> None:
     replays = {drag: median[f"{drag} replayed"] for drag in TARGETS}
     _profile(simulators, genomes, median["one step() call"], bare_calls, replays)
     _triangle_scaling(spec, settings, model, twists["substep"], quick)
+    _preset_costs(repeats, quick)
     print(f"\nload average {os.getloadavg()[0]:.1f} at the end")
+
+
+COMPARED_PRESETS = ("default", "natural")  # the natural preset's budget: 1.5x the default's generation (issue 14)
+
+
+def _preset_costs(repeats: int, quick: bool) -> None:
+    """A whole generation of each preset on its own paper creature, all flying the whole duration."""
+    cases: dict[str, Callable[[], object]] = {}
+    for name in COMPARED_PRESETS:
+        settings = presets.settings(name)
+        if quick:
+            settings = settings.replace("flight", duration=2.0)
+        simulator = FlightSimulator(build_creature(paper_rig(), settings.creature), settings.flight, POPULATION)
+        cases[name] = functools.partial(simulator.evaluate, _genomes(settings, POPULATION), early_stop=False)
+        cases[name]()  # a warm-up
+    times: dict[str, list[float]] = {name: [] for name in cases}
+    for _ in range(repeats):
+        for name, case in cases.items():
+            times[name].append(_timed(case))
+    first = COMPARED_PRESETS[0]
+    print(f"\nA generation of each preset (FlightSimulator.evaluate, early_stop=False, {POPULATION} genomes "
+          f"U(±initial_range), seed {SEED}), medians of {repeats} interleaved rounds:")
+    for name in COMPARED_PRESETS:
+        ratio = statistics.median(a / b for a, b in zip(times[name], times[first]))
+        print(f"  {name:<10} {statistics.median(times[name]):7.3f} s  ÷ {first} {ratio:4.2f}")
 
 
 def _verdict(ratio: float, drag: str) -> str:
