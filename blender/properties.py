@@ -150,8 +150,8 @@ class FlapSettings(bpy.types.PropertyGroup):
     )
     preset: bpy.props.StringProperty(
         name="Preset", default=DEFAULT_PRESET, update=_preset_chosen,
-        description="The preset the evolution settings start from: one of Flap's (default, paper, quick, tuned), "
-        "one of yours (saved with the preset menu's +), or a path to a .json settings file. Setting it "
+        description="The preset the evolution settings start from: one of Flap's (default, natural, paper, quick, "
+        "tuned), one of yours (saved with the preset menu's +), or a path to a .json settings file. Setting it "
         "loads its values into the settings below",
     )
     population: bpy.props.IntProperty(
