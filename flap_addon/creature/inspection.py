@@ -9,7 +9,9 @@ from .spec import CreatureSpec
 
 
 def _vector(v: NDArray[np.float64]) -> str:
-    return "(" + ", ".join(f"{x:+.2f}" for x in v) + ")"
+    """Components to two decimals, a rounding of zero shown as +0.00 (not -0.00, whose sign
+    is only the last bit of some sum)."""
+    return "(" + ", ".join(f"{round(float(x), 2) + 0.0:+.2f}" for x in v) + ")"
 
 
 def headline(spec: CreatureSpec) -> str:

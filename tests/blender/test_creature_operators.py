@@ -76,7 +76,7 @@ def test_inspect_reports_what_it_found():
     lines = [line.text for line in bpy.context.scene.flap.inspection]
     assert lines[0] == "'FlapCreatureRig': 5 bodies, 2.070 kg, span 2.40 m, 488 triangles"
     assert "Left wing: wing.L [name] — 204 triangles, 0.454 kg, 21.9% (solid)" in lines
-    assert any(line.startswith("Flight frame: forward (-0.00, -1.00, +0.00), up (+0.00, +0.00, +1.00)")
+    assert any(line.startswith("Flight frame: forward (+0.00, -1.00, +0.00), up (+0.00, +0.00, +1.00)")
                for line in lines)
     assert "Dropped: nothing" in lines
     assert bpy.context.scene.flap.inspected_armature == "FlapCreatureRig"
