@@ -204,25 +204,37 @@ def test_spinning_plate_damping_converges_to_the_analytic_integral():
 # --- 5. NumpyDrag against the slow world-frame reference --------------------------------
 
 
-def test_numpy_drag_matches_the_reference_on_random_states(paper):
-    rng = np.random.default_rng(5)
-    bodies = paper.bodies
-    count = 12
-    drag = NumpyDrag(DragSurfaces.from_bodies(bodies, RHO, CD), count)
-    rotations = random_rotations(rng, count * len(bodies)).reshape(count, len(bodies), 3, 3)
-    positions = rng.normal(0.0, 5.0, (count, len(bodies), 3))
-    linear = rng.normal(0.0, 8.0, (count, len(bodies), 3))  # at each centre of mass, world axes
-    angular = rng.normal(0.0, 15.0, (count, len(bodies), 3))
-    # Into each body's axes, as the velocimeter and gyro at its centre of mass report them.
+def random_body_states(rng, count, body_count):
+    """`count` creatures' bodies anywhere, turned any way, moving and spinning: rotations,
+    positions, linear velocities at the centres of mass and angular velocities (world), and
+    the twists (n, bodies, 6) the velocimeter and gyro at each centre of mass report (body axes)."""
+    rotations = random_rotations(rng, count * body_count).reshape(count, body_count, 3, 3)
+    positions = rng.normal(0.0, 5.0, (count, body_count, 3))
+    linear = rng.normal(0.0, 8.0, (count, body_count, 3))
+    angular = rng.normal(0.0, 15.0, (count, body_count, 3))
     to_body = np.swapaxes(rotations, -1, -2)
     twists = np.concatenate([np.einsum("nbij,nbj->nbi", to_body, linear),
                              np.einsum("nbij,nbj->nbi", to_body, angular)], axis=2)
+    return rotations, positions, linear, angular, twists
+
+
+def assert_matches_the_reference(drag, bodies, rng, count, aero="drag"):
+    """NumpyDrag's wrenches of random states, turned into world axes, against reference_wrenches'."""
+    rotations, positions, linear, angular, twists = random_body_states(rng, count, len(bodies))
     local = drag.wrenches(twists).copy()
     world = np.concatenate([np.einsum("nbij,nbj->nbi", rotations, local[..., :3]),
                             np.einsum("nbij,nbj->nbi", rotations, local[..., 3:])], axis=2)
     for row in range(count):
-        expected = reference_wrenches(bodies, RHO, CD, positions[row], rotations[row], linear[row], angular[row])
+        expected = reference_wrenches(bodies, RHO, CD, positions[row], rotations[row], linear[row], angular[row],
+                                      aero=aero)
         assert_close_per_body(world[row], expected, 1e-12)
+    return twists, local
+
+
+def test_numpy_drag_matches_the_reference_on_random_states(paper):
+    count = 12
+    assert_matches_the_reference(NumpyDrag(DragSurfaces.from_bodies(paper.bodies, RHO, CD), count), paper.bodies,
+                                 np.random.default_rng(5), count)
 
 
 def random_creature_states(rng, model, count):

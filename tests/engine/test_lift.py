@@ -10,11 +10,13 @@ import math
 import numpy as np
 import pytest
 
+from flap_addon.creature.build import build_creature
+from flap_addon.creature.paper_creature import paper_rig
 from flap_addon.flight.aero_batch import AeroBatch
-from flap_addon.flight.drag import DragSurfaces, NumpyDrag, reference_wrenches
+from flap_addon.flight.drag import DragSurfaces, NumpyDrag
 from flap_addon.flight.task import FlightSettings
-from tests.engine.test_drag import (CD, HALF_RHO_CD, RHO, assert_close_per_body, plate_creature, plate_surface,
-                                    random_rotations, twist)
+from tests.engine.test_drag import (CD, HALF_RHO_CD, RHO, assert_matches_the_reference, plate_creature,
+                                    plate_surface, twist)
 
 PLATE = dict(width=0.8, length=1.3, columns=4, rows=6)  # normal +z, area 1.04 m²
 AREA = PLATE["width"] * PLATE["length"]
@@ -77,7 +79,8 @@ GLIDE_MASS, GLIDE_SPEED = 0.5, 10.0  # kg, m/s forward
 def glide(aero, seconds=6.0):
     """A level plate launched forward at GLIDE_SPEED: its forward and sink speeds at the end."""
     surface = plate_surface(**PLATE)
-    inertia = GLIDE_MASS / 12 * np.array([PLATE["length"] ** 2, PLATE["width"] ** 2, PLATE["width"] ** 2 + PLATE["length"] ** 2])
+    width, length = PLATE["width"], PLATE["length"]
+    inertia = GLIDE_MASS / 12 * np.array([length**2, width**2, width**2 + length**2])
     air = AeroBatch(plate_creature(surface, GLIDE_MASS, inertia), FlightSettings(aero=aero), 1,
                     position=(0.0, 0.0, 1000.0), threads=1)
     rows = np.arange(1)
@@ -109,27 +112,11 @@ def test_a_level_plate_glides_at_the_analytic_glide_ratio():
 
 
 def test_numpy_lift_matches_the_reference_on_random_states():
-    from flap_addon.creature.build import build_creature
-    from flap_addon.creature.paper_creature import paper_rig
-    rng = np.random.default_rng(13)
     bodies = build_creature(paper_rig()).bodies
     count = 9
     lift = NumpyDrag(DragSurfaces.from_bodies(bodies, RHO, CD, aero="lift"), count)
     drag = NumpyDrag(DragSurfaces.from_bodies(bodies, RHO, CD), count)
-    rotations = random_rotations(rng, count * len(bodies)).reshape(count, len(bodies), 3, 3)
-    positions = rng.normal(0.0, 5.0, (count, len(bodies), 3))
-    linear = rng.normal(0.0, 8.0, (count, len(bodies), 3))
-    angular = rng.normal(0.0, 15.0, (count, len(bodies), 3))
-    to_body = np.swapaxes(rotations, -1, -2)
-    twists = np.concatenate([np.einsum("nbij,nbj->nbi", to_body, linear),
-                             np.einsum("nbij,nbj->nbi", to_body, angular)], axis=2)
-    local = lift.wrenches(twists).copy()
-    world = np.concatenate([np.einsum("nbij,nbj->nbi", rotations, local[..., :3]),
-                            np.einsum("nbij,nbj->nbi", rotations, local[..., 3:])], axis=2)
-    for row in range(count):
-        expected = reference_wrenches(bodies, RHO, CD, positions[row], rotations[row], linear[row], angular[row],
-                                      aero="lift")
-        assert_close_per_body(world[row], expected, 1e-12)
+    twists, local = assert_matches_the_reference(lift, bodies, np.random.default_rng(13), count, aero="lift")
     # Alone or among others, the same bits.
     single = NumpyDrag(DragSurfaces.from_bodies(bodies, RHO, CD, aero="lift"), 1)
     for row in range(count):
