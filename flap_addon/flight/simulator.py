@@ -23,9 +23,9 @@ from ..creature.spec import CreatureSpec
 from ..errors import SettingError
 from ..evolution.ga import FAILED
 from . import controller, portable_math
-from .objective import natural_factor, servo_power
 from .aero_batch import AeroBatch
 from .drag import DragModel, DragSurfaces, NumpyDrag
+from .objective import natural_factor, servo_power
 from .task import FlightSettings
 
 WINGS = {"right_flap": "wing_right_flap", "left_flap": "wing_left_flap",

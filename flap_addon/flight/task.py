@@ -74,7 +74,7 @@ class FlightSettings:
     wingbeat_range: tuple[float, float] = (0.0, 0.0)
     # "approach": eq. (10), approaching and facing the target; "natural": eq. (10)'s term
     # multiplied each step by factors in [0, 1] for flight as an animal flies (objective.py):
-    # upright, and sparing with the servos' power.
+    # upright, head first, and sparing with the servos' power.
     objective: str = "approach"
     power_scale: float = 20.0  # W/kg: the servos' mechanical power at which "natural" halves the reward
     # m/s: the creature starts flying level at this speed, head first (0: from rest, the study's
