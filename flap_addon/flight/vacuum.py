@@ -2,9 +2,9 @@
 
 With no air and no floor nothing outside the creature pushes it, so its centre of mass
 must fall exactly as free fall whatever its wings do. Flown that way for the flight's
-duration, any departure is numerical: the integrator or the joint limits making momentum
-out of nothing, which evolution finds and uses (DESIGN.md: 25-29 m in 20 s for champions
-of the study's physics). `vacuum_drift` measures it for a genome.
+duration, any departure is numerical: momentum made from nothing by a step too long for
+the servos' stiffness, which evolution finds and uses (25-29 m in 20 s for champions of
+the study's physics: docs/natural-flight.md). `vacuum_drift` measures it for genomes.
 """
 
 import dataclasses
