@@ -18,8 +18,9 @@ the two agree; at small α the plate lifts with a slope of Cd per radian, its gl
 cot α. It needs each centroid's speed |v| too: with r the lever and [v, ω] the twist,
 |v + ω×r|² = |v|² + 2·r·(v×ω) + |ω|²·|r|² − (ω·r)², two more products per body.
 
-`NumpyDrag` is the reference implementation behind the `wrenches(twists)` interface; a compiled one can replace it and be checked
-against it and against `reference_wrenches`, the slow world-frame loop.
+`NumpyDrag` is the reference implementation behind the `wrenches(twists)` interface; a
+compiled one can replace it and be checked against it and against `reference_wrenches`,
+the slow world-frame loop.
 
 A replay must reproduce its flight to the bit, alone or among forty and on any
 CPU, so no product goes to BLAS: its kernels sum in orders that depend on the CPU
