@@ -98,7 +98,7 @@ def test_a_level_plate_glides_at_the_analytic_glide_ratio():
     glide angle both. Under the study's drag it sinks as if dropped, ½·ρ·Cd·A·w² = m·g."""
     weight = GLIDE_MASS * 9.8
     forward, sink = glide("lift")
-    assert forward == GLIDE_SPEED
+    assert forward == pytest.approx(GLIDE_SPEED, rel=1e-12)  # the force is vertical: nothing slows it
     # the analytic sink speed: the root of w·√(U² + w²) = m·g/(½·ρ·Cd·A)
     k = weight / (HALF_RHO_CD * AREA)
     exact = math.sqrt((-GLIDE_SPEED**2 + math.sqrt(GLIDE_SPEED**4 + 4 * k * k)) / 2)
@@ -107,7 +107,7 @@ def test_a_level_plate_glides_at_the_analytic_glide_ratio():
     assert forward / sink == pytest.approx(14.97, abs=0.01)
     assert math.degrees(math.atan2(sink, forward)) == pytest.approx(3.82, abs=0.01)
     drag_forward, drag_sink = glide("drag")
-    assert drag_forward == GLIDE_SPEED and drag_sink == pytest.approx(math.sqrt(k), rel=1e-9)
+    assert drag_forward == pytest.approx(GLIDE_SPEED, rel=1e-12) and drag_sink == pytest.approx(math.sqrt(k), rel=1e-9)
     assert drag_sink > 3 * sink
 
 
