@@ -138,3 +138,18 @@ def test_a_game_rig_flown_at_a_pigeons_span_is_baked_back_at_its_own_size(tmp_pa
     head = spec.body("head")
     started = (np.array(settings.flight.start) * scale - spec.in_creature_frame(head, head.com)) / scale
     np.testing.assert_allclose((flying @ torso_in_armature)[:3], started, atol=1e-3)
+
+
+@pytest.mark.parametrize("name", ["Alpaking", "Glub"])
+def test_the_natural_preset_keeps_a_game_rig_honest_in_vacuum(name):
+    """20 random controllers of the natural preset on a game rig, flown 20 s without air, stay
+    within HONEST_DRIFT of free fall (at the 8 Hz servos first tried, Alpaking's went 1.6 m)."""
+    armature = import_rig(name)
+    bpy.context.scene.flap.preset = "natural"
+    spec = spec_of(armature)
+    flight = bpy.context.scene.flap.run_settings(bpy.context).flight
+    assert flight.objective == "natural" and flight.aero == "lift"
+    vacuum, controller = flap_module("flap_addon.flight.vacuum"), flap_module("flap_addon.flight.controller")
+    genomes = np.random.default_rng(14).uniform(-3, 3, (20, controller.genes(flight)))
+    drift = vacuum.vacuum_drift(spec, flight, genomes, threads=2)
+    assert np.all(np.isfinite(drift)) and drift.max() < vacuum.HONEST_DRIFT, drift
