@@ -11,6 +11,14 @@ run still holds the champion they were measured of (`champion_key`).
 import math
 
 
+UNKNOWN = -1.0  # a measure that could not be taken (no NaN or inf is stored in Blender data)
+
+
+def known(value: float, otherwise: float = UNKNOWN) -> float:
+    """`value` if it is a finite number, else `otherwise`: what a float property may hold."""
+    return value if math.isfinite(value) else otherwise
+
+
 def champion_key(text, record) -> str | None:
     """Which champion of which run: the run's Text and the champion's generation and fitness
     (None without a Text or before the first generation)."""
@@ -36,12 +44,10 @@ def measure_flight(armature, record) -> None:
         measures, poor = record.flight_quality()
         for scene in scenes:
             settings = scene.flap
-            settings.flight_upright = measures.upright
-            settings.flight_wingbeat = measures.wingbeat_hz
-            settings.flight_natural_wingbeat = measures.natural_wingbeat_hz
-            # inf (the vacuum flight failed) would be kept as the largest single float
-            drift = measures.vacuum_drift
-            settings.flight_vacuum_drift = drift if math.isfinite(drift) else math.nan
+            settings.flight_upright = known(measures.upright, 0.0)
+            settings.flight_wingbeat = known(measures.wingbeat_hz)
+            settings.flight_natural_wingbeat = known(measures.natural_wingbeat_hz)
+            settings.flight_vacuum_drift = known(measures.vacuum_drift)
             settings.flight_poor = set(poor)
             settings.flight_quality_of = key
     except Exception as error:  # anything at all: the run or the example stays stored, unmeasured

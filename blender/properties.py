@@ -200,7 +200,7 @@ class FlapSettings(bpy.types.PropertyGroup):
         description="Share of the champion's flight with its torso tilted under 60° from upright",
     )
     flight_wingbeat: bpy.props.FloatProperty(
-        name="Wingbeat", description="The champion's wingbeat in Hz (nan: its wings did not beat twice)",
+        name="Wingbeat", description="The champion's wingbeat in Hz (-1: its wings did not beat twice)",
     )
     flight_natural_wingbeat: bpy.props.FloatProperty(
         name="Natural Wingbeat", description="The wingbeat in Hz of a bird of the creature's mass, span "
@@ -208,7 +208,7 @@ class FlapSettings(bpy.types.PropertyGroup):
     )
     flight_vacuum_drift: bpy.props.FloatProperty(
         name="Vacuum Drift", description="How far in m the champion's centre of mass strays from free fall "
-        "flown with no air and no floor: momentum the physics made from nothing (nan: that flight failed)",
+        "flown with no air and no floor: momentum the physics made from nothing (-1: that flight failed)",
     )
     flight_poor: bpy.props.EnumProperty(
         name="Poor Measures", items=FLIGHT_QUALITY_ITEMS, options={"ENUM_FLAG"},

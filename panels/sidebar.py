@@ -93,7 +93,8 @@ def results_rows(run: RunSummary) -> list[tuple[str, str]]:
 
 
 def format_number(value, digits: int, unit: str = "") -> str:
-    return f"{value:.{digits}f}{unit}" if math.isfinite(value) else "–"
+    """A measure to `digits` decimals, or "–" when it is not known (negative: flight_quality.UNKNOWN)."""
+    return f"{value:.{digits}f}{unit}" if math.isfinite(value) and value >= 0 else "–"
 
 
 def quality_rows(settings) -> list[tuple[str, str, bool]]:

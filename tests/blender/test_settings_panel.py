@@ -23,7 +23,7 @@ EVOLUTION_DEFAULTS = {"target": None, "preset": "default", "population": 40, "ge
 @pytest.fixture(autouse=True)
 def modules(extension_module):
     global properties, blender_presets, errors, sidebar, presets_menu, run_summary, run_record, run_storage
-    global extension_presets, scene_rig, allometry, robustness
+    global extension_presets, scene_rig, allometry, robustness, flight_quality
     module = importlib.import_module
     properties = module(f"{extension_module}.blender.properties")
     blender_presets = module(f"{extension_module}.blender.presets")
@@ -37,6 +37,7 @@ def modules(extension_module):
     scene_rig = module(f"{extension_module}.blender.scene_rig")
     allometry = module(f"{extension_module}.flap_addon.creature.allometry")
     robustness = module(f"{extension_module}.flap_addon.study.robustness")
+    flight_quality = module(f"{extension_module}.blender.flight_quality")
 
 
 @pytest.fixture
@@ -496,9 +497,11 @@ def test_results_panel_shows_the_example_champions_flight_quality():
 
 
 def test_the_flight_quality_rows_say_what_is_not_known():
+    # a measure not taken is stored as UNKNOWN, never as nan or inf (no NaN reaches Blender data)
+    assert [flight_quality.known(value) for value in (math.nan, math.inf, -math.inf, 0.25)] == [-1.0] * 3 + [0.25]
     flap = settings()
-    flap.flight_upright, flap.flight_wingbeat, flap.flight_natural_wingbeat = 0.975, math.nan, 1.68
-    flap.flight_vacuum_drift, flap.flight_poor = math.nan, {"wingbeat", "vacuum_drift"}
+    flap.flight_upright, flap.flight_wingbeat, flap.flight_natural_wingbeat = 0.975, -1.0, 1.68
+    flap.flight_vacuum_drift, flap.flight_poor = -1.0, {"wingbeat", "vacuum_drift"}
     assert sidebar.quality_rows(flap) == [("Upright", "98%", False), ("Wingbeat", "– (natural 1.7)", True),
                                           ("Vacuum Drift", "–", True)]
     descriptions = [item.description for item in
