@@ -205,16 +205,32 @@ class FlightSimulator:
         """FlightSettings.roll_reflex and pitch_reflex on the feather targets (TARGET_NAMES
         order), in place, within the feather's amplitude."""
         flight = self.flight
-        axes = self._xmat[rows, self._torso]  # row-major: column 0 forward, 1 left, 2 up
-        spin = self.air.sensors[rows, 3:5]  # the torso's gyro: about forward (+: left wing up), about left (+: nose down)
-        roll = portable_math.atan2(axes[:, 7], axes[:, 8]) + flight.reflex_lead * spin[:, 0]
-        forward = axes[:, 0::3]
-        pitch = portable_math.atan2(forward[:, 2], np.sqrt(forward[:, 0] ** 2 + forward[:, 1] ** 2)) \
-            - flight.reflex_lead * spin[:, 1]
+        spin = self._torso_spin(rows)
+        roll = self._torso_roll(rows) + flight.reflex_lead * spin[:, 0]
+        pitch = self._torso_pitch(rows) - flight.reflex_lead * spin[:, 1]  # (+ spin about left: nose down)
         ailerons, both = flight.roll_reflex * roll, flight.pitch_reflex * pitch
         limit = flight.feather_amplitude
         targets[:, 2] = np.clip(targets[:, 2] + both + ailerons, -limit, limit)
         targets[:, 3] = np.clip(targets[:, 3] + both - ailerons, -limit, limit)
+
+    def _torso_roll(self, rows: NDArray[np.intp]) -> NDArray[np.float64]:
+        """The torso's roll, radians (0 upright, + right wing down): from its left and up axes' z
+        (xmat row-major: [7], [8])."""
+        axes = self._xmat[rows, self._torso]
+        roll: NDArray[np.float64] = portable_math.atan2(axes[:, 7], axes[:, 8])
+        return roll
+
+    def _torso_pitch(self, rows: NDArray[np.intp]) -> NDArray[np.float64]:
+        """The torso's pitch, radians (nose up +): its forward axis against the horizontal."""
+        forward = self._xmat[rows, self._torso][:, 0::3]
+        pitch: NDArray[np.float64] = portable_math.atan2(forward[:, 2],
+                                                         np.sqrt(forward[:, 0] ** 2 + forward[:, 1] ** 2))
+        return pitch
+
+    def _torso_spin(self, rows: NDArray[np.intp]) -> NDArray[np.float64]:
+        """(n, 2) the torso's gyro (its body comes first) about its forward and left axes, rad/s."""
+        spin: NDArray[np.float64] = self.air.sensors[rows, 3:5]
+        return spin
 
     def _starts(self, count: int, starts: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
         """The (count, 6) starts AeroBatch.reset takes: the perturbations, plus the launch."""
@@ -255,16 +271,13 @@ class FlightSimulator:
         azimuth = portable_math.atan2(local[:, 1], local[:, 0])
         flaps = self._qpos[rows[:, None], self._angle_columns[:2]]
         torso_forward = self._xmat[rows, self._torso][:, 0::3]
-        pitch = portable_math.atan2(torso_forward[:, 2], np.sqrt(torso_forward[:, 0] ** 2 + torso_forward[:, 1] ** 2))
         heading = portable_math.atan2(torso_forward[:, 1], torso_forward[:, 0])
-        columns = [elevation, azimuth, distance / self._start_distance, flaps, flaps - previous_flaps, pitch,
-                   heading]
+        columns = [elevation, azimuth, distance / self._start_distance, flaps, flaps - previous_flaps,
+                   self._torso_pitch(rows), heading]
         if self.flight.roll_input:
-            torso_axes = self._xmat[rows, self._torso]  # row-major: [7], [8] are the left and up axes' z
-            columns.append(portable_math.atan2(torso_axes[:, 7], torso_axes[:, 8]))
+            columns.append(self._torso_roll(rows))
         if self.flight.rate_inputs:
-            spin = self.air.sensors[rows, 3:5]  # the torso's gyro (its body comes first): about forward, left
-            columns.extend(spin.T)
+            columns.extend(self._torso_spin(rows).T)
         return np.column_stack(columns), flaps
 
     def _record(self, records: dict[str, list[NDArray[np.float64]]], time: float, rows: NDArray[np.intp], count: int,
