@@ -135,10 +135,7 @@ def run_bench(quick: bool = False) -> None:
         calls, twists[drag], failures[drag] = _record(simulator, genomes)  # also a warm-up
         cases[drag] = functools.partial(simulator.evaluate, genomes, early_stop=False)
         cases[f"{drag} replayed"], identical[drag] = _replay_case(simulator, calls)
-    times: dict[str, list[float]] = {name: [] for name in cases}
-    for _ in range(repeats):
-        for name, case in cases.items():
-            times[name].append(_timed(case))
+    times = _interleaved(cases, repeats)
     median = {name: statistics.median(values) for name, values in times.items()}
     ratio = {name: statistics.median(a / b for a, b in zip(values, times["one step() call"]))
              for name, values in times.items()}
@@ -180,10 +177,7 @@ def _preset_costs(repeats: int, quick: bool) -> None:
         simulator = FlightSimulator(build_creature(paper_rig(), settings.creature), settings.flight, POPULATION)
         cases[name] = functools.partial(simulator.evaluate, _genomes(settings, POPULATION), early_stop=False)
         cases[name]()  # a warm-up
-    times: dict[str, list[float]] = {name: [] for name in cases}
-    for _ in range(repeats):
-        for name, case in cases.items():
-            times[name].append(_timed(case))
+    times = _interleaved(cases, repeats)
     first = COMPARED_PRESETS[0]
     print(f"\nA generation of each preset (FlightSimulator.evaluate, early_stop=False, {POPULATION} genomes "
           f"U(±initial_range), seed {SEED}), medians of {repeats} interleaved rounds:")
@@ -361,6 +355,16 @@ def _triangle_scaling(spec: CreatureSpec, settings: presets.RunSettings, model: 
             print(f"  {dense.triangle_count:>9} {population:>10} {steps:>5} {bare[population]:>6.2f} "
                   f"{per_substep[0]:>8.2f} {per_substep[1]:>7.2f} {sum(p.count for p in panels):>6} "
                   f"{100 * force_error:>8.2f}% {100 * torque_error:>9.2f}%")
+
+
+def _interleaved(cases: dict[str, Callable[[], object]], repeats: int) -> dict[str, list[float]]:
+    """Each case's times over `repeats` rounds, every round timing every case once (so a burst
+    of load elsewhere hits them all alike)."""
+    times: dict[str, list[float]] = {name: [] for name in cases}
+    for _ in range(repeats):
+        for name, case in cases.items():
+            times[name].append(_timed(case))
+    return times
 
 
 def _timed(function: Callable[[], object]) -> float:
