@@ -63,7 +63,7 @@ class AeroBatch:
         # triangles merged into panels when drag_merge_angle > 0
         self.surfaces = DragSurfaces.from_bodies(spec.bodies, flight.air_density, flight.drag_coefficient,
                                                  surfaces=merged_surfaces(spec.bodies, flight.drag_merge_angle),
-                                                 aero=flight.aero)
+                                                 aero=flight.aero, bluff_coefficient=flight.bluff_drag_coefficient)
         self.drag = drag_model(self.surfaces, capacity)
         self.bodies = np.array([self.model.body(b.name).id for b in spec.bodies])
         if not np.array_equal(self.bodies, np.arange(1, self.model.nbody)):

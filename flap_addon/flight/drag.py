@@ -29,6 +29,7 @@ flights) and on a matrix's shape. Each body's products are `einsum`s of numpy's 
 which sum in one order: J's block-diagonal zeros are skipped, not multiplied.
 """
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
@@ -36,7 +37,16 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from ..creature import portable_linalg
 from ..creature.spec import BodySpec, DragSurface
+
+# The flat-plate law is a thin lifting surface's. Summed over a closed body's triangles it
+# gives a sphere 4/3 of its Cd (4.5 at Cd 3.4; Hoerner's real sphere: 0.47), and a wing's
+# 1 cm edges, broadside to the air in forward flight, the drag of a plate that size: on the
+# study's creature under "lift" at Cd 3.4, its torso, head and wing edges drag as much as its
+# whole weight at 8 m/s. FlightSettings.bluff_drag_coefficient gives those their own Cd.
+LIFTING_BODIES = ("wing_left", "wing_right", "tail")
+EDGE_ANGLE = math.radians(60.0)  # a lifting body's triangles further off its plate's normal are its edges
 
 @dataclass(frozen=True)
 class DragSurfaces:
@@ -51,14 +61,18 @@ class DragSurfaces:
 
     @classmethod
     def from_bodies(cls, bodies: tuple[BodySpec, ...], air_density: float, drag_coefficient: float,
-                    surfaces: Sequence[DragSurface] | None = None, aero: str = "drag") -> "DragSurfaces":
-        """`surfaces` replaces each body's own triangles (e.g. merged panels)."""
+                    surfaces: Sequence[DragSurface] | None = None, aero: str = "drag",
+                    bluff_coefficient: float | None = None) -> "DragSurfaces":
+        """`surfaces` replaces each body's own triangles (e.g. merged panels); `bluff_coefficient`
+        (None: `drag_coefficient`) is the Cd of what is not a lifting surface (bluff_triangles)."""
         rows, coefficients, owners, levers = [], [], [], []
         for index, body in enumerate(bodies):
             surface = body.surface if surfaces is None else surfaces[index]
             lever = surface.centroids - body.com
             rows.append(np.hstack([surface.normals, np.cross(lever, surface.normals)]))
-            coefficients.append(0.5 * air_density * drag_coefficient * surface.areas)
+            coefficient = drag_coefficient if bluff_coefficient is None else \
+                np.where(bluff_triangles(body.name, surface), bluff_coefficient, drag_coefficient)
+            coefficients.append(0.5 * air_density * coefficient * surface.areas)
             owners.append(np.full(surface.count, index))
             levers.append(lever)
         return cls(np.vstack(rows), np.concatenate(coefficients), np.concatenate(owners), len(bodies),
@@ -67,6 +81,19 @@ class DragSurfaces:
     @property
     def count(self) -> int:
         return len(self.coefficient)
+
+
+def bluff_triangles(body_name: str, surface: DragSurface) -> NDArray[np.bool_]:
+    """Which of a body's triangles are bluff, not lifting: all of a body not in LIFTING_BODIES;
+    of a wing or the tail, the edges, more than EDGE_ANGLE off its plate's normal (the axis
+    most of its area faces: the top eigenvector of Σ A·n·nᵀ)."""
+    if body_name not in LIFTING_BODIES:
+        return np.ones(surface.count, bool)
+    weighted = surface.normals * surface.areas[:, None]
+    _, axes = portable_linalg.symmetric_eigen(portable_linalg.sum_of_outer_products(weighted, surface.normals))
+    facing = np.abs(portable_linalg.dot(surface.normals, axes[:, 2]))
+    edges: NDArray[np.bool_] = facing < math.cos(EDGE_ANGLE)
+    return edges
 
 
 class DragModel(Protocol):

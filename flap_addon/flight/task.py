@@ -10,8 +10,8 @@ from typing import ClassVar
 
 from ..errors import SettingError
 from ..limits import LIMITS
-from ..schema import (FINITE, NON_NEGATIVE, POINT, POSITIVE, Flag, Kind, Listing, Number, Text, check_settings,
-                      number_text)
+from ..schema import (FINITE, NON_NEGATIVE, POINT, POSITIVE, Flag, Kind, Listing, Nullable, Number, Text,
+                      check_settings, number_text)
 
 DRAG_RULES = ("substep", "held")
 INTEGRATORS = ("rk4", "implicitfast", "implicit", "euler")
@@ -94,6 +94,10 @@ class FlightSettings:
     roll_reflex: float = 0.0
     pitch_reflex: float = 0.0
     reflex_lead: float = 0.1  # s
+    # The Cd of what is not a lifting surface (None: drag_coefficient, as every triangle's): the
+    # torso, the head, and the wings' and tail's edges (drag.bluff_triangles). Under "lift",
+    # 0.35 gives a sphere Hoerner's drag coefficient of 0.47 (test_lift.py).
+    bluff_drag_coefficient: float | None = None
 
     FIELDS: ClassVar[dict[str, Kind]] = {
         "control_step": POSITIVE, "substeps": Number(1, whole=True), "integrator": Text(INTEGRATORS),
@@ -106,7 +110,7 @@ class FlightSettings:
         "rate_inputs": Flag(), "wingbeat_range": Listing(NON_NEGATIVE, length=2, wanted="two numbers (low, high)"),
         "objective": Text(OBJECTIVES), "power_scale": POSITIVE,
         "launch_speed": NON_NEGATIVE, "steering_offsets": Flag(), "roll_reflex": FINITE, "pitch_reflex": FINITE,
-        "reflex_lead": NON_NEGATIVE,
+        "reflex_lead": NON_NEGATIVE, "bluff_drag_coefficient": Nullable(NON_NEGATIVE),
     }
 
     def validate(self) -> None:

@@ -5,6 +5,7 @@ Its normal force is ½·ρ·Cd·A·|v|²·sin α = ½·ρ·Cd·A·|v|·v_n where
 radian at small angles where the drag's is 0, and a plate that glides.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -12,11 +13,13 @@ import pytest
 
 from flap_addon.creature.build import build_creature
 from flap_addon.creature.paper_creature import paper_rig
+from flap_addon.creature.spec import DragSurface
 from flap_addon.flight.aero_batch import AeroBatch
-from flap_addon.flight.drag import DragSurfaces, NumpyDrag
+from flap_addon.flight.drag import DragSurfaces, NumpyDrag, bluff_triangles
 from flap_addon.flight.task import FlightSettings
 from tests.engine.test_drag import (CD, HALF_RHO_CD, RHO, assert_matches_the_reference, plate_creature,
                                     plate_surface, twist)
+from tests.engine.test_mass import icosphere
 
 PLATE = dict(width=0.8, length=1.3, columns=4, rows=6)  # normal +z, area 1.04 m²
 AREA = PLATE["width"] * PLATE["length"]
@@ -122,3 +125,55 @@ def test_numpy_lift_matches_the_reference_on_random_states():
     for row in range(count):
         assert np.array_equal(single.wrenches(twists[row:row + 1]), local[row:row + 1])
     assert not np.allclose(local, drag.wrenches(twists))  # not the study's drag
+
+
+def sphere_surface(radius, subdivisions):
+    vertices, triangles = icosphere(radius, subdivisions)
+    corners = vertices[triangles]
+    doubled = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    areas = 0.5 * np.linalg.norm(doubled, axis=1)
+    return DragSurface(centroids=corners.mean(axis=1), normals=doubled / (2 * areas[:, None]), areas=areas,
+                       closed=np.ones(len(areas), bool))
+
+
+def sphere_drag_coefficient(flight, radius=0.2, speed=6.0):
+    """C_D of a sphere (a creature's torso, named "body") flown by AeroBatch with `flight`."""
+    sphere = plate_creature(sphere_surface(radius, 4), 1.0, (1, 1, 1))
+    air = AeroBatch(sphere, flight, 1, threads=1)
+    force = air.drag.wrenches(twist(v=(speed, 0.0, 0.0)))[0, 0, :3]
+    np.testing.assert_allclose(force[1:], 0.0, atol=1e-9 * abs(force[0]))
+    return float(-force[0]) / (0.5 * RHO * math.pi * radius**2 * speed**2)
+
+
+def test_a_bluff_drag_coefficient_gives_a_bluff_body_a_real_sphere_drag():
+    """Under "lift" each triangle of a sphere pushes with C_N = Cd·cos θ, its drag Cd·cos²θ, front
+    and back: C_D = 4/3·Cd over the frontal area (∫cos²θ over a hemisphere is 2/3 of it),
+    4.5 at the natural preset's 3.4 where Hoerner's sphere has 0.47. A torso's (or a head's)
+    bluff_drag_coefficient of 0.35 gives it that."""
+    lifting = FlightSettings(aero="lift", drag_coefficient=3.4)
+    assert sphere_drag_coefficient(lifting) == pytest.approx(4 / 3 * 3.4, rel=0.01)
+    assert sphere_drag_coefficient(dataclasses.replace(lifting, bluff_drag_coefficient=0.35)) == \
+        pytest.approx(0.47, rel=0.01)
+
+
+def test_of_a_wing_only_its_edges_are_bluff():
+    """The paper creature's wings are 1 cm thick boxes: their four thin sides (3.3% of the area)
+    are edges, their top and bottom lift; the torso and head are bluff whole, the tail's
+    sides are edges too."""
+    bodies = build_creature(paper_rig()).bodies
+    for body in bodies:
+        bluff = bluff_triangles(body.name, body.surface)
+        if body.name in ("body", "head"):
+            assert bluff.all()
+            continue
+        plate_normal = np.abs(body.surface.normals[:, 2]) > 0.99  # the creature's plates lie level
+        assert np.array_equal(bluff, ~plate_normal) and plate_normal.any() and bluff.any()
+        if body.name.startswith("wing"):
+            share = body.surface.areas[bluff].sum() / body.surface.areas.sum()
+            assert share == pytest.approx(0.0327, abs=0.0005)
+    # the coefficients that reach the air: the bluff value exactly where bluff, else Cd
+    flight = FlightSettings(aero="lift", drag_coefficient=3.4, bluff_drag_coefficient=0.35)
+    air = AeroBatch(build_creature(paper_rig()), flight, 1, threads=1)
+    expected = np.concatenate([0.5 * flight.air_density * np.where(bluff_triangles(b.name, b.surface), 0.35, 3.4)
+                               * b.surface.areas for b in bodies])
+    assert np.array_equal(air.surfaces.coefficient, expected)
