@@ -15,7 +15,11 @@ each graded so that evolution can climb it, none a cliff:
 - head first: 1 − w·(1 − cos θ)/2, θ the angle between the torso's forward axis and its
   velocity, w = min(1, speed / HEAD_FIRST_SPEED): nothing for flying backwards, half for
   sideways, and hovering (slower than HEAD_FIRST_SPEED) forgiven in proportion. Evolved
-  without it, upright creatures learnt to fly tail first.
+  without it, upright creatures learnt to fly tail first;
+- steady (FlightSettings.steady_rate ω₀ above 0): 1 / (1 + (|ω| / ω₀)²), ω the torso's
+  angular velocity: half the reward turning at ω₀. A bird's body holds still under its
+  beating wings; evolved without it, upright creatures wobbled and spun about their
+  vertical axis several times a second (docs/natural-flight.md).
 """
 
 import numpy as np
@@ -26,15 +30,19 @@ HEAD_FIRST_SPEED = 1.0  # m/s: slower than this, flying other than head first is
 
 
 def natural_factor(up_z: NDArray[np.float64], power: NDArray[np.float64], power_budget: float,
-                   velocity: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(n,) factors from each torso's up axis's world z component, the servos' power (W) and
-    the torso's velocity (n, 3) in its own axes (forward first); `power_budget` (W) is the
-    mass times FlightSettings.power_scale."""
+                   velocity: NDArray[np.float64], spin: NDArray[np.float64],
+                   steady_rate: float = 0.0) -> NDArray[np.float64]:
+    """(n,) factors from each torso's up axis's world z component, the servos' power (W), the
+    torso's velocity (n, 3) in its own axes (forward first) and its angular velocity `spin`
+    (n, 3, rad/s); `power_budget` (W) is the mass times FlightSettings.power_scale, and
+    `steady_rate` FlightSettings.steady_rate (0: no steady factor)."""
     upright = np.maximum(up_z, 0.0)
     speed = np.sqrt((velocity * velocity).sum(axis=1))
     backward = 0.5 * (1.0 - velocity[:, 0] / np.maximum(speed, 1e-12))
     head_first = 1.0 - np.minimum(speed / HEAD_FIRST_SPEED, 1.0) * backward
     factor: NDArray[np.float64] = upright * head_first / (1.0 + power / power_budget)
+    if steady_rate > 0:
+        factor /= 1.0 + (spin * spin).sum(axis=1) / (steady_rate * steady_rate)
     return factor
 
 

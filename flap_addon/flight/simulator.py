@@ -184,7 +184,8 @@ class FlightSimulator:
             if flight.objective == "natural":
                 gain *= natural_factor(self._xmat[rows, self._torso][:, 8],
                                        servo_power(self.air.actuator_force[rows], self.air.actuator_velocity[rows]),
-                                       self._power_budget, self.air.sensors[rows, 0:3])
+                                       self._power_budget, self.air.sensors[rows, 0:3],
+                                       self.air.sensors[rows, 3:6], flight.steady_rate)
             fitness[rows] += np.where(flying, gain, 0.0)
             steps[rows] += flying & ~landed
             closest[rows] = np.where(flying, np.minimum(closest[rows], distance), closest[rows])

@@ -77,6 +77,7 @@ class FlightSettings:
     # upright, head first, and sparing with the servos' power.
     objective: str = "approach"
     power_scale: float = 20.0  # W/kg: the servos' mechanical power at which "natural" halves the reward
+    steady_rate: float = 0.0  # rad/s: the torso's turn rate at which "natural" halves the reward (0: no such factor)
     # m/s: the creature starts flying level at this speed, head first (0: from rest, the study's
     # start). A bird is filmed in flight, not dropped: from rest it has first to fall to
     # gather the speed its wings lift at.
@@ -108,7 +109,7 @@ class FlightSettings:
         "drag_merge_angle": Number(0, 90, below=True), "controller": Text(CONTROLLERS), "roll_input": Flag(),
         "tilt_limit": Number(0, 180, below=True), "speed_limit": POSITIVE, "aero": Text(AERO_MODELS),
         "rate_inputs": Flag(), "wingbeat_range": Listing(NON_NEGATIVE, length=2, wanted="two numbers (low, high)"),
-        "objective": Text(OBJECTIVES), "power_scale": POSITIVE,
+        "objective": Text(OBJECTIVES), "power_scale": POSITIVE, "steady_rate": NON_NEGATIVE,
         "launch_speed": NON_NEGATIVE, "steering_offsets": Flag(), "roll_reflex": FINITE, "pitch_reflex": FINITE,
         "reflex_lead": NON_NEGATIVE, "bluff_drag_coefficient": Nullable(NON_NEGATIVE),
     }

@@ -23,8 +23,10 @@ HONEST_DRIFT = 0.5
 
 def vacuum_flight(flight: FlightSettings) -> FlightSettings:
     """The same physics and controller with no aerodynamic force, no floor and no tilt rule
-    (the drag coefficient at 0, not the air: the air's density sets the natural wingbeat)."""
-    return dataclasses.replace(flight, drag_coefficient=0.0, floor=flight.start[2] - 1e9, tilt_limit=0.0)
+    (every drag coefficient at 0, not the air: the air's density sets the natural wingbeat)."""
+    bluff = None if flight.bluff_drag_coefficient is None else 0.0
+    return dataclasses.replace(flight, drag_coefficient=0.0, bluff_drag_coefficient=bluff,
+                               floor=flight.start[2] - 1e9, tilt_limit=0.0)
 
 
 def vacuum_drift(spec: CreatureSpec, flight: FlightSettings, genomes: NDArray[np.float64],

@@ -12,10 +12,11 @@ from flap_addon.creature.allometry import natural_wingbeat
 from flap_addon.errors import SettingError
 from flap_addon.evolution.run import builtin_creature
 from flap_addon.flight import controller
+from flap_addon.flight.aero_batch import AeroBatch
 from flap_addon.flight.objective import natural_factor, servo_power
 from flap_addon.flight.simulator import FlightSimulator
 from flap_addon.flight.task import FlightSettings
-from flap_addon.flight.vacuum import HONEST_DRIFT, vacuum_drift
+from flap_addon.flight.vacuum import HONEST_DRIFT, vacuum_drift, vacuum_flight
 from flap_addon.presets import PresetLibrary
 
 NATURAL = PresetLibrary().settings("natural")
@@ -66,14 +67,20 @@ def test_the_wingbeat_range_is_set_from_the_natural_frequency(creature):
 def test_the_natural_factor_is_graded_and_within_zero_and_one():
     ahead = np.array([[5.0, 0.0, 0.0]] * 4)  # flying head first
     up = np.array([1.0, math.cos(math.radians(60)), 0.0, -1.0])
-    factors = natural_factor(up, np.zeros(4), 10.0, ahead)
+    still = np.zeros((5, 3))
+    factors = natural_factor(up, np.zeros(4), 10.0, ahead, still[:4])
     assert factors[0] == 1.0 and 0 < factors[1] < 1 and factors[-1] == 0.0
     assert np.all(np.diff(factors) <= 0)
-    spent = natural_factor(np.ones(3), np.array([0.0, 10.0, 30.0]), 10.0, ahead[:3])
+    spent = natural_factor(np.ones(3), np.array([0.0, 10.0, 30.0]), 10.0, ahead[:3], still[:3])
     np.testing.assert_allclose(spent, [1.0, 0.5, 0.25])
     # Tail first nothing, sideways half; hovering (under 1 m/s) forgiven in proportion.
     velocities = np.array([[-5.0, 0, 0], [0, 5.0, 0], [0, 0, -5.0], [-0.5, 0, 0], [0, 0, 0]])
-    np.testing.assert_allclose(natural_factor(np.ones(5), np.zeros(5), 10.0, velocities), [0, 0.5, 0.5, 0.5, 1])
+    np.testing.assert_allclose(natural_factor(np.ones(5), np.zeros(5), 10.0, velocities, still), [0, 0.5, 0.5, 0.5, 1])
+    # Steady: half turning at steady_rate about any axis, a fifth at twice it; no factor at 0.
+    spins = np.array([[0.0, 0, 0], [2.0, 0, 0], [0, 0, -2.0], [0, 4.0, 0]])
+    np.testing.assert_allclose(natural_factor(np.ones(4), np.zeros(4), 10.0, ahead, spins, steady_rate=2.0),
+                               [1.0, 0.5, 0.5, 0.2])
+    assert np.array_equal(natural_factor(np.ones(4), np.zeros(4), 10.0, ahead, spins), np.ones(4))
     assert np.array_equal(servo_power(np.array([[2.0, -3.0]]), np.array([[-1.0, -2.0]])), np.array([8.0]))
 
 
@@ -113,6 +120,12 @@ def test_a_launch_starts_the_flight_level_at_its_speed(creature):
     assert moved[0] == pytest.approx(9.0 / 60, rel=0.05) and abs(moved[1]) < 1e-3
     with pytest.raises(SettingError, match="launch_speed"):
         dataclasses.replace(flight, launch_speed=400.0).validate()
+
+
+def test_in_vacuum_no_triangle_feels_the_air(creature):
+    flight = dataclasses.replace(NATURAL.flight, bluff_drag_coefficient=0.35)
+    air = AeroBatch(creature, vacuum_flight(flight), 1, threads=1)
+    assert air.surfaces.count > 0 and np.array_equal(air.surfaces.coefficient, np.zeros(air.surfaces.count))
 
 
 def test_the_study_physics_drifts_in_vacuum_and_the_natural_preset_does_not(creature):
