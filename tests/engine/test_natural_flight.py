@@ -140,3 +140,27 @@ def test_the_study_physics_drifts_in_vacuum_and_the_natural_preset_does_not(crea
     study = PresetLibrary().settings("default")
     buzzing = constant_genome(study.flight, [1.0] * 9)  # the fastest, fullest wingbeat the study allows
     assert vacuum_drift(builtin_creature(study), study.flight, buzzing)[0] > 10 * drift.max()
+
+
+def test_the_feather_reflexes_answer_roll_oppositely_and_pitch_alike(creature):
+    """Spun about its forward axis (right wing going down) and its left axis (nose going down),
+    at rest level, the torso's roll and pitch read reflex_lead ahead are the rates times the
+    lead: the feathers move by roll_reflex × roll, opposite on the two wings, and by
+    pitch_reflex × pitch on both, within their amplitude."""
+    import mujoco
+    flight = dataclasses.replace(NATURAL.flight, roll_reflex=-1.0, pitch_reflex=-8.0, reflex_lead=0.3, duration=0.5)
+    simulator = FlightSimulator(creature, flight, capacity=1)
+    air, rows = simulator.air, np.arange(1)
+    air.reset(rows)
+    air.qvel[0, 3:6] = (0.2, 0.1, 0.0)
+    air.batch.forward(rows, stage=int(mujoco.mjtStage.mjSTAGE_VEL))
+    targets = np.zeros((1, 4))
+    simulator._add_reflexes(rows, targets)
+    roll, pitch = simulator._torso_roll(rows)[0] + 0.3 * 0.2, simulator._torso_pitch(rows)[0] - 0.3 * 0.1
+    assert abs(roll - 0.06) < 0.01 and abs(pitch + 0.03) < 0.01  # level at rest: the lead's share alone
+    np.testing.assert_allclose(targets[0], [0.0, 0.0, -8.0 * pitch - roll, -8.0 * pitch + roll], rtol=1e-12)
+    air.qvel[0, 3:6] = (0.0, -5.0, 0.0)  # nose up fast: the feathers stop at their amplitude
+    air.batch.forward(rows, stage=int(mujoco.mjtStage.mjSTAGE_VEL))
+    targets[:] = 0.0
+    simulator._add_reflexes(rows, targets)
+    np.testing.assert_allclose(targets[0, 2:], -flight.feather_amplitude)
