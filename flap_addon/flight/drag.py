@@ -43,10 +43,11 @@ from ..creature.spec import BodySpec, DragSurface
 # The flat-plate law is a thin lifting surface's. Summed over a closed body's triangles it
 # gives a sphere 4/3 of its Cd (4.5 at Cd 3.4; Hoerner's real sphere: 0.47), and a wing's
 # 1 cm edges, broadside to the air in forward flight, the drag of a plate that size: on the
-# study's creature under "lift" at Cd 3.4, its torso, head and wing edges drag as much as its
-# whole weight at 8 m/s. FlightSettings.bluff_drag_coefficient gives those their own Cd.
+# study's creature under "lift" at Cd 3.4, its torso, head and wing edges drag with 14 N at
+# 8 m/s, against its weight of 20 N. FlightSettings.bluff_drag_coefficient gives those their own Cd.
 LIFTING_BODIES = ("wing_left", "wing_right", "tail")
 EDGE_ANGLE = math.radians(60.0)  # a lifting body's triangles further off its plate's normal are its edges
+
 
 @dataclass(frozen=True)
 class DragSurfaces:

@@ -18,8 +18,8 @@ each graded so that evolution can climb it, none a cliff:
   without it, upright creatures learnt to fly tail first;
 - steady (FlightSettings.steady_rate ω₀ above 0): 1 / (1 + (|ω| / ω₀)²), ω the torso's
   angular velocity: half the reward turning at ω₀. A bird's body holds still under its
-  beating wings; evolved without it, upright creatures wobbled and spun about their
-  vertical axis several times a second (docs/natural-flight.md).
+  beating wings; evolved without it, creatures that reach the target wobbled and rolled
+  over and over about their long axis (docs/natural-flight.md).
 """
 
 import numpy as np

@@ -24,8 +24,7 @@ HONEST_DRIFT = 0.5
 def vacuum_flight(flight: FlightSettings) -> FlightSettings:
     """The same physics and controller with no aerodynamic force, no floor and no tilt rule
     (every drag coefficient at 0, not the air: the air's density sets the natural wingbeat)."""
-    bluff = None if flight.bluff_drag_coefficient is None else 0.0
-    return dataclasses.replace(flight, drag_coefficient=0.0, bluff_drag_coefficient=bluff,
+    return dataclasses.replace(flight, drag_coefficient=0.0, bluff_drag_coefficient=None,
                                floor=flight.start[2] - 1e9, tilt_limit=0.0)
 
 
