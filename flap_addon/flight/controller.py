@@ -12,8 +12,9 @@ Outputs o0..o8 give the four wing targets, eq. (5)-(9):
 The "modulated" controller (FlightSettings.controller) is a per-beat modulated
 oscillator instead: the same network with 11 outputs, the phase advancing by a
 bounded frequency every step and the wingbeat's shape latched once per beat
-(ModulatedWings). The paper's flaw (2), outputs that barely change, is measured
-by flap_addon.modulation for both.
+(ModulatedWings). The "mirrored" one is that oscillator with both wings beating one
+stroke, and two outputs that steer by making them differ (MirroredWings). The paper's
+flaw (2), outputs that barely change, is measured by flap_addon.modulation for all.
 
 Every operation is elementwise or a sum along a fixed axis, so a creature's
 numbers do not depend on how many others share the arrays.
@@ -32,7 +33,7 @@ INPUTS = 9
 OUTPUTS = 9  # the paper controller's
 # Outputs of each controller: the paper's o0..o8, the modulated one's frequency and
 # five wingbeat parameters per wing (ModulatedWings).
-OUTPUT_COUNTS = {"paper": OUTPUTS, "modulated": 11}
+OUTPUT_COUNTS = {"paper": OUTPUTS, "modulated": 11, "mirrored": 8}
 INPUT_NAMES = ("target_elevation", "target_azimuth", "target_distance", "right_flap", "left_flap",
                "right_flap_change", "left_flap_change", "body_pitch", "body_heading")
 # Target order used everywhere: right flap, left flap, right feather, left feather.
@@ -124,13 +125,15 @@ def wing_targets(outputs: NDArray[np.float64], phase: NDArray[np.float64], flap_
 
 
 def wing_controller(flight: FlightSettings, count: int,
-                    frequencies: tuple[float, float] | None = None) -> "PaperWings | ModulatedWings":
+                    frequencies: tuple[float, float] | None = None) -> "PaperWings | ModulatedWings":  # (MirroredWings is one)
     """The state that turns each step's outputs into targets, for `count` creatures;
     `frequencies` (Hz) the modulated controller's range (FREQUENCY_RANGE if None)."""
     if flight.controller == "paper":
         return PaperWings(flight, count)
     if flight.controller == "modulated":
         return ModulatedWings(flight, count, frequencies or FREQUENCY_RANGE)
+    if flight.controller == "mirrored":
+        return MirroredWings(flight, count, frequencies or FREQUENCY_RANGE)
     raise ValueError(f"Unknown controller '{flight.controller}'; controllers are: {', '.join(CONTROLLERS)}")
 
 
@@ -249,3 +252,36 @@ class ModulatedWings:
         """The step's wingbeat in WINGBEAT_NAMES terms (no flap lag: both wings share H)."""
         p, zero = self.latched[rows], np.zeros((len(rows), 2))
         return np.column_stack([self.frequency[rows], p[:, 0:4], zero, p[:, 4:10]])
+
+
+# The most the mirrored controller's steering outputs move one wing's output from the shared
+# one (each way, the other wing the opposite): the stroke's outputs stay shared to within it.
+STEERING_SHARE = 0.25
+
+
+def mirrored_outputs(outputs: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(n, 8) mirrored outputs -> (n, 11) modulated ones. o0: frequency; o1..o5: the shared
+    flap amplitude, flap offset, feather amplitude, feather offset and feather lead; o6 and
+    o7 steer: the right wing's flap amplitude and feather offset move by
+    2·STEERING_SHARE·(o − ½) from the shared ones and the left wing's the other way (within
+    0..1), as a bird banks by beating one wing harder and twisting the pair like ailerons."""
+    shared = outputs[:, 1:6]
+    steer = np.zeros_like(shared)
+    steer[:, 0] = 2 * STEERING_SHARE * (outputs[:, 6] - 0.5)
+    steer[:, 3] = 2 * STEERING_SHARE * (outputs[:, 7] - 0.5)
+    right, left = np.clip(shared + steer, 0.0, 1.0), np.clip(shared - steer, 0.0, 1.0)
+    pairs = np.stack([right, left], axis=2).reshape(len(outputs), 10)  # (right, left) per parameter
+    return np.column_stack([outputs[:, 0], pairs])
+
+
+class MirroredWings(ModulatedWings):
+    """The modulated oscillator with both wings' stroke from shared outputs (mirrored_outputs).
+    Random or evolving, a network of the modulated controller beats its two wings differently,
+    and an uneven stroke rolls the creature: the study's creature, flying, rolled over and
+    over about its long axis (docs/natural-flight.md). A bird's wings beat as one."""
+
+    def targets(self, rows: NDArray[np.intp], outputs: NDArray[np.float64]) -> NDArray[np.float64]:
+        return super().targets(rows, mirrored_outputs(outputs))
+
+    def wingbeat(self, rows: NDArray[np.intp], outputs: NDArray[np.float64]) -> NDArray[np.float64]:
+        return super().wingbeat(rows, mirrored_outputs(outputs))

@@ -15,7 +15,7 @@ from ..schema import (FINITE, NON_NEGATIVE, POINT, POSITIVE, Flag, Kind, Listing
 
 DRAG_RULES = ("substep", "held")
 INTEGRATORS = ("rk4", "implicitfast", "implicit", "euler")
-CONTROLLERS = ("paper", "modulated")
+CONTROLLERS = ("paper", "modulated", "mirrored")
 AERO_MODELS = ("drag", "lift")
 OBJECTIVES = ("approach", "natural")
 
@@ -44,7 +44,8 @@ class FlightSettings:
     drag_merge_angle: float = 0.0
     # "paper": eq. (5)-(9), the targets set afresh by every step's outputs; "modulated": a
     # wingbeat oscillator whose frequency the network sets every step and whose shape
-    # (amplitudes, offsets, feather lead per wing) it sets once per beat (controller.py).
+    # (amplitudes, offsets, feather lead per wing) it sets once per beat (controller.py);
+    # "mirrored": that oscillator with one stroke for both wings and two outputs to steer.
     controller: str = "paper"
     # A tenth network input: the torso's roll (radians, 0 upright). The study's nine inputs
     # include pitch and heading but no roll, so its controllers cannot sense being upside down.
@@ -133,9 +134,9 @@ class FlightSettings:
             if not 0 < low < high:
                 raise SettingError(f"Setting 'wingbeat_range' must be (0, 0) or two multiples of the natural "
                                    f"wingbeat, low below high and above 0, not ({low:g}, {high:g})")
-            if self.controller != "modulated":
-                raise SettingError("Setting 'wingbeat_range' needs the controller 'modulated' (the paper "
-                                   f"controller's wingbeat is its own output), not '{self.controller}'")
+            if self.controller == "paper":
+                raise SettingError("Setting 'wingbeat_range' needs the controller 'modulated' or 'mirrored' (the "
+                                   f"paper controller's wingbeat is its own output), not '{self.controller}'")
         if self.control_steps < 1:
             raise SettingError(f"Setting 'duration' must be at least one control step ({self.control_step:g} s), "
                                f"not {self.duration:g}")

@@ -106,7 +106,7 @@ def test_a_preset_file_chooses_the_controller_and_unknown_ones_are_named(tmp_pat
     assert settings.flight == FlightSettings(controller="modulated")
     assert presets.RunSettings.from_dict(settings.to_dict()) == settings  # as champion.json stores it
     path.write_text(json.dumps({"flight": {"controller": "cpg"}}))
-    with pytest.raises(SettingError, match="Setting 'controller' must be one of paper, modulated, not 'cpg'"):
+    with pytest.raises(SettingError, match="Setting 'controller' must be one of paper, modulated, mirrored, not 'cpg'"):
         presets.settings(str(path))
 
 

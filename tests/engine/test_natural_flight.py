@@ -164,3 +164,28 @@ def test_the_feather_reflexes_answer_roll_oppositely_and_pitch_alike(creature):
     targets[:] = 0.0
     simulator._add_reflexes(rows, targets)
     np.testing.assert_allclose(targets[0, 2:], -flight.feather_amplitude)
+
+
+def test_the_mirrored_controller_beats_both_wings_as_one_and_steers_by_two_outputs():
+    shared = np.array([0.4, 0.7, 0.2, 0.5, 0.6, 0.9])  # frequency, then the stroke's five
+    level = controller.mirrored_outputs(np.array([[*shared, 0.5, 0.5]]))[0]
+    np.testing.assert_array_equal(level, [shared[0]] + [value for value in shared[1:] for _ in "RL"])
+    steered = controller.mirrored_outputs(np.array([[*shared, 1.0, 0.0]]))[0]
+    share = controller.STEERING_SHARE
+    # the right wing beats harder, the left softer; the right feathers less, the left more
+    np.testing.assert_allclose(steered[1:3], [0.7 + share, 0.7 - share])
+    np.testing.assert_allclose(steered[7:9], [0.6 - share, 0.6 + share])
+    np.testing.assert_array_equal(np.delete(steered, [1, 2, 7, 8]), np.delete(level, [1, 2, 7, 8]))
+    assert controller.mirrored_outputs(np.array([[*shared[:1], 0.9, *shared[2:], 1.0, 0.5]]))[0, 1] == 1.0  # clipped
+
+
+def test_unsteered_the_mirrored_wings_follow_one_target(creature):
+    flight = dataclasses.replace(NATURAL.flight, controller="mirrored", duration=1.0)
+    flight.validate()
+    simulator = FlightSimulator(creature, flight, capacity=1)
+    flown = simulator.evaluate(constant_genome(flight, [0.5, 0.6, 0.5, 0.4, 0.7, 0.75, 0.5, 0.5]), early_stop=False,
+                               trace=True)
+    targets = flown.trace["target_angles"][:, 0]  # right flap, left flap, right feather, left feather
+    assert np.ptp(targets[:, 0]) > 1.0  # it beats
+    np.testing.assert_array_equal(targets[:, 0], targets[:, 1])
+    np.testing.assert_array_equal(targets[:, 2], targets[:, 3])
