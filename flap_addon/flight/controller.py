@@ -125,7 +125,7 @@ def wing_targets(outputs: NDArray[np.float64], phase: NDArray[np.float64], flap_
 
 
 def wing_controller(flight: FlightSettings, count: int,
-                    frequencies: tuple[float, float] | None = None) -> "PaperWings | ModulatedWings":  # (MirroredWings is one)
+                    frequencies: tuple[float, float] | None = None) -> "PaperWings | ModulatedWings":
     """The state that turns each step's outputs into targets, for `count` creatures;
     `frequencies` (Hz) the modulated controller's range (FREQUENCY_RANGE if None)."""
     if flight.controller == "paper":
@@ -275,10 +275,11 @@ def mirrored_outputs(outputs: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 class MirroredWings(ModulatedWings):
-    """The modulated oscillator with both wings' stroke from shared outputs (mirrored_outputs).
-    Random or evolving, a network of the modulated controller beats its two wings differently,
-    and an uneven stroke rolls the creature: the study's creature, flying, rolled over and
-    over about its long axis (docs/natural-flight.md). A bird's wings beat as one."""
+    """The modulated oscillator with both wings' stroke from shared outputs (mirrored_outputs):
+    a bird's wings beat as one, and steer by small differences. A network of the modulated
+    controller beats its two wings independently; with this one it cannot beat them unevenly
+    by chance. (Its champions still roll over about their long axis, as the modulated
+    controller's do: docs/natural-flight.md.)"""
 
     def targets(self, rows: NDArray[np.intp], outputs: NDArray[np.float64]) -> NDArray[np.float64]:
         return super().targets(rows, mirrored_outputs(outputs))
