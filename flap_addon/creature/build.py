@@ -505,11 +505,7 @@ def _body(role: str, roles: RoleAssignment, pieces: list[_Piece], world: mass_pr
     body_origin = anchors[role]
     to_local = rotation.T
     vertices, faces, closed = _local_mesh(pieces, body_origin, to_local)
-    corners = vertices[faces]
-    doubled = mass_properties.area_vectors(corners)
-    areas = 0.5 * norm(doubled)
-    surface = DragSurface(centroids=corners.mean(axis=1), normals=doubled / (2 * areas[:, None]),
-                          areas=areas, closed=closed)
+    surface = DragSurface.of_triangles(vertices[faces], closed)
     kinds = {"solid" if c else "shell" for c in np.unique(closed)}  # one of each, not one per triangle
     return BodySpec(
         name=role, bones=roles.bones[role], parent=None if role == "body" else "body",

@@ -22,6 +22,8 @@ from ..archive import read_arrays
 from ..atomic import write_atomically
 from ..errors import SpecError
 from ..schema import COUNT, FINITE, NON_NEGATIVE, OBJECT, POINT, POSITIVE, TEXT, TEXTS, Listing, Nullable, Record, check
+from .mass_properties import area_vectors
+from .portable_linalg import norm
 
 SPEC_VERSION = 1
 SPEC_FORMAT = "flap-creature"
@@ -39,6 +41,15 @@ class DragSurface:
     normals: NDArray[np.float64]  # (T, 3), unit, outward
     areas: NDArray[np.float64]  # (T,)
     closed: NDArray[np.bool_]  # (T,)
+
+    @classmethod
+    def of_triangles(cls, corners: NDArray[np.float64], closed: NDArray[np.bool_]) -> "DragSurface":
+        """Centroids, unit normals and areas of triangles (T, 3, 3), counter-clockwise seen from
+        outside; the length without BLAS, so that a creature builds to the same bits on any CPU."""
+        doubled = area_vectors(corners)
+        areas = 0.5 * norm(doubled)
+        return cls(centroids=corners.mean(axis=1), normals=doubled / (2 * areas[:, None]), areas=areas,
+                   closed=closed)
 
     @property
     def count(self) -> int:

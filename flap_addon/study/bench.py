@@ -24,7 +24,6 @@ from numpy.typing import NDArray
 
 from .. import presets
 from ..creature.build import build_creature
-from ..creature.mass_properties import area_vectors
 from ..creature.paper_creature import paper_rig
 from ..creature.spec import BodySpec, CreatureSpec, DragSurface
 from ..flight import controller
@@ -84,11 +83,7 @@ def subdivide_body(body: BodySpec, segments: int) -> BodySpec:
             if i + j < n - 1:
                 small.append((index[i + 1, j], index[i + 1, j + 1], index[i, j + 1]))
     new_faces = ids[:, np.array(small)].reshape(-1, 3)
-    new_corners = vertices[new_faces]
-    doubled = area_vectors(new_corners)
-    areas = 0.5 * np.linalg.norm(doubled, axis=1)
-    surface = DragSurface(centroids=new_corners.mean(axis=1), normals=doubled / (2 * areas[:, None]),
-                          areas=areas, closed=np.repeat(body.surface.closed, len(small)))
+    surface = DragSurface.of_triangles(vertices[new_faces], np.repeat(body.surface.closed, len(small)))
     return dataclasses.replace(body, vertices=vertices, faces=new_faces, surface=surface)
 
 

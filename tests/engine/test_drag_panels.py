@@ -29,10 +29,7 @@ def paper():
 def sheet(vertices, faces, name="wing_left") -> BodySpec:
     """An open sheet as a body (mass properties are not used by the drag)."""
     vertices, faces = np.asarray(vertices, float), np.asarray(faces)
-    corners = vertices[faces]
-    doubled = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-    areas = 0.5 * np.linalg.norm(doubled, axis=1)
-    surface = DragSurface(corners.mean(axis=1), doubled / (2 * areas[:, None]), areas, np.zeros(len(faces), bool))
+    surface = DragSurface.of_triangles(vertices[faces], np.zeros(len(faces), bool))
     return BodySpec(name=name, bones=(), parent=None, pos=np.zeros(3), mass=1.0, com=np.array([0.1, 0.2, 0.0]),
                     inertia=np.eye(3), mass_model="shell", vertices=vertices, faces=faces, surface=surface)
 

@@ -129,11 +129,7 @@ def test_numpy_lift_matches_the_reference_on_random_states():
 
 def sphere_surface(radius, subdivisions):
     vertices, triangles = icosphere(radius, subdivisions)
-    corners = vertices[triangles]
-    doubled = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-    areas = 0.5 * np.linalg.norm(doubled, axis=1)
-    return DragSurface(centroids=corners.mean(axis=1), normals=doubled / (2 * areas[:, None]), areas=areas,
-                       closed=np.ones(len(areas), bool))
+    return DragSurface.of_triangles(vertices[triangles], np.ones(len(triangles), bool))
 
 
 def sphere_drag_coefficient(flight, radius=0.2, speed=6.0):
