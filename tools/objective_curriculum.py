@@ -60,8 +60,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     for _ in range(args.generations):
         stats = run.step()
-        print(f"generation {stats.generation:5d}  best {stats.best:10.1f}  mean {stats.mean:10.1f}  "
-              f"airborne {stats.airborne:3d}  closest {stats.closest:6.2f} m  {stats.seconds:6.2f} s", flush=True)
+        print(f"{stats.line()}  airborne {stats.airborne}  closest {stats.closest:.2f} m", flush=True)
     return 0
 
 

@@ -12,7 +12,7 @@ from flap_addon.creature.allometry import natural_wingbeat
 from flap_addon.errors import SettingError
 from flap_addon.evolution.run import builtin_creature
 from flap_addon.flight import controller
-from flap_addon.flight.aero_batch import AeroBatch
+from flap_addon.flight.aero_batch import VELOCITY_STAGE, AeroBatch
 from flap_addon.flight.objective import natural_factor, servo_power
 from flap_addon.flight.simulator import FlightSimulator
 from flap_addon.flight.task import FlightSettings
@@ -96,16 +96,22 @@ def test_the_natural_objective_scores_a_flight_below_eq_10(creature):
     assert natural.fitness[1] < 0.9 * approach.fitness[1]  # flapping costs power
 
 
+def spin_torso(simulator, spin):
+    """The creature at its start, level and at rest but for the torso spinning at `spin` (rad/s,
+    the free joint's, in the torso's own axes), its sensors read."""
+    air, rows = simulator.air, np.arange(1)
+    air.reset(rows)
+    air.qvel[0, 3:6] = spin
+    air.batch.forward(rows, stage=VELOCITY_STAGE)
+    return rows
+
+
 def test_rate_inputs_are_the_torsos_roll_and_pitch_rates(creature):
     """Inputs 10 and 11: the torso spun about its own forward and left axes at known rates."""
-    import mujoco
     flight = dataclasses.replace(NATURAL.flight, duration=0.5)
     assert controller.input_count(flight) == controller.INPUTS + 3
     simulator = FlightSimulator(creature, flight, capacity=1)
-    air, rows = simulator.air, np.arange(1)
-    air.reset(rows)
-    air.qvel[0, 3:6] = (1.5, -0.7, 0.3)  # the free joint's spin, in the torso's own axes
-    air.batch.forward(rows, stage=int(mujoco.mjtStage.mjSTAGE_VEL))
+    rows = spin_torso(simulator, (1.5, -0.7, 0.3))
     inputs, _ = simulator._inputs(rows, np.zeros((1, 2)))
     assert inputs.shape == (1, 12)
     np.testing.assert_allclose(inputs[0, 10:12], (1.5, -0.7), rtol=1e-12)
@@ -147,20 +153,15 @@ def test_the_feather_reflexes_answer_roll_oppositely_and_pitch_alike(creature):
     at rest level, the torso's roll and pitch read reflex_lead ahead are the rates times the
     lead: the feathers move by roll_reflex × roll, opposite on the two wings, and by
     pitch_reflex × pitch on both, within their amplitude."""
-    import mujoco
     flight = dataclasses.replace(NATURAL.flight, roll_reflex=-1.0, pitch_reflex=-8.0, reflex_lead=0.3, duration=0.5)
     simulator = FlightSimulator(creature, flight, capacity=1)
-    air, rows = simulator.air, np.arange(1)
-    air.reset(rows)
-    air.qvel[0, 3:6] = (0.2, 0.1, 0.0)
-    air.batch.forward(rows, stage=int(mujoco.mjtStage.mjSTAGE_VEL))
+    rows = spin_torso(simulator, (0.2, 0.1, 0.0))
     targets = np.zeros((1, 4))
     simulator._add_reflexes(rows, targets)
     roll, pitch = simulator._torso_roll(rows)[0] + 0.3 * 0.2, simulator._torso_pitch(rows)[0] - 0.3 * 0.1
     assert abs(roll - 0.06) < 0.01 and abs(pitch + 0.03) < 0.01  # level at rest: the lead's share alone
     np.testing.assert_allclose(targets[0], [0.0, 0.0, -8.0 * pitch - roll, -8.0 * pitch + roll], rtol=1e-12)
-    air.qvel[0, 3:6] = (0.0, -5.0, 0.0)  # nose up fast: the feathers stop at their amplitude
-    air.batch.forward(rows, stage=int(mujoco.mjtStage.mjSTAGE_VEL))
+    spin_torso(simulator, (0.0, -5.0, 0.0))  # nose up fast: the feathers stop at their amplitude
     targets[:] = 0.0
     simulator._add_reflexes(rows, targets)
     np.testing.assert_allclose(targets[0, 2:], -flight.feather_amplitude)
