@@ -45,6 +45,12 @@ class RunSettings:
     flight: FlightSettings = field(default_factory=FlightSettings)
     evolution: EvolutionSettings = field(default_factory=EvolutionSettings)
 
+    def __post_init__(self) -> None:
+        if self.evolution.gait_seeds and self.flight.controller == "paper":
+            raise SettingError("Setting 'gait_seeds' needs the controller 'modulated' or 'mirrored' (a gait "
+                               "is a wingbeat those controllers beat steadily), not 'paper': set it to 0 "
+                               "or choose another controller")
+
     def to_dict(self) -> dict[str, dict[str, Any]]:
         return {name: asdict(getattr(self, name)) for name in _SECTIONS}
 

@@ -33,6 +33,10 @@ class EvolutionSettings:
     mutation_probability: float = 0.01  # per gene
     mutation_scale: float = 0.5  # standard deviation of a mutation
     initial_range: float = 3.0  # genes start uniform in ±this (DESIGN.md: it decides take-off)
+    # 0: the first population is random (the study's). K: it starts around the K fittest fixed
+    # wingbeats of a grid flown first (gaits.py), in turn, each gene within ±initial_range of
+    # theirs; for the modulated and mirrored controllers.
+    gait_seeds: int = 0
     reevaluate_elites: bool = False  # evaluation is deterministic, so by default they keep their score
     # Flights per genome: the unperturbed start, then start_trials - 1 starts perturbed by
     # up to the jitters (fixed for the run, drawn from its seed); the genome scores the
@@ -48,6 +52,7 @@ class EvolutionSettings:
         "population": Number(2, whole=True), "elites": Number(0, whole=True), "tournament_size": Number(1, whole=True),
         "blx_alpha": Number(0, limit=LIMITS["blx_alpha"]), "mutation_probability": Number(0, 1),
         "mutation_scale": NON_NEGATIVE, "initial_range": Number(0, above=True, limit=LIMITS["initial_range"]),
+        "gait_seeds": Number(0, whole=True),
         "reevaluate_elites": Flag(), "start_trials": Number(1, whole=True), "start_position_jitter": NON_NEGATIVE,
         "start_velocity_jitter": NON_NEGATIVE, "trial_fitness": Text(TRIAL_FITNESS),
         "trial_drags": Listing(Text(DRAG_RULES), distinct=True, wanted="a list of drag rules (substep, held)"),
@@ -88,13 +93,18 @@ class GAState(TypedDict):
 class RealCodedGA:
     """ask() gives the genomes to evaluate; tell() their fitness, in the same order."""
 
-    def __init__(self, settings: EvolutionSettings, genes: int, seed: int):
+    def __init__(self, settings: EvolutionSettings, genes: int, seed: int,
+                 centres: NDArray[np.float64] | None = None):
+        """The first population uniform in ±initial_range, around the genomes `centres` in turn
+        if given (gaits.best_gaits), else around 0; the same draw either way."""
         settings.validate()
         self.settings = settings
         self.rng = np.random.default_rng(seed)
         self.generation = 0
         self.population = self.rng.uniform(-settings.initial_range, settings.initial_range,
                                            (settings.population, genes))
+        if centres is not None:
+            self.population += centres[np.arange(settings.population) % len(centres)]
         self.fitness = np.full(settings.population, np.nan)  # nan: not evaluated yet
 
     def ask(self) -> NDArray[np.float64]:

@@ -31,6 +31,7 @@ from ..flight import controller
 from ..presets import RunSettings
 from ..schema import COUNT, OBJECT, REAL, TEXT, Flag, Listing, Nullable, Record, check
 from .champion import Champion
+from .gaits import best_gaits
 from .ga import RealCodedGA
 from .history import HISTORY_ROW, GenerationStats, history_csv
 from .trials import Trials
@@ -168,7 +169,11 @@ class EvolutionRun:
             raise SettingError(f"'{directory}' already holds a run: pass --resume to continue it, "
                                "or choose another --out")
         spec.save(directory / "creature.npz")
-        return cls(directory, spec, settings, seed, threads)
+        run = cls(directory, spec, settings, seed, threads)
+        if settings.evolution.gait_seeds:
+            centres, _ = best_gaits(spec, settings.flight, settings.evolution.gait_seeds, threads)
+            run.ga = RealCodedGA(settings.evolution, controller.genes(settings.flight), seed, centres)
+        return run
 
     @classmethod
     def resume(cls, directory: Path | str, threads: int = 0) -> "EvolutionRun":

@@ -73,6 +73,23 @@ def genes(flight: FlightSettings) -> int:
     return genome_length(flight.hidden_units, flight.controller, input_count(flight))
 
 
+def constant_genome(flight: FlightSettings, outputs: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The genome whose network gives `outputs` (each within 0..1) whatever it senses: every
+    weight 0, every gain 1, each output's threshold at −logit(o), so that a flight of it is a
+    fixed wingbeat, and a genome near it a wingbeat that its senses modulate a little."""
+    hidden, variant, inputs = flight.hidden_units, flight.controller, input_count(flight)
+    count = output_count(variant)
+    wanted = np.clip(np.asarray(outputs, dtype=float), 1e-9, 1.0 - 1e-9)
+    if wanted.shape != (count,):
+        raise ValueError(f"The controller '{variant}' has {count} outputs, not {wanted.shape}")
+    genome = np.zeros(genome_length(hidden, variant, inputs))
+    start = inputs * hidden + hidden
+    genome[start:start + hidden] = 1.0  # hidden gains
+    genome[-2 * count:-count] = -np.log(wanted / (1.0 - wanted))  # output thresholds
+    genome[-count:] = 1.0  # output gains
+    return genome
+
+
 @dataclass(frozen=True)
 class Network:
     """The networks of a batch of creatures, unpacked from their genomes."""

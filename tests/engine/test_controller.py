@@ -115,18 +115,9 @@ def test_wing_targets_are_equations_5_to_8():
                           controller.wing_targets(np.array([o]), np.array([1.3]), A1, A2))
 
 
-def constant_genome(outputs):
-    """A 9-20-9 genome whose outputs are `outputs` whatever the inputs: all weights zero,
-    output gain 1 and threshold −logit(o)."""
-    genome = np.zeros(418)
-    genome[409:418] = 1.0
-    genome[400:409] = [-math.log(o / (1 - o)) for o in outputs]
-    return genome
-
-
 def test_simulator_phase_is_the_running_sum_of_o0():
     o = [0.8, 0.95, 0.3, 0.1, 1.2 / 2, 0.9, 0.25, 0.15, 0.7]
-    genome = constant_genome(o)
+    genome = controller.constant_genome(FlightSettings(), o)
     net_out = controller.Network.from_genomes(genome, 20).outputs(np.ones((1, 9)))[0]
     assert net_out.tolist() == pytest.approx(o, rel=1e-14)
     o = net_out.tolist()

@@ -228,19 +228,10 @@ def test_a_modulated_evolution_resumes_exactly_and_its_champion_replays(tmp_path
 
 # --- measuring the modulation ---------------------------------------------------------------
 
-def constant_genome(outputs, variant):
-    """A genome whose outputs are `outputs` whatever the inputs: all weights zero."""
-    count = controller.OUTPUT_COUNTS[variant]
-    genome = np.zeros(controller.genome_length(20, variant))
-    genome[-count:] = 1.0  # output gains
-    genome[-2 * count:-count] = [-math.log(o / (1 - o)) for o in outputs]  # output thresholds
-    return genome
-
-
 def test_a_fixed_pattern_measures_as_unmodulated(spec):
     settings = QUICK.replace("flight", duration=2.0)
     paper = FlightSimulator(spec, settings.flight, 1, threads=1).evaluate(
-        constant_genome([0.5, 0.9, 0.1, 0.8, 0.2, 0.6, 0.4, 0.5, 0.3], "paper"), trace=True)
+        controller.constant_genome(settings.flight, [0.5, 0.9, 0.1, 0.8, 0.2, 0.6, 0.4, 0.5, 0.3]), trace=True)
     measured = modulation.measure(paper, settings.flight.control_step)
     assert measured.steps == 60  # 2 s, the first one left out
     assert max(measured.output_std) == 0 and max(measured.wingbeat_std.values()) == 0
@@ -251,7 +242,7 @@ def test_a_fixed_pattern_measures_as_unmodulated(spec):
     assert measured.beats == 4 and max(measured.beat_std.values()) < 1e-15
     flight = settings.replace("flight", controller="modulated").flight
     modulated = FlightSimulator(spec, flight, 1, threads=1).evaluate(
-        constant_genome([0.5] * 11, "modulated"), trace=True)
+        controller.constant_genome(flight, [0.5] * 11), trace=True)
     assert max(modulation.measure(modulated, flight.control_step).wingbeat_std.values()) == 0
 
 

@@ -27,17 +27,6 @@ def creature():
     return builtin_creature(NATURAL)
 
 
-def constant_genome(flight, outputs):
-    """A network whose outputs are `outputs` whatever it senses: no weights, each output's
-    threshold at the logit of its value."""
-    count = controller.output_count(flight.controller)
-    genome = np.zeros(controller.genes(flight))
-    values = np.clip(np.asarray(outputs, float), 1e-9, 1 - 1e-9)
-    genome[-2 * count:-count] = -np.log(values / (1 - values))
-    genome[-count:] = 1.0
-    return genome
-
-
 def test_the_natural_wingbeat_is_pennycuicks_for_the_study_creature(creature):
     """2.07 kg, 2.4 m, 0.908 m² of wing: 1.67 Hz (DESIGN.md: about 1.7), and the relation's exponents."""
     assert creature.total_mass == pytest.approx(2.07) and creature.span == pytest.approx(2.4)
@@ -53,7 +42,7 @@ def test_the_wingbeat_range_is_set_from_the_natural_frequency(creature):
     simulator = FlightSimulator(creature, flight, capacity=2)
     low, high = flight.wingbeat_range
     natural = natural_wingbeat(creature, flight.gravity, flight.air_density)
-    genomes = np.array([constant_genome(flight, [o0] + [0.5] * 10) for o0 in (0.0, 1.0)])
+    genomes = np.array([controller.constant_genome(flight, [o0] + [0.5] * 10) for o0 in (0.0, 1.0)])
     flown = simulator.evaluate(genomes, early_stop=False, trace=True)
     frequency = flown.trace["wingbeat"][:, :, 0]
     np.testing.assert_allclose(frequency[:, 0], low * natural, rtol=1e-6)  # (outputs within 1e-9 of 0 and 1)
@@ -87,7 +76,7 @@ def test_the_natural_factor_is_graded_and_within_zero_and_one():
 def test_the_natural_objective_scores_a_flight_below_eq_10(creature):
     """The same flight under both objectives: never more under "natural", less once it flaps."""
     flight = dataclasses.replace(NATURAL.flight, duration=2.0)
-    genomes = np.array([constant_genome(flight, [0.5, a, a] + [0.5] * 8) for a in (0.0, 1.0)])
+    genomes = np.array([controller.constant_genome(flight, [0.5, a, a] + [0.5] * 8) for a in (0.0, 1.0)])
     natural = FlightSimulator(creature, flight, capacity=2).evaluate(genomes, early_stop=False)
     approach = FlightSimulator(creature, dataclasses.replace(flight, objective="approach"),
                                capacity=2).evaluate(genomes, early_stop=False)
@@ -120,7 +109,7 @@ def test_rate_inputs_are_the_torsos_roll_and_pitch_rates(creature):
 def test_a_launch_starts_the_flight_level_at_its_speed(creature):
     flight = dataclasses.replace(NATURAL.flight, launch_speed=9.0, duration=2 / 60)
     simulator = FlightSimulator(creature, flight, capacity=1)
-    flown = simulator.evaluate(constant_genome(flight, [0.5] * 11), early_stop=False, trace=True)
+    flown = simulator.evaluate(controller.constant_genome(flight, [0.5] * 11), early_stop=False, trace=True)
     np.testing.assert_array_equal(simulator.launch_velocity, [9.0, 0.0, 0.0])
     moved = flown.trace["com"][1, 0] - flown.trace["com"][0, 0]  # a control step apart
     assert moved[0] == pytest.approx(9.0 / 60, rel=0.05) and abs(moved[1]) < 1e-3
@@ -144,7 +133,7 @@ def test_the_study_physics_drifts_in_vacuum_and_the_natural_preset_does_not(crea
     drift = vacuum_drift(creature, natural, genomes, threads=2)
     assert np.all(np.isfinite(drift)) and drift.max() < HONEST_DRIFT
     study = PresetLibrary().settings("default")
-    buzzing = constant_genome(study.flight, [1.0] * 9)  # the fastest, fullest wingbeat the study allows
+    buzzing = controller.constant_genome(study.flight, [1.0] * 9)  # the fastest, fullest wingbeat the study allows
     assert vacuum_drift(builtin_creature(study), study.flight, buzzing)[0] > 10 * drift.max()
 
 
@@ -184,7 +173,7 @@ def test_unsteered_the_mirrored_wings_follow_one_target(creature):
     flight = dataclasses.replace(NATURAL.flight, controller="mirrored", duration=1.0)
     flight.validate()
     simulator = FlightSimulator(creature, flight, capacity=1)
-    flown = simulator.evaluate(constant_genome(flight, [0.5, 0.6, 0.5, 0.4, 0.7, 0.75, 0.5, 0.5]), early_stop=False,
+    flown = simulator.evaluate(controller.constant_genome(flight, [0.5, 0.6, 0.5, 0.4, 0.7, 0.75, 0.5, 0.5]), early_stop=False,
                                trace=True)
     targets = flown.trace["target_angles"][:, 0]  # right flap, left flap, right feather, left feather
     assert np.ptp(targets[:, 0]) > 1.0  # it beats

@@ -1,0 +1,78 @@
+"""Gait seeding: a grid of fixed wingbeats flown first, and the population started around the best."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from flap_addon.errors import SettingError
+from flap_addon.evolution.ga import RealCodedGA
+from flap_addon.evolution.gaits import best_gaits, gait_outputs, grid_gaits
+from flap_addon.evolution.run import EvolutionRun, builtin_creature
+from flap_addon.flight import controller
+from flap_addon.flight.simulator import FlightSimulator
+from flap_addon.presets import PresetLibrary
+
+# The natural preset's physics and controller, its flights short enough for a test.
+SHORT = PresetLibrary().settings("natural").replace("flight", duration=0.25).replace(
+    "evolution", population=8, gait_seeds=3, initial_range=1e-9)
+
+
+@pytest.fixture(scope="module")
+def creature():
+    return builtin_creature(SHORT)
+
+
+@pytest.mark.parametrize("variant", ["paper", "modulated", "mirrored"])
+def test_a_constant_genome_gives_its_outputs_whatever_it_senses(variant):
+    flight = dataclasses.replace(SHORT.flight, controller=variant)
+    count = controller.output_count(variant)
+    wanted = np.linspace(0.05, 0.95, count)
+    network = controller.Network.from_genomes(controller.constant_genome(flight, wanted), flight.hidden_units,
+                                              variant, controller.input_count(flight))
+    senses = np.random.default_rng(3).normal(scale=10.0, size=(5, controller.input_count(flight)))
+    np.testing.assert_allclose(network.outputs(senses), np.tile(wanted, (5, 1)), rtol=1e-12)
+
+
+def test_a_gait_beats_both_wings_alike_on_either_steady_controller(creature):
+    gait = np.array([0.5, 0.6, 0.6, 0.4, 0.7, 0.75])
+    targets = {}
+    for variant in ("modulated", "mirrored"):
+        flight = SHORT.replace("flight", controller=variant).flight
+        genome = controller.constant_genome(flight, gait_outputs(variant, gait))
+        flown = FlightSimulator(creature, flight, 1, threads=1).evaluate(genome, early_stop=False, trace=True)
+        targets[variant] = flown.trace["target_angles"][:, 0]  # (steps, 4): flaps R, L, feathers R, L
+    flaps, feathers = targets["modulated"][:, 0:2], targets["modulated"][:, 2:4]
+    assert np.ptp(flaps[:, 0]) > 0.5 and np.ptp(feathers[:, 0]) > 0.1  # it beats
+    assert np.array_equal(flaps[:, 0], flaps[:, 1]) and np.array_equal(feathers[:, 0], feathers[:, 1])
+    assert np.array_equal(targets["modulated"], targets["mirrored"])
+
+
+def test_the_first_population_is_the_same_draw_around_the_centres():
+    settings = SHORT.evolution
+    centres = np.random.default_rng(5).normal(size=(3, 20))
+    plain, seeded = RealCodedGA(settings, 20, seed=7), RealCodedGA(settings, 20, seed=7, centres=centres)
+    np.testing.assert_array_equal(seeded.population, plain.population + centres[[0, 1, 2, 0, 1, 2, 0, 1]])
+    assert seeded.rng.bit_generator.state == plain.rng.bit_generator.state  # and the GA goes on alike
+
+
+def test_the_best_gaits_are_the_grid_fittest_first_and_fly_as_scored(creature):
+    grid = len(grid_gaits())
+    genomes, fitness = best_gaits(creature, SHORT.flight, grid, threads=1)
+    assert len(genomes) == grid and np.all(np.diff(fitness) <= 0) and fitness[0] > fitness[-1]
+    alone = FlightSimulator(creature, SHORT.flight, 1, threads=1).evaluate(genomes[0]).fitness[0]
+    assert alone == fitness[0]  # a flight does not depend on the others in its batch
+
+
+def test_a_run_with_gait_seeds_starts_at_the_fittest_gaits(creature, tmp_path):
+    centres, fitness = best_gaits(creature, SHORT.flight, 3, threads=1)
+    run = EvolutionRun.start(tmp_path / "run", creature, SHORT, seed=1, threads=1)
+    rows = np.arange(8) % 3
+    assert np.abs(run.ga.population - centres[rows]).max() <= 1e-9
+    first = run.trials.evaluate(run.ga.ask()).fitness
+    np.testing.assert_allclose(first, fitness[rows], rtol=1e-6)
+
+
+def test_gait_seeds_need_a_steady_controller():
+    with pytest.raises(SettingError, match="'gait_seeds' needs the controller 'modulated' or 'mirrored'"):
+        SHORT.replace("flight", controller="paper", wingbeat_range=(0, 0))
