@@ -271,21 +271,26 @@ class ModulatedWings:
         return np.column_stack([self.frequency[rows], p[:, 0:4], zero, p[:, 4:10]])
 
 
-# The most the mirrored controller's steering outputs move one wing's output from the shared
-# one (each way, the other wing the opposite): the stroke's outputs stay shared to within it.
-STEERING_SHARE = 0.25
+# The most the mirrored controller's steering outputs move one wing's flap amplitude and feather
+# offset outputs from the shared ones (each way, the other wing the opposite). Steering is
+# fine work: beating one wing 0.005 harder and the other 0.005 softer turns the study's
+# creature round 417° in 20 s, and feathering them 0.005 apart rolls it 30° in 4 s
+# (docs/natural-flight.md), so at a share of 0.25 a network held its steering outputs within
+# 0.01 of their middle or tumbled.
+STEERING_SHARES = (0.02, 0.005)  # flap amplitude, feather offset
 
 
 def mirrored_outputs(outputs: NDArray[np.float64]) -> NDArray[np.float64]:
     """(n, 8) mirrored outputs -> (n, 11) modulated ones. o0: frequency; o1..o5: the shared
     flap amplitude, flap offset, feather amplitude, feather offset and feather lead; o6 and
     o7 steer: the right wing's flap amplitude and feather offset move by
-    2·STEERING_SHARE·(o − ½) from the shared ones and the left wing's the other way (within
-    0..1), as a bird banks by beating one wing harder and twisting the pair like ailerons."""
+    2·share·(o − ½) from the shared ones (STEERING_SHARES) and the left wing's the other way
+    (within 0..1), as a bird banks by beating one wing harder and twisting the pair like ailerons."""
     shared = outputs[:, 1:6]
     steer = np.zeros_like(shared)
-    steer[:, 0] = 2 * STEERING_SHARE * (outputs[:, 6] - 0.5)
-    steer[:, 3] = 2 * STEERING_SHARE * (outputs[:, 7] - 0.5)
+    flap_share, feather_share = STEERING_SHARES
+    steer[:, 0] = 2 * flap_share * (outputs[:, 6] - 0.5)
+    steer[:, 3] = 2 * feather_share * (outputs[:, 7] - 0.5)
     right, left = np.clip(shared + steer, 0.0, 1.0), np.clip(shared - steer, 0.0, 1.0)
     pairs = np.stack([right, left], axis=2).reshape(len(outputs), 10)  # (right, left) per parameter
     return np.column_stack([outputs[:, 0], pairs])

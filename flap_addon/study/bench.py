@@ -26,6 +26,7 @@ from .. import presets
 from ..creature.build import build_creature
 from ..creature.paper_creature import paper_rig
 from ..creature.spec import BodySpec, CreatureSpec, DragSurface
+from ..evolution.gaits import best_gaits, grid_gaits
 from ..flight import controller
 from ..flight.aero_batch import VELOCITY_STAGE
 from ..flight.drag import DragSurfaces, NumpyDrag
@@ -165,10 +166,12 @@ COMPARED_PRESETS = ("default", "natural")  # the natural preset's budget: 1.5x t
 def _preset_costs(repeats: int, quick: bool) -> None:
     """A whole generation of each preset on its own paper creature, all flying the whole duration."""
     cases: dict[str, Callable[[], object]] = {}
+    compared: dict[str, presets.RunSettings] = {}
     for name in COMPARED_PRESETS:
         settings = presets.settings(name)
         if quick:
             settings = settings.replace("flight", duration=2.0)
+        compared[name] = settings
         simulator = FlightSimulator(build_creature(paper_rig(), settings.creature), settings.flight, POPULATION)
         cases[name] = functools.partial(simulator.evaluate, _genomes(settings, POPULATION), early_stop=False)
         cases[name]()  # a warm-up
@@ -179,6 +182,19 @@ def _preset_costs(repeats: int, quick: bool) -> None:
     for name in COMPARED_PRESETS:
         ratio = statistics.median(a / b for a, b in zip(times[name], times[first]))
         print(f"  {name:<10} {statistics.median(times[name]):7.3f} s  ÷ {first} {ratio:4.2f}")
+    for name in COMPARED_PRESETS:
+        _gait_search_cost(name, compared[name], statistics.median(times[name]))
+
+
+def _gait_search_cost(name: str, settings: presets.RunSettings, generation: float) -> None:
+    """What a preset's gait search (EvolutionSettings.gait_seeds) adds, once, to a run."""
+    if not settings.evolution.gait_seeds:
+        return
+    started = time.perf_counter()
+    best_gaits(build_creature(paper_rig(), settings.creature), settings.flight, settings.evolution.gait_seeds)
+    spent = time.perf_counter() - started
+    print(f"  {name}'s gait search, once a run ({len(grid_gaits()):,} fixed wingbeats, each flown until it "
+          f"falls, as a run flies them): {spent:.3f} s, {spent / generation:.1f} of its generations above")
 
 
 def _verdict(ratio: float, drag: str) -> str:

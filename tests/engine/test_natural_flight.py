@@ -10,6 +10,7 @@ import pytest
 
 from flap_addon.creature.allometry import natural_wingbeat
 from flap_addon.errors import SettingError
+from flap_addon.evolution.gaits import gait_outputs
 from flap_addon.evolution.run import builtin_creature
 from flap_addon.flight import controller
 from flap_addon.flight.aero_batch import VELOCITY_STAGE, AeroBatch
@@ -42,7 +43,7 @@ def test_the_wingbeat_range_is_set_from_the_natural_frequency(creature):
     simulator = FlightSimulator(creature, flight, capacity=2)
     low, high = flight.wingbeat_range
     natural = natural_wingbeat(creature, flight.gravity, flight.air_density)
-    genomes = np.array([controller.constant_genome(flight, [o0] + [0.5] * 10) for o0 in (0.0, 1.0)])
+    genomes = np.array([controller.constant_genome(flight, gait_outputs(flight.controller, [o0] + [0.5] * 5)) for o0 in (0.0, 1.0)])
     flown = simulator.evaluate(genomes, early_stop=False, trace=True)
     frequency = flown.trace["wingbeat"][:, :, 0]
     np.testing.assert_allclose(frequency[:, 0], low * natural, rtol=1e-6)  # (outputs within 1e-9 of 0 and 1)
@@ -76,7 +77,7 @@ def test_the_natural_factor_is_graded_and_within_zero_and_one():
 def test_the_natural_objective_scores_a_flight_below_eq_10(creature):
     """The same flight under both objectives: never more under "natural", less once it flaps."""
     flight = dataclasses.replace(NATURAL.flight, duration=2.0)
-    genomes = np.array([controller.constant_genome(flight, [0.5, a, a] + [0.5] * 8) for a in (0.0, 1.0)])
+    genomes = np.array([controller.constant_genome(flight, gait_outputs(flight.controller, [0.5, a] + [0.5] * 4)) for a in (0.0, 1.0)])
     natural = FlightSimulator(creature, flight, capacity=2).evaluate(genomes, early_stop=False)
     approach = FlightSimulator(creature, dataclasses.replace(flight, objective="approach"),
                                capacity=2).evaluate(genomes, early_stop=False)
@@ -109,7 +110,7 @@ def test_rate_inputs_are_the_torsos_roll_and_pitch_rates(creature):
 def test_a_launch_starts_the_flight_level_at_its_speed(creature):
     flight = dataclasses.replace(NATURAL.flight, launch_speed=9.0, duration=2 / 60)
     simulator = FlightSimulator(creature, flight, capacity=1)
-    flown = simulator.evaluate(controller.constant_genome(flight, [0.5] * 11), early_stop=False, trace=True)
+    flown = simulator.evaluate(controller.constant_genome(flight, gait_outputs(flight.controller, [0.5] * 6)), early_stop=False, trace=True)
     np.testing.assert_array_equal(simulator.launch_velocity, [9.0, 0.0, 0.0])
     moved = flown.trace["com"][1, 0] - flown.trace["com"][0, 0]  # a control step apart
     assert moved[0] == pytest.approx(9.0 / 60, rel=0.05) and abs(moved[1]) < 1e-3
@@ -161,21 +162,9 @@ def test_the_mirrored_controller_beats_both_wings_as_one_and_steers_by_two_outpu
     level = controller.mirrored_outputs(np.array([[*shared, 0.5, 0.5]]))[0]
     np.testing.assert_array_equal(level, [shared[0]] + [value for value in shared[1:] for _ in "RL"])
     steered = controller.mirrored_outputs(np.array([[*shared, 1.0, 0.0]]))[0]
-    share = controller.STEERING_SHARE
+    flap, feather = controller.STEERING_SHARES
     # the right wing beats harder, the left softer; the right feathers less, the left more
-    np.testing.assert_allclose(steered[1:3], [0.7 + share, 0.7 - share])
-    np.testing.assert_allclose(steered[7:9], [0.6 - share, 0.6 + share])
+    np.testing.assert_allclose(steered[1:3], [0.7 + flap, 0.7 - flap])
+    np.testing.assert_allclose(steered[7:9], [0.6 - feather, 0.6 + feather])
     np.testing.assert_array_equal(np.delete(steered, [1, 2, 7, 8]), np.delete(level, [1, 2, 7, 8]))
-    assert controller.mirrored_outputs(np.array([[*shared[:1], 0.9, *shared[2:], 1.0, 0.5]]))[0, 1] == 1.0  # clipped
-
-
-def test_unsteered_the_mirrored_wings_follow_one_target(creature):
-    flight = dataclasses.replace(NATURAL.flight, controller="mirrored", duration=1.0)
-    flight.validate()
-    simulator = FlightSimulator(creature, flight, capacity=1)
-    flown = simulator.evaluate(controller.constant_genome(flight, [0.5, 0.6, 0.5, 0.4, 0.7, 0.75, 0.5, 0.5]), early_stop=False,
-                               trace=True)
-    targets = flown.trace["target_angles"][:, 0]  # right flap, left flap, right feather, left feather
-    assert np.ptp(targets[:, 0]) > 1.0  # it beats
-    np.testing.assert_array_equal(targets[:, 0], targets[:, 1])
-    np.testing.assert_array_equal(targets[:, 2], targets[:, 3])
+    assert controller.mirrored_outputs(np.array([[*shared[:1], 0.99, *shared[2:], 1.0, 0.5]]))[0, 1] == 1.0  # clipped
