@@ -31,7 +31,7 @@ PANEL_SETTINGS = (
     ("shell_thickness", "creature", "shell_thickness"),
     ("motor_force_limit", "creature", "motor_force_limit"),
 )
-DEFAULT_PRESET = "default"
+DEFAULT_PRESET = "natural"
 _DEFAULTS = presets.settings(DEFAULT_PRESET)  # Flap's own: a user's preset of that name does not change them
 CREATURE, FLIGHT, EVOLUTION = _DEFAULTS.creature, _DEFAULTS.flight, _DEFAULTS.evolution
 FORWARD_AXIS_ITEMS = tuple(  # the engine's choices: "auto", then the armature's axes
@@ -150,7 +150,7 @@ class FlapSettings(bpy.types.PropertyGroup):
     )
     preset: bpy.props.StringProperty(
         name="Preset", default=DEFAULT_PRESET, update=_preset_chosen,
-        description="The preset the evolution settings start from: one of Flap's (default, natural, paper, quick, "
+        description="The preset the evolution settings start from: one of Flap's (natural, default, paper, quick, "
         "tuned), one of yours (saved with the preset menu's +), or a path to a .json settings file. Setting it "
         "loads its values into the settings below",
     )
@@ -177,8 +177,9 @@ class FlapSettings(bpy.types.PropertyGroup):
         description="Density of the air in kg/m³ (the study: 1.28; 0 flies in a vacuum)",
     )
     drag_coefficient: bpy.props.FloatProperty(
-        name="Drag Coefficient", default=FLIGHT.drag_coefficient, min=0.0, soft_max=3.0, precision=3,
-        description="Drag coefficient Cd of every triangle of the creature's surface (the study: 1.1)",
+        name="Drag Coefficient", default=FLIGHT.drag_coefficient, min=0.0, soft_max=5.0, precision=3,
+        description="Drag coefficient Cd of the creature's surface triangles (the study: 1.1, on every one; "
+        "natural: 3.4, a flapping plate's, on the wings and tail, the rest dragging as a bluff body)",
     )
     show_plot: bpy.props.BoolProperty(
         name="Show Fitness Plot", default=True, update=_redraw_viewports,

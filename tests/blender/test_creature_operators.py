@@ -102,11 +102,11 @@ def test_export_to_a_missing_folder_is_refused(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_panel_defaults_are_the_default_presets_and_the_papers_but_for_the_mass_model():
+def test_panel_defaults_are_the_natural_presets_and_the_papers_but_for_the_mass_model():
     from flap_addon import presets
 
     settings = bpy.context.scene.flap
-    default = presets.settings("default").creature
+    default = presets.settings("natural").creature
     for key in ("mass_model", "total_mass", "density", "shell_thickness", "motor_force_limit", "forward_axis"):
         assert getattr(settings, key) == pytest.approx(getattr(default, key)), key
     paper = presets.load("paper")["creature"]

@@ -15,8 +15,8 @@ import pytest
 from flap_addon import presets as engine_presets
 from flap_addon.creature import mass_model as engine_mass_model
 
-EVOLUTION_DEFAULTS = {"target": None, "preset": "default", "population": 40, "generations": 200, "seed": 0,
-                      "duration": 20.0, "air_density": 1.28, "drag_coefficient": 1.1, "show_plot": True,
+EVOLUTION_DEFAULTS = {"target": None, "preset": "natural", "population": 40, "generations": 200, "seed": 0,
+                      "duration": 20.0, "air_density": 1.28, "drag_coefficient": 3.4, "show_plot": True,
                       "density": 100.0, "shell_thickness": 0.01, "motor_force_limit": 0.0}
 
 
@@ -73,7 +73,7 @@ def test_the_evolution_settings_exist_with_tooltips_and_the_default_presets_valu
         value = getattr(settings(), name)
         assert value == (pytest.approx(default) if isinstance(default, float) else default), name
     assert properties["target"].fixed_type.identifier == "Object"
-    default = engine_presets.settings("default")
+    default = engine_presets.settings("natural")
     assert settings().population == default.evolution.population
     assert settings().duration == default.flight.duration
     assert settings().air_density == pytest.approx(default.flight.air_density)
@@ -165,7 +165,7 @@ def test_a_damaged_preset_file_is_refused_naming_the_file_and_the_setting(user_p
     (user_presets / f"{name}.json").write_text(json.dumps({"flight": {"wind": 3}}), encoding="utf-8")
     with pytest.raises(RuntimeError, match="wind"):
         bpy.ops.flap.apply_preset(name=name)
-    assert settings().preset == "default"
+    assert settings().preset == "natural"
     settings()["preset"] = name  # as an old file could hold it (no update)
     with pytest.raises(errors.SettingError, match=f"{name}.*wind"):
         settings().run_settings(bpy.context)
@@ -182,7 +182,7 @@ def test_apply_preset_sets_the_panel_from_the_file_and_is_undoable():
     assert settings().preset == "quick"
     assert (settings().population, settings().duration) == (16, 5.0)
     bpy.ops.ed.undo()
-    assert (settings().preset, settings().population, settings().duration) == ("default", 40, 20.0)
+    assert (settings().preset, settings().population, settings().duration) == ("natural", 40, 20.0)
     bpy.ops.ed.redo()
     assert (settings().preset, settings().population) == ("quick", 16)
     assert {"REGISTER", "UNDO"} <= set(bpy.types.FLAP_OT_apply_preset.bl_options)
@@ -230,7 +230,7 @@ def test_save_preset_refuses_flaps_own_names_and_bad_names(user_presets, name):
         bpy.ops.flap.save_preset(name=name)
     assert {path: path.read_bytes() for path in shipped_dir().glob("*.json")} == shipped
     assert sorted(user_presets.iterdir()) == before
-    assert settings().preset == "default"
+    assert settings().preset == "natural"
 
 
 def test_save_preset_never_removes_flaps_own():
