@@ -80,6 +80,7 @@ def test_rigifys_bird_metarig_skinned_with_automatic_weights_is_a_sound_bird(tmp
 @pytest.mark.parametrize("name", NAMED_WINGS + ["Hywirl", "Rigify bird"])
 def test_two_generations_of_the_default_preset_fly_without_failures_and_bake_facing_plus_x_upright(name, tmp_path):
     armature = rig_factory.rigify_bird(tmp_path) if name == "Rigify bird" else import_rig(name)
+    bpy.context.scene.flap.preset = "default"  # this test's (natural, the sidebar's default, flies 1,296 gaits first)
     game_actions = actions_now()
     assert game_actions or name == "Rigify bird", "the rig brings its game animations"
     run_record, scene_rig = flap_module("flap_addon.run_record"), flap_module("blender.scene_rig")
@@ -124,7 +125,7 @@ def test_a_game_rig_flown_at_a_pigeons_span_is_baked_back_at_its_own_size(tmp_pa
     scale = spec.scene_scale
     assert spec.span == pytest.approx(0.65, rel=1e-9) and scale == pytest.approx(0.65 / 4.30, rel=0.01)
     settings = bpy.context.scene.flap.run_settings(bpy.context)
-    settings = settings.replace("evolution", population=4).replace("flight", duration=1.0)
+    settings = settings.replace("evolution", population=4, gait_seeds=0).replace("flight", duration=1.0)
     run = flap_module("flap_addon.evolution.run").EvolutionRun.start(tmp_path, spec, settings, seed=0, threads=1)
     run.step()
     flap_module("blender.run_storage").store_run(armature, flap_module("flap_addon.run_record").RunRecord.pack(tmp_path))

@@ -387,10 +387,10 @@ def test_every_panel_draws_in_an_empty_scene():
     assert "FLAP_PT_inspection" not in drawn  # nothing inspected yet
     settings_calls = drawn["FLAP_PT_evolution_settings"]
     assert [g["property"] for n, g in settings_calls if n == "prop"] == list(sidebar.EVOLUTION_SETTINGS)
-    assert ("menu", {"menu": "FLAP_MT_presets", "text": "default", "icon": "PRESET"}) in settings_calls
+    assert ("menu", {"menu": "FLAP_MT_presets", "text": "natural", "icon": "PRESET"}) in settings_calls
     assert "flap.save_preset" in _operators(settings_calls)
     assert _operators(drawn["FLAP_PT_target"]) == ["flap.add_target"]
-    assert "Flies to (40.0, 40.0, 40.0) m, from the preset" in _texts(drawn["FLAP_PT_target"])
+    assert "Flies to (40.0, 40.0, 20.0) m, from the preset" in _texts(drawn["FLAP_PT_target"])
     assert "No evolution for this creature yet" in _texts(drawn["FLAP_PT_results"])
     assert ("prop", {"data": settings(), "property": "show_plot", "icon": "GRAPH"}) in drawn["FLAP_PT_results"]
     evolve_texts = _texts(drawn["FLAP_PT_evolve"])
@@ -426,7 +426,7 @@ def test_every_panel_draws_with_an_inspected_creature_and_a_target():
     drawn = draw_all()
     inspection = [given["text"] for name, given in drawn["FLAP_PT_inspection"] if name == "label"]
     assert inspection == [line.text for line in settings().inspection]  # no region: one line each
-    assert any(text.startswith("Flies to (40.0, 40.0, 40.0) m, from 'Flap Target'")
+    assert any(text.startswith("Flies to (40.0, 40.0, 20.0) m, from 'Flap Target'")
                for text in _texts(drawn["FLAP_PT_target"]))
     assert [given["property"] for name, given in drawn["FLAP_PT_roles"] if name == "prop_search"] == [
         prop for _role, prop, _label in properties.ROLE_OVERRIDES]
