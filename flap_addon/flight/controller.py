@@ -300,9 +300,10 @@ class MirroredWings(ModulatedWings):
     """The modulated oscillator with both wings' stroke from shared outputs (mirrored_outputs):
     a bird's wings beat as one, and steer by small differences. A network of the modulated
     controller beats its two wings independently; with this one it cannot beat them unevenly
-    by chance. (Its champions still roll over about their long axis, as the modulated
-    controller's do: docs/natural-flight.md.) Its wingbeat is the latched beat's, as the
-    modulated one's is, so only the targets read the outputs."""
+    by chance, and steers by hundredths (STEERING_SHARES): with it, and the population started
+    at upright gaits, the natural preset's champions fly upright where the modulated
+    controller's rolled over (docs/natural-flight.md). Its wingbeat is the latched beat's, as
+    the modulated one's is, so only the targets read the outputs."""
 
     def targets(self, rows: NDArray[np.intp], outputs: NDArray[np.float64]) -> NDArray[np.float64]:
         return super().targets(rows, mirrored_outputs(outputs))
