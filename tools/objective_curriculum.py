@@ -33,7 +33,8 @@ def continued(source: Path | str, out: Path | str, preset: str, threads: int = 1
     """A new run in `out` whose first population is `source`'s last, all of it still to score."""
     source = run_directory(source)
     checkpoint = Checkpoint.read(source / "checkpoint.npz")
-    settings = PresetLibrary().settings(preset)
+    # The first population is the source's: no gait search for one (EvolutionSettings.gait_seeds).
+    settings = PresetLibrary().settings(preset).replace("evolution", gait_seeds=0)
     old, new = controller.genes(checkpoint.settings.flight), controller.genes(settings.flight)
     if old != new:
         raise SettingError(f"Run '{source}' has genomes of {old} genes and preset '{preset}' needs {new}: "

@@ -152,11 +152,13 @@ _CHECKPOINT_HEADER = Record({
 class EvolutionRun:
     """One seed's evolution in one directory."""
 
-    def __init__(self, directory: Path | str, spec: CreatureSpec, settings: RunSettings, seed: int, threads: int = 0):
+    def __init__(self, directory: Path | str, spec: CreatureSpec, settings: RunSettings, seed: int, threads: int = 0,
+                 centres: NDArray[np.float64] | None = None):
+        """`centres`: the genomes the first population starts around (RealCodedGA)."""
         self.directory = Path(directory)
         self.spec, self.settings, self.seed = spec, settings, seed
         genes = controller.genes(settings.flight)
-        self.ga = RealCodedGA(settings.evolution, genes, seed)
+        self.ga = RealCodedGA(settings.evolution, genes, seed, centres)
         self.history: list[GenerationStats] = []
         self.champion: Champion | None = None
         self.trials = Trials(spec, settings, seed, settings.evolution.population, threads)
@@ -169,11 +171,9 @@ class EvolutionRun:
             raise SettingError(f"'{directory}' already holds a run: pass --resume to continue it, "
                                "or choose another --out")
         spec.save(directory / "creature.npz")
-        run = cls(directory, spec, settings, seed, threads)
-        if settings.evolution.gait_seeds:
-            centres, _ = best_gaits(spec, settings.flight, settings.evolution.gait_seeds, threads)
-            run.ga = RealCodedGA(settings.evolution, controller.genes(settings.flight), seed, centres)
-        return run
+        gaits = settings.evolution.gait_seeds
+        centres = best_gaits(spec, settings.flight, gaits, threads)[0] if gaits else None
+        return cls(directory, spec, settings, seed, threads, centres)
 
     @classmethod
     def resume(cls, directory: Path | str, threads: int = 0) -> "EvolutionRun":

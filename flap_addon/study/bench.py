@@ -166,13 +166,14 @@ COMPARED_PRESETS = ("default", "natural")  # the natural preset's budget: 1.5x t
 def _preset_costs(repeats: int, quick: bool) -> None:
     """A whole generation of each preset on its own paper creature, all flying the whole duration."""
     cases: dict[str, Callable[[], object]] = {}
-    compared: dict[str, presets.RunSettings] = {}
+    compared: dict[str, tuple[presets.RunSettings, CreatureSpec]] = {}
     for name in COMPARED_PRESETS:
         settings = presets.settings(name)
         if quick:
             settings = settings.replace("flight", duration=2.0)
-        compared[name] = settings
-        simulator = FlightSimulator(build_creature(paper_rig(), settings.creature), settings.flight, POPULATION)
+        creature = build_creature(paper_rig(), settings.creature)
+        compared[name] = settings, creature
+        simulator = FlightSimulator(creature, settings.flight, POPULATION)
         cases[name] = functools.partial(simulator.evaluate, _genomes(settings, POPULATION), early_stop=False)
         cases[name]()  # a warm-up
     times = _interleaved(cases, repeats)
@@ -183,15 +184,15 @@ def _preset_costs(repeats: int, quick: bool) -> None:
         ratio = statistics.median(a / b for a, b in zip(times[name], times[first]))
         print(f"  {name:<10} {statistics.median(times[name]):7.3f} s  ÷ {first} {ratio:4.2f}")
     for name in COMPARED_PRESETS:
-        _gait_search_cost(name, compared[name], statistics.median(times[name]))
+        _gait_search_cost(name, *compared[name], statistics.median(times[name]))
 
 
-def _gait_search_cost(name: str, settings: presets.RunSettings, generation: float) -> None:
+def _gait_search_cost(name: str, settings: presets.RunSettings, creature: CreatureSpec, generation: float) -> None:
     """What a preset's gait search (EvolutionSettings.gait_seeds) adds, once, to a run."""
     if not settings.evolution.gait_seeds:
         return
     started = time.perf_counter()
-    best_gaits(build_creature(paper_rig(), settings.creature), settings.flight, settings.evolution.gait_seeds)
+    best_gaits(creature, settings.flight, settings.evolution.gait_seeds)
     spent = time.perf_counter() - started
     print(f"  {name}'s gait search, once a run ({len(grid_gaits()):,} fixed wingbeats, each flown until it "
           f"falls, as a run flies them): {spent:.3f} s, {spent / generation:.1f} of its generations above")
