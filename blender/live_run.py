@@ -33,7 +33,7 @@ POLL_INTERVAL = 0.2  # s between looks at the run directory
 class LiveRun:
     """An evolution in a child process, seen from Blender."""
 
-    def __init__(self, child, armature, text, generations: int, done: int):
+    def __init__(self, child, armature, text, generations: int, done: int, preparing: str | None = None):
         self.child = child
         self._armature = (armature.session_uid, armature.name)
         self._text = (text.session_uid, text.name) if text is not None else None  # None: no Text yet
@@ -42,6 +42,12 @@ class LiveRun:
         self.record = None  # the last RunRecord stored, written again after an undo
         self.started = time.monotonic()
         self.ended = None  # how the run ended, in words, once it has
+        self._preparing = preparing  # what the child does before its first generation, in words
+
+    @property
+    def preparing(self) -> str | None:
+        """What the child does until its first generation is in (None: nothing to say)."""
+        return None if self.history else self._preparing
 
     def armature(self):
         """The run's armature as it is now (renamed or not), None if it is gone."""
@@ -107,10 +113,11 @@ def current() -> LiveRun | None:
     return _live
 
 
-def begin(child, armature, text, generations: int, done: int) -> LiveRun:
-    """Follow `child`, storing into the Text `text` (None: a new Text at the first generation)."""
+def begin(child, armature, text, generations: int, done: int, preparing: str | None = None) -> LiveRun:
+    """Follow `child`, storing into the Text `text` (None: a new Text at the first generation);
+    `preparing` says what it does before that, shown until then."""
     global _live
-    _live = LiveRun(child, armature, text, generations, done)
+    _live = LiveRun(child, armature, text, generations, done, preparing)
     if not bpy.app.timers.is_registered(tick):
         bpy.app.timers.register(tick, first_interval=POLL_INTERVAL)
     _redraw()

@@ -10,7 +10,7 @@ from pathlib import Path
 from . import presets
 from .creature.spec import CreatureSpec
 from .errors import FlapError, SettingError
-from .evolution.gaits import grid_gaits
+from .evolution.gaits import search_words
 from .evolution.run import EvolutionRun, builtin_creature
 from .flight.task import DRAG_RULES
 
@@ -97,8 +97,8 @@ def _evolve(args: argparse.Namespace) -> int:
             settings = settings.replace("flight", target=tuple(args.target))
         spec = CreatureSpec.load(args.creature) if args.creature else builtin_creature(settings)
         if settings.evolution.gait_seeds:
-            print(f"Flying {len(grid_gaits()):,} fixed wingbeats to start the population around the "
-                  f"{settings.evolution.gait_seeds} best (setting 'gait_seeds')", flush=True)
+            print(f"Before generation 1: {search_words(settings.evolution.gait_seeds)} (setting "
+                  "'gait_seeds')", flush=True)
         run = EvolutionRun.start(args.out, spec, settings, seed, threads=args.threads)
         print(f"Evolving '{spec.name}' ({spec.triangle_count} triangles) with preset '{preset}', "
               f"seed {seed}, into {args.out}", flush=True)

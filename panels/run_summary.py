@@ -34,6 +34,7 @@ class RunSummary:
     eta: float | None = None  # s left, while running and once a generation is in
     error: str | None = None
     champion: str | None = None  # which champion it holds (flight_quality.champion_key); None while running
+    preparing: str | None = None  # what a live run does before its first generation, in words
 
     @property
     def running(self) -> bool:
@@ -74,7 +75,8 @@ def summary(context) -> RunSummary | None:
         armature = None
     live = live_run.current()
     if live is not None and (armature is None or armature.name == live.armature_name):
-        return RunSummary(live.armature_name, "running", live.generations, live.history, live.elapsed, live.eta)
+        return RunSummary(live.armature_name, "running", live.generations, live.history, live.elapsed, live.eta,
+                          preparing=live.preparing)
     if armature is None:
         return None
     try:

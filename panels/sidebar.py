@@ -112,7 +112,8 @@ def progress(run: RunSummary) -> tuple[float, str]:
     """(fraction done, its text) for the Results panel's bar."""
     done, goal = run.generation, run.generations
     factor = min(max(done / goal, 0.0), 1.0) if goal else 0.0
-    return factor, f"Generation {done} / {goal}"
+    text = f"Generation {done} / {goal}"
+    return factor, f"{text}: {run.preparing}" if run.preparing else text
 
 
 class FlapPanel:

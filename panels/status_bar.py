@@ -15,6 +15,8 @@ def draw_status(self, context):
     text = f"Flap: {live.armature_name} {live.generation}/{live.generations}"
     if live.history:
         text += f" · best {live.history[-1]['best']:.0f}"
+    elif live.preparing:
+        text += f" · {live.preparing}"
     if live.eta is not None:
         text += f" · {format_duration(live.eta)} left"
     row = self.layout.row(align=True)

@@ -14,22 +14,34 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..creature.spec import CreatureSpec
+from ..errors import SettingError
 from ..flight import controller
 from ..flight.simulator import FlightSimulator
 from ..flight.task import FlightSettings
 
-# The values of each parameter of a symmetric wingbeat that the grid flies, in network output
-# units (0..1; controller.modulated_parameters): its frequency within the controller's range,
+# The wingbeat frequencies the grid flies, as multiples of the creature's natural (allometric)
+# wingbeat, within the natural flight's 0.5-1.5× and short of its top; and the values of the
+# rest of a symmetric wingbeat, in network output units (0..1; controller.modulated_parameters):
 # the flap's amplitude and offset, the feather's amplitude and offset, and the feather's lead.
-# With `natural`'s wingbeat range of 0.5-2× the natural frequency, 0.3-0.667 is 0.95-1.5×.
 # Chosen where the study's creature's upright fliers were found (docs/natural-flight.md).
-GAIT_GRID = ((0.3, 0.5, 0.667), (0.5, 0.6, 0.7, 0.8), (0.4, 0.55, 0.7), (0.2, 0.4, 0.6, 0.8),
-             (0.6, 0.8, 1.0), (0.5, 0.75, 1.0))
+GAIT_WINGBEATS = (0.95, 1.2, 1.45)
+GAIT_SHAPES = ((0.5, 0.6, 0.7, 0.8), (0.4, 0.55, 0.7), (0.2, 0.4, 0.6, 0.8), (0.6, 0.8, 1.0), (0.5, 0.75, 1.0))
 
 
 def grid_gaits() -> NDArray[np.float64]:
-    """(n, 6) every wingbeat of GAIT_GRID, in its order."""
-    return np.array(list(itertools.product(*GAIT_GRID)), dtype=float)
+    """(n, 6) every wingbeat of the grid, in its order: its frequency (a multiple of the natural
+    wingbeat), then its shape (GAIT_SHAPES, output units)."""
+    return np.array(list(itertools.product(GAIT_WINGBEATS, *GAIT_SHAPES)), dtype=float)
+
+
+def frequency_output(simulator: FlightSimulator, multiple: float) -> float:
+    """The output o0 that beats `multiple` times the creature's natural wingbeat, within 0..1."""
+    natural = simulator.natural_wingbeat
+    if not natural > 0:
+        raise SettingError(f"Setting 'gait_seeds' needs the creature's natural wingbeat, and creature "
+                           f"'{simulator.spec.name}' has none (no wing area, or no air or gravity): set it to 0")
+    low, high = simulator.wingbeat_limits
+    return float(np.clip((multiple * natural - low) / (high - low), 0.0, 1.0))
 
 
 def gait_outputs(variant: str, gait: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -42,13 +54,23 @@ def gait_outputs(variant: str, gait: NDArray[np.float64]) -> NDArray[np.float64]
     raise ValueError(f"Gaits need the controller 'modulated' or 'mirrored', not '{variant}'")
 
 
+def search_words(gait_seeds: int) -> str:
+    """What a run with `gait_seeds` does before its first generation (a minute or so), for
+    the progress shown meanwhile."""
+    return f"flying {len(grid_gaits()):,} fixed wingbeats to start around the {gait_seeds} best"
+
+
 def best_gaits(spec: CreatureSpec, flight: FlightSettings, count: int,
                threads: int = 0) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """The constant genomes (controller.constant_genome) of the `count` fittest wingbeats of the
     grid, fittest first (ties in grid order), each flown once from the plain start under
     `flight`, and their fitness."""
-    genomes = np.array([controller.constant_genome(flight, gait_outputs(flight.controller, gait))
-                        for gait in grid_gaits()])
-    fitness = FlightSimulator(spec, flight, capacity=len(genomes), threads=threads).evaluate(genomes).fitness
+    gaits = grid_gaits()
+    simulator = FlightSimulator(spec, flight, capacity=len(gaits), threads=threads)
+    outputs = {multiple: frequency_output(simulator, multiple) for multiple in GAIT_WINGBEATS}
+    genomes = np.array([controller.constant_genome(flight, gait_outputs(flight.controller,
+                                                                        np.r_[outputs[gait[0]], gait[1:]]))
+                        for gait in gaits])
+    fitness = simulator.evaluate(genomes).fitness
     best = np.argsort(-fitness, kind="stable")[:count]
     return genomes[best], fitness[best]

@@ -123,6 +123,11 @@ class FlightSimulator:
                                f"'{self.spec.name}' has none (no wing area, or no air or gravity): set it to (0, 0)")
         return (low * self.natural_wingbeat, high * self.natural_wingbeat)
 
+    @property
+    def wingbeat_limits(self) -> tuple[float, float]:
+        """The wingbeat frequencies (Hz) the modulated and mirrored controllers' o0 spans, 0 to 1."""
+        return self._frequencies or controller.FREQUENCY_RANGE
+
     def evaluate(self, genomes: NDArray[np.float64], early_stop: bool = True, trace: bool = False,
                  poses: bool = False, starts: NDArray[np.float64] | None = None) -> Evaluation:
         """Fly each genome once from the start, for at most the duration.

@@ -16,8 +16,9 @@ from tests.blender.following import follow, small_settings, wait_for_generations
 
 @pytest.fixture(autouse=True)
 def modules(extension_module):
-    global session, summary
+    global session, summary, sidebar
     session = importlib.import_module(f"{extension_module}.blender.live_run")
+    sidebar = importlib.import_module(f"{extension_module}.panels.sidebar")
     summary = importlib.import_module(f"{extension_module}.panels.run_summary").summary
 
 
@@ -78,6 +79,23 @@ def test_the_child_process_run_followed_tick_by_tick_equals_the_run_in_this_proc
     assert (shown.state, shown.error, shown.generation, shown.running) == ("finished", None, 3, False)
     assert shown.champion.startswith(creature.flap_run.name + ": generation ")
     assert bpy.context.scene.flap.flight_quality_of == shown.champion  # measured when the run ended
+
+
+def test_a_run_flying_fixed_wingbeats_first_says_so_until_its_first_generation(creature, no_live_run, capfd):
+    flap = bpy.context.scene.flap
+    flap.preset = "natural"  # gait_seeds 10: a grid of fixed wingbeats is flown before generation 1
+    flap.population, flap.duration, flap.generations = 6, 0.5, 1
+    bpy.ops.flap.evolve(mode="CHILD_PROCESS")
+    live = session.current()
+    assert sidebar.progress(summary(bpy.context)) == (0.0, "Generation 0 / 1: flying 1,296 fixed wingbeats to "
+                                                           "start around the 10 best")
+    follow(session)
+    assert live.generation == 1 and live.preparing is None  # said only until a generation is in
+    bpy.ops.flap.evolve(mode="WAIT")
+    assert "'FlapCreatureRig', before generation 1: flying 1,296 fixed wingbeats" in capfd.readouterr().out
+    small_settings(3)  # the quick preset: no gaits, nothing to say
+    bpy.ops.flap.evolve(mode="CHILD_PROCESS")
+    assert session.current().preparing is None and sidebar.progress(summary(bpy.context))[1] == "Generation 0 / 3"
 
 
 def test_cancel_ends_the_child_at_once_and_keeps_the_champion(creature, no_live_run):

@@ -7,11 +7,12 @@ import pytest
 
 from flap_addon.errors import SettingError
 from flap_addon.evolution.ga import RealCodedGA
-from flap_addon.evolution.gaits import best_gaits, gait_outputs, grid_gaits
+from flap_addon.evolution.gaits import GAIT_WINGBEATS, best_gaits, frequency_output, gait_outputs, grid_gaits
 from flap_addon.evolution.run import EvolutionRun, builtin_creature
 from flap_addon.flight import controller
 from flap_addon.flight.simulator import FlightSimulator
 from flap_addon.presets import PresetLibrary
+from flap_addon.study.robustness import wingbeat_frequency
 
 # The natural preset's physics and controller, its flights short enough for a test.
 SHORT = PresetLibrary().settings("natural").replace("flight", duration=0.25).replace(
@@ -46,6 +47,24 @@ def test_a_gait_beats_both_wings_alike_on_either_steady_controller(creature):
     assert np.ptp(flaps[:, 0]) > 0.5 and np.ptp(feathers[:, 0]) > 0.1  # it beats
     assert np.array_equal(flaps[:, 0], flaps[:, 1]) and np.array_equal(feathers[:, 0], feathers[:, 1])
     assert np.array_equal(targets["modulated"], targets["mirrored"])
+
+
+@pytest.mark.parametrize("wingbeat_range", [(0.5, 1.5), (0.0, 0.0)])
+def test_a_grid_wingbeat_beats_at_its_multiple_of_the_natural_one(creature, wingbeat_range):
+    flight = dataclasses.replace(SHORT.flight, duration=4.0, wingbeat_range=wingbeat_range)
+    simulator = FlightSimulator(creature, flight, 1, threads=1)
+    multiple = GAIT_WINGBEATS[1]
+    gait = np.r_[frequency_output(simulator, multiple), grid_gaits()[0, 1:]]
+    flown = simulator.evaluate(controller.constant_genome(flight, gait_outputs("mirrored", gait)),
+                               early_stop=False, trace=True).trace
+    beat = wingbeat_frequency(flown["time"][:, 0], flown["target_angles"][:, 0, 0])
+    assert beat == pytest.approx(multiple * simulator.natural_wingbeat, rel=0.02)
+
+
+def test_gait_seeds_need_a_natural_wingbeat(creature):
+    airless = dataclasses.replace(SHORT.flight, air_density=0.0, wingbeat_range=(0.0, 0.0))
+    with pytest.raises(SettingError, match="'gait_seeds' needs the creature's natural wingbeat"):
+        best_gaits(creature, airless, 3, threads=1)
 
 
 def test_the_first_population_is_the_same_draw_around_the_centres():
