@@ -68,11 +68,12 @@ class Trials:
         self.simulators = [FlightSimulator(spec, dataclasses.replace(settings.flight, drag=drag),
                                            capacity * len(self.starts), threads) for drag in self.drags]
 
-    def evaluate(self, genomes: NDArray[np.float64]) -> TrialsEvaluation:
+    def evaluate(self, genomes: NDArray[np.float64], early_stop: bool = True) -> TrialsEvaluation:
+        """Every genome's trials; `early_stop` False flies each the whole duration (for timing)."""
         count = len(self.starts)
         flown = np.repeat(np.atleast_2d(genomes), count, axis=0)
         starts = None if count == 1 else np.tile(self.starts, (len(flown) // count, 1))
-        evaluations = [simulator.evaluate(flown, starts=starts) for simulator in self.simulators]
+        evaluations = [simulator.evaluate(flown, early_stop, starts=starts) for simulator in self.simulators]
         return TrialsEvaluation.of(evaluations, count, self.rule)
 
 

@@ -27,6 +27,7 @@ from ..creature.build import build_creature
 from ..creature.paper_creature import paper_rig
 from ..creature.spec import BodySpec, CreatureSpec, DragSurface
 from ..evolution.gaits import best_gaits, grid_gaits
+from ..evolution.trials import Trials
 from ..flight import controller
 from ..flight.aero_batch import VELOCITY_STAGE
 from ..flight.drag import DragSurfaces, NumpyDrag
@@ -164,7 +165,8 @@ COMPARED_PRESETS = ("default", "natural")  # the natural preset's budget: 1.5x t
 
 
 def _preset_costs(repeats: int, quick: bool) -> None:
-    """A whole generation of each preset on its own paper creature, all flying the whole duration."""
+    """A whole generation of each preset on its own paper creature (every flight of every genome:
+    EvolutionSettings.flights_per_genome), all flying the whole duration."""
     cases: dict[str, Callable[[], object]] = {}
     compared: dict[str, tuple[presets.RunSettings, CreatureSpec]] = {}
     for name in COMPARED_PRESETS:
@@ -173,13 +175,14 @@ def _preset_costs(repeats: int, quick: bool) -> None:
             settings = settings.replace("flight", duration=2.0)
         creature = build_creature(paper_rig(), settings.creature)
         compared[name] = settings, creature
-        simulator = FlightSimulator(creature, settings.flight, POPULATION)
-        cases[name] = functools.partial(simulator.evaluate, _genomes(settings, POPULATION), early_stop=False)
+        trials = Trials(creature, settings, SEED, POPULATION)
+        cases[name] = functools.partial(trials.evaluate, _genomes(settings, POPULATION), early_stop=False)
         cases[name]()  # a warm-up
     times = _interleaved(cases, repeats)
     first = COMPARED_PRESETS[0]
-    print(f"\nA generation of each preset (FlightSimulator.evaluate, early_stop=False, {POPULATION} genomes "
-          f"U(±initial_range), seed {SEED}), medians of {repeats} interleaved rounds:")
+    print(f"\nA generation of each preset (Trials.evaluate, early_stop=False, {POPULATION} genomes "
+          f"U(±initial_range), seed {SEED}, each flying its preset's flights_per_genome), medians of {repeats} "
+          "interleaved rounds:")
     for name in COMPARED_PRESETS:
         ratio = statistics.median(a / b for a, b in zip(times[name], times[first]))
         print(f"  {name:<10} {statistics.median(times[name]):7.3f} s  ÷ {first} {ratio:4.2f}")

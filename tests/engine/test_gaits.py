@@ -88,7 +88,7 @@ def test_a_run_with_gait_seeds_starts_at_the_fittest_gaits(creature, tmp_path):
     run = EvolutionRun.start(tmp_path / "run", creature, SHORT, seed=1, threads=1)
     rows = np.arange(8) % 3
     assert np.abs(run.ga.population - centres[rows]).max() <= 1e-9
-    first = run.trials.evaluate(run.ga.ask()).fitness
+    first = FlightSimulator(creature, SHORT.flight, 8, threads=1).evaluate(run.ga.ask()).fitness  # plain start
     np.testing.assert_allclose(first, fitness[rows], rtol=1e-6)
 
 

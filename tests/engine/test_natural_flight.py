@@ -127,7 +127,7 @@ def test_in_vacuum_no_triangle_feels_the_air(creature):
 def test_the_study_physics_drifts_in_vacuum_and_the_natural_preset_does_not(creature):
     """DESIGN.md: flown without air, wingbeats at the study's 9.5 Hz push the centre of mass
     metres off free fall at 4 substeps; the natural preset's soft servos and natural wingbeat
-    keep 40 random controllers within HONEST_DRIFT over the whole 20 s."""
+    keep 40 random controllers within HONEST_DRIFT over the whole 20 s, at its 2 substeps."""
     rng = np.random.default_rng(14)
     natural = NATURAL.flight
     genomes = rng.uniform(-3, 3, (40, controller.genes(natural)))
