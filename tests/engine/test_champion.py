@@ -9,6 +9,7 @@ import pytest
 
 from flap_addon.errors import SettingError
 from flap_addon.evolution.champion import Champion
+from flap_addon.flight.controller import genes
 
 
 @pytest.fixture
@@ -18,7 +19,7 @@ def document():
 
 def test_the_example_reads_with_its_settings_and_every_key(document):
     champion = Champion.from_document(document, "the example")
-    assert champion.genome.shape == (418,) and champion.genome.tolist() == document["genome"]
+    assert champion.genome.shape == (genes(champion.settings.flight),) and champion.genome.tolist() == document["genome"]
     assert champion.fitness == document["fitness"] and champion.settings.flight.drag == "substep"
     assert champion.document["note"] == document["note"]  # kept, though no field reads it
     assert champion.airborne is document["airborne"] and champion.closest == document["closest"]
@@ -38,7 +39,7 @@ def test_a_new_champion_round_trips_through_its_file(tmp_path, document):
     (lambda d: {**d, "format": "flap-run"}, "is not a Flap champion"),
     (lambda d: {**d, "version": 2}, "has champion version 2"),
     (lambda d: {k: v for k, v in d.items() if k != "genome"}, "lacks part of a champion"),
-    (lambda d: {**d, "genome": d["genome"][:-1]}, "has 417 genes, not the 418 its settings need"),
+    (lambda d: {**d, "genome": d["genome"][:-1]}, r"has \d+ genes, not the \d+ its settings need"),
     (lambda d: {**d, "genome": [math.nan] + d["genome"][1:]}, "genome in 'x.json' is not finite"),
     (lambda d: {**d, "settings": {"flight": {"drag": "sometimes"}}}, "Setting 'drag' must be one of"),
 ])

@@ -1,5 +1,5 @@
-"""The champion shipped in presets/champions/: real flight from its start and perturbed ones,
-under the default per-substep drag, and it does not fall under the study's held drag either."""
+"""The champion shipped in presets/champions/: natural flight (docs/natural-flight.md) to the
+target from its start and perturbed ones, and it does not fall under the study's held drag either."""
 
 import numpy as np
 
@@ -7,6 +7,7 @@ from flap_addon.evolution.champion import Champion
 from flap_addon.evolution.run import builtin_creature
 from flap_addon.evolution.trials import reproduces
 from flap_addon.flight.simulator import FlightSimulator
+from flap_addon.flight.vacuum import HONEST_DRIFT
 from flap_addon.study import robustness
 
 STARTS = np.concatenate([np.zeros((1, 6)), robustness.perturbed_starts(10, seed=0)])  # its own and 10 perturbed
@@ -25,7 +26,7 @@ def fly(champion, settings, drag):
 
 def test_the_example_champion_flies_to_the_target_from_its_start_and_ten_perturbed_ones():
     champion, settings = shipped()
-    assert settings.flight.drag == "substep"  # the default, physically sound drag rule
+    assert settings.flight.drag == "substep"  # the physically sound drag rule
     if champion.document["versions"]["numpy"] == np.__version__:  # another numpy rounds otherwise: chaos grows it
         assert reproduces(champion, builtin_creature(settings))  # the recorded fitness, exactly
     flown = fly(champion, settings, "substep")
@@ -34,10 +35,20 @@ def test_the_example_champion_flies_to_the_target_from_its_start_and_ten_perturb
 
 
 def test_the_example_champion_stays_up_under_held_drag_too():
-    """Not a flight that only one drag rule's sampling carries: under the study's held drag
-    it keeps flying from all but at most one of the same starts (from all 11 as re-flown on the
-    portable build, from 10 before), though it does not reach the target there."""
+    """Not a flight that only one drag rule's sampling carries: bred under per-substep drag
+    alone, under the study's held drag it keeps flying from all 11 of the same starts, though
+    it does not reach the target there."""
     champion, settings = shipped()
-    assert "held" in settings.evolution.trial_drags  # it was bred under both
     flown = fly(champion, settings, "held")
-    assert flown.airborne.sum() >= len(STARTS) - 1, flown.steps
+    assert flown.airborne.all(), flown.steps
+
+
+def test_the_example_champion_meets_every_natural_flight_target():
+    """Issue 14's targets of one champion: upright, never on its back, a bird's wingbeat, and
+    honest (its centre of mass in free fall when flown without air)."""
+    champion, settings = shipped()
+    measures = robustness.measure_champion(champion, builtin_creature(settings))
+    assert measures.upright >= robustness.UPRIGHT_SHARE and measures.inverted == 0.0
+    low, high = robustness.WINGBEAT_BAND
+    assert low <= measures.wingbeat_hz / measures.natural_wingbeat_hz <= high
+    assert measures.vacuum_drift < HONEST_DRIFT and robustness.shortcomings(measures) == ()
