@@ -252,6 +252,14 @@ class NewRun:
     settings: RunSettings
     seed: int
 
+    @property
+    def preparing(self) -> str | None:
+        """What the run does before its first generation, in words (None: nothing worth saying)."""
+        from .evolution.gaits import search_words
+
+        gait_seeds = self.settings.evolution.gait_seeds
+        return search_words(gait_seeds) if gait_seeds else None
+
 
 class EvolutionHere:
     """An evolution in this process up to `generations` (the run in `directory` resumed when

@@ -20,7 +20,6 @@ from ..blender.refusals import reports_refusals
 from ..blender.run_storage import require_saved_here, store_run, stored_record
 from ..blender.scene_rig import ReadsCreature, creature_from_scene, find_armature
 from ..flap_addon.errors import SettingError
-from ..flap_addon.evolution.gaits import search_words
 from ..flap_addon.run_record import EvolutionHere, NewRun, evolve_in_child
 
 MODES = (
@@ -69,8 +68,8 @@ class FLAP_OT_evolve(ReadsCreature, bpy.types.Operator):
             shutil.rmtree(scratch, ignore_errors=True)
             raise
         try:
-            if (preparing := _preparing(new)) is not None:  # EvolutionHere does it before it returns
-                print(f"Flap: '{armature.name}', before generation 1: {preparing}", flush=True)
+            if new is not None and new.preparing is not None:  # EvolutionHere does it before it returns
+                print(f"Flap: '{armature.name}', before generation 1: {new.preparing}", flush=True)
             return self._evolve_here(context, armature, EvolutionHere(scratch, generations, new), generations)
         finally:
             shutil.rmtree(scratch, ignore_errors=True)  # all of it is in the Text
@@ -102,7 +101,7 @@ class FLAP_OT_evolve(ReadsCreature, bpy.types.Operator):
             raise SettingError(f"Cannot start the evolution process: {error}") from error
         # A new run gets its own Text once its first generation is done; the old run's stays.
         live_run.begin(child, armature, armature.flap_run if new is None else None, generations, done,
-                       _preparing(new))
+                       new.preparing if new is not None else None)
         what = f"Resuming '{armature.name}' at generation {done}" if done else f"Evolving '{armature.name}'"
         self.report({"INFO"}, f"{what} to {generations} generations in the background; Esc cancels")
         return {"FINISHED"}
@@ -125,12 +124,6 @@ class FLAP_OT_evolve(ReadsCreature, bpy.types.Operator):
         self.report({"INFO"}, f"Evolved '{armature.name}' to {evolution.generation} generations: champion fitness "
                     f"{champion.fitness:.1f} (generation {champion.generation}), stored in Text '{text.name}'")
         return {"FINISHED"}
-
-
-def _preparing(new: NewRun | None) -> str | None:
-    """What a new run does before its first generation, in words (None: nothing worth saying)."""
-    gait_seeds = new.settings.evolution.gait_seeds if new is not None else 0
-    return search_words(gait_seeds) if gait_seeds else None
 
 
 class FLAP_OT_cancel(bpy.types.Operator):

@@ -53,12 +53,13 @@ def test_a_champion_that_falls_at_once_bakes_its_one_control_step_with_a_warning
 
 
 def test_the_operator_and_the_child_process_bake_a_short_flight_too():
-    armature = short_champion(0.5, tilt_limit=60.0)
+    armature = short_champion(0.001, tilt_limit=60.0)
+    bpy.context.scene.render.fps = 60
     job = bake.prepare(bpy.context, preview=False)
     child = job.record.bake_in_child(job.fps, job.armature_world, job.rest, job.first_frame)
     there = bake.key(bpy.context, job, child.wait())
     assert "2 frames" in there.summary
-    assert there.warnings[0].startswith("The champion's flight lasted only 0.05 s (its head reached the floor, "
+    assert there.warnings[0].startswith("The champion's flight lasted only 0.02 s (its head reached the floor, "
                                         "10 m or it tipped past 60°): 2 frames baked.")
     assert bpy.ops.flap.bake(preview=True) == {"FINISHED"}
     assert bpy.ops.flap.bake() == {"FINISHED"}

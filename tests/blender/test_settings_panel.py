@@ -473,9 +473,9 @@ def test_results_panel_shows_the_example_champions_flight_quality():
     bpy.ops.flap.load_example_champion()
     flap = settings()
     shown = run_summary.summary(bpy.context)
-    assert shown.champion.startswith("Flap Run: FlapCreatureRig: generation 99, fitness ")
-    assert flap.flight_quality_of == shown.champion  # measured once, of this champion
     record = run_storage.stored_record(flap.armature)
+    assert shown.champion.startswith(f"Flap Run: FlapCreatureRig: generation {record.champion().generation}, fitness ")
+    assert flap.flight_quality_of == shown.champion  # measured once, of this champion
     spec, flight = record.creature(), record.champion().settings.flight
     natural = allometry.natural_wingbeat(spec, flight.gravity, flight.air_density)
     assert flap.flight_natural_wingbeat == pytest.approx(natural, rel=1e-6) and 1.0 < natural < 3.0
@@ -486,6 +486,7 @@ def test_results_panel_shows_the_example_champions_flight_quality():
         ("upright", flap.flight_upright < robustness.UPRIGHT_SHARE),
         ("wingbeat", not low * natural <= flap.flight_wingbeat <= high * natural),
         ("vacuum_drift", flap.flight_vacuum_drift > robustness.vacuum.HONEST_DRIFT)) if poor}
+    assert flap.flight_poor == set()  # the shipped example is a flight to render
     calls = draw_all()["FLAP_PT_results"]
     labels = {given["text"]: given.get("icon") for name, given in calls if name == "label"}
     for label, poor in (("Upright", "upright"), ("Wingbeat", "wingbeat"), ("Vacuum Drift", "vacuum_drift")):
