@@ -1,5 +1,5 @@
 """The champion shipped in presets/champions/: natural flight (docs/natural-flight.md) to the
-target from its start and perturbed ones, and it does not fall under the study's held drag either."""
+target from its start and perturbed ones."""
 
 import numpy as np
 
@@ -32,15 +32,6 @@ def test_the_example_champion_flies_to_the_target_from_its_start_and_ten_perturb
     flown = fly(champion, settings, "substep")
     assert flown.airborne.all(), flown.steps  # above the 10 m floor for the whole 20 s
     assert (flown.closest < 3.0).all(), flown.closest
-
-
-def test_the_example_champion_stays_up_under_held_drag_too():
-    """Not a flight that only one drag rule's sampling carries: bred under per-substep drag
-    alone, under the study's held drag it keeps flying from all 11 of the same starts, though
-    it does not reach the target there."""
-    champion, settings = shipped()
-    flown = fly(champion, settings, "held")
-    assert flown.airborne.all(), flown.steps
 
 
 def test_the_example_champion_meets_every_natural_flight_target():

@@ -488,6 +488,7 @@ def step_example_champion():
         scene = bpy.context.scene
         armature.animation_visualization.motion_path.show_frame_numbers = False
         bpy.ops.object.paths_calculate(display_type="RANGE", range="SCENE")
+        scene.flap.preset = "natural"  # the example's: Add Target puts the Empty where it flies to
         bpy.ops.flap.add_target()
         area.spaces.active.show_region_ui = False  # the whole viewport for the flight
         scene.frame_set(scene.frame_start)
