@@ -45,7 +45,8 @@ MODULE = "bl_ext.user_default.flap"
 CATEGORY = "Flap"
 STEP = 0.5  # s between steps: Blender redraws in between
 DRAWS_WANTED = 2  # draws of the main panel seen before the photograph (the last one complete)
-DEADLINE = 150.0  # s from the first step; the test's own timeout is longer
+DEADLINE = 400.0  # s from the first step, a guard for a stuck step (the test's own timeout is 600 s): a
+# loaded machine took the scenario past 150 s, and the last bake was judged before it ended
 
 observations = {"errors": [], "draws": {}, "buttons": {}, "props": {}, "steps": []}
 started = time.monotonic()
