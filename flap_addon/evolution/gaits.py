@@ -67,10 +67,8 @@ def best_gaits(spec: CreatureSpec, flight: FlightSettings, count: int,
     `flight`, and their fitness."""
     gaits = grid_gaits()
     simulator = FlightSimulator(spec, flight, capacity=len(gaits), threads=threads)
-    outputs = {multiple: frequency_output(simulator, multiple) for multiple in GAIT_WINGBEATS}
-    genomes = np.array([controller.constant_genome(flight, gait_outputs(flight.controller,
-                                                                        np.r_[outputs[gait[0]], gait[1:]]))
-                        for gait in gaits])
+    gaits[:, 0] = [frequency_output(simulator, multiple) for multiple in gaits[:, 0]]  # in output units
+    genomes = np.array([controller.constant_genome(flight, gait_outputs(flight.controller, gait)) for gait in gaits])
     fitness = simulator.evaluate(genomes).fitness
     best = np.argsort(-fitness, kind="stable")[:count]
     return genomes[best], fitness[best]
