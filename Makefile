@@ -5,18 +5,27 @@
 PYTHON ?= python3.11
 VENV := .venv
 STAMP := $(VENV)/.stamp
+KERNEL_DIR := flap_addon/flight/kernel
+KERNEL := $(KERNEL_DIR)/flap_aero-linux-x64.so $(KERNEL_DIR)/flap_aero-windows-x64.dll \
+	$(KERNEL_DIR)/flap_aero-macos-arm64.dylib
 
-.PHONY: test demo venv bench extension reproduction natural-flight
+.PHONY: test demo venv bench extension reproduction natural-flight kernel
 
-test: $(STAMP)
+test: $(STAMP) $(KERNEL)
 	$(VENV)/bin/python -m mypy
 	$(VENV)/bin/python -m pytest
 
-demo: $(STAMP)
+demo: $(STAMP) $(KERNEL)
 	$(VENV)/bin/python tools/demo.py
 
-bench: $(STAMP)
+bench: $(STAMP) $(KERNEL)
 	$(VENV)/bin/python -m flap_addon bench
+
+# The compiled aerodynamic kernel for every shipped platform (zig cc, from requirements.txt),
+# into flap_addon/flight/kernel/ (tools/build_kernel.py; --check: twice, the same bytes).
+kernel: $(KERNEL)
+$(KERNEL) &: $(KERNEL_DIR)/aero_kernel.c tools/build_kernel.py $(STAMP)
+	$(VENV)/bin/python tools/build_kernel.py
 
 # docs/reproduction.md's figures and tables (docs/figures), from the runs kept in docs/runs
 # (each run's champion.json, creature.npz and history.csv, as `evolve` wrote them).
@@ -67,7 +76,7 @@ natural-flight: $(STAMP)
 
 # The extension zips, one per platform, with mujoco-core bundled (downloaded by pip into
 # build/wheels on first use): build/extension/flap-<version>-<platform>.zip.
-extension: $(STAMP)
+extension: $(STAMP) $(KERNEL)
 	$(VENV)/bin/python tools/build_extension.py
 
 # The real Blender: Debian's Blender 4.3 (Python 3.13) in a Debian root outside the

@@ -3,6 +3,7 @@
 import numpy as np
 from numpy.typing import NDArray
 
+from ..flight import compiled_aero
 from ..rig import ROLE_LABELS
 from .mass_model import FLYING_WING_LOADING, wing_loading
 from .spec import CreatureSpec
@@ -38,4 +39,5 @@ def summary_lines(spec: CreatureSpec) -> list[str]:
     dropped = ", ".join(f"{count} {reason}" for reason, count in spec.dropped.items() if count)
     lines.append(f"Dropped: {dropped or 'nothing'}")
     lines.extend(f"Warning: {warning}" for warning in spec.warnings)
+    lines.append(compiled_aero.description())
     return lines

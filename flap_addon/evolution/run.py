@@ -27,7 +27,7 @@ from ..creature.build import build_creature
 from ..creature.paper_creature import paper_rig
 from ..creature.spec import CreatureSpec
 from ..errors import SettingError
-from ..flight import controller
+from ..flight import compiled_aero, controller
 from ..presets import RunSettings
 from ..schema import COUNT, OBJECT, REAL, TEXT, Flag, Listing, Nullable, Record, check
 from .champion import Champion
@@ -171,6 +171,8 @@ class EvolutionRun:
             raise SettingError(f"'{directory}' already holds a run: pass --resume to continue it, "
                                "or choose another --out")
         spec.save(directory / "creature.npz")
+        # the kernel this run flies with is the one it records (compiled, unless it cannot run here)
+        settings = settings.replace("flight", kernel=compiled_aero.kernel_for(settings.flight))
         gaits = settings.evolution.gait_seeds
         centres = best_gaits(spec, settings.flight, gaits, threads)[0] if gaits else None
         return cls(directory, spec, settings, seed, threads, centres)

@@ -3,7 +3,9 @@
 One persistent batch holds a simulation per creature. Each body's twist at its
 centre of mass comes from a velocimeter and a gyro on a site there (body axes);
 the drag wrenches go into `xfrc_applied` (world axes, at the centre of mass)
-every physics substep ("substep") or once per control step ("held").
+every physics substep ("substep") or once per control step ("held"). Under the compiled
+kernel (FlightSettings.kernel) the model carries its drag surfaces instead, and MuJoCo's
+passive callback applies them at every RK4 stage of every substep (compiled_aero.py).
 """
 
 from collections import deque
@@ -15,9 +17,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..creature.spec import CreatureSpec
+from . import compiled_aero
 from .drag import DragModel, DragSurfaces, NumpyDrag
 from .drag_merge import merged_surfaces
-from .mujoco_model import compile_model
+from .mujoco_model import build_mjspec, compiled
 from .task import FlightSettings
 
 VELOCITY_STAGE = int(mujoco.mjtStage.mjSTAGE_VEL)
@@ -32,7 +35,8 @@ class AeroBatch:
 
     `drag_model` is the drag implementation: any class built as
     `drag_model(surfaces, capacity)` with `wrenches(twists)` as `NumpyDrag` has, so a
-    compiled one can be slotted in and checked against the numpy reference.
+    compiled one can be slotted in and checked against the numpy reference. Under the
+    compiled kernel it is not used: the drag is inside MuJoCo's step.
     """
 
     model: mujoco.MjModel
@@ -57,13 +61,19 @@ class AeroBatch:
         flight.validate()
         mujoco.set_mju_user_warning(RECENT_MUJOCO_WARNINGS.append)
         self.spec, self.flight, self.capacity = spec, flight, capacity
-        self.model = compile_model(spec, position=position, timestep=flight.timestep,
-                                   gravity=flight.gravity, integrator=flight.integrator)
-        self.batch = mujoco.batch.Batch(self.model, capacity, threads, persistent=True)
         # triangles merged into panels when drag_merge_angle > 0
         self.surfaces = DragSurfaces.from_bodies(spec.bodies, flight.air_density, flight.drag_coefficient,
                                                  surfaces=merged_surfaces(spec.bodies, flight.drag_merge_angle),
                                                  aero=flight.aero, bluff_coefficient=flight.bluff_drag_coefficient)
+        self.compiled = compiled_aero.kernel_for(flight) == "compiled"  # else numpy, said once
+        model_spec = build_mjspec(spec, position=position, timestep=flight.timestep,
+                                  gravity=flight.gravity, integrator=flight.integrator)
+        if self.compiled:
+            bodies = np.arange(1, len(spec.bodies) + 1)  # the model's, checked below
+            model_spec.add_numeric(name=compiled_aero.TABLE_NAME,
+                                   data=compiled_aero.table(self.surfaces, bodies).tolist())
+        self.model = compiled(model_spec, spec)
+        self.batch = mujoco.batch.Batch(self.model, capacity, threads, persistent=True)
         self.drag = drag_model(self.surfaces, capacity)
         self.bodies = np.array([self.model.body(b.name).id for b in spec.bodies])
         if not np.array_equal(self.bodies, np.arange(1, self.model.nbody)):
@@ -75,7 +85,8 @@ class AeroBatch:
         self.subtree_com, self.xquat, self.xpos = bind("subtree_com"), bind("xquat"), bind("xpos")
         self.actuator_force, self.actuator_velocity = bind("actuator_force"), bind("actuator_velocity")
         # (physics steps per call, calls) for one control step
-        self._schedule = (1, flight.substeps) if flight.drag == "substep" else (flight.substeps, 1)
+        self._schedule = (1, flight.substeps) if flight.drag == "substep" and not self.compiled \
+            else (flight.substeps, 1)
 
     def reset(self, rows: NDArray[np.intp], starts: NDArray[np.float64] | None = None) -> None:
         """Back to the model's initial state, with derived fields current and no drag applied.
@@ -103,7 +114,8 @@ class AeroBatch:
         steps_per_call, calls = self._schedule
         chunks = (steps_per_call,) if after_substep is None else (1,) * steps_per_call
         for _ in range(calls):
-            self.apply_drag(rows)
+            if not self.compiled:
+                self.apply_drag(rows)
             for nstep in chunks:
                 self.batch.step(rows, nstep=nstep, stage=VELOCITY_STAGE)
                 if after_substep is not None:

@@ -87,10 +87,10 @@ def build_mjspec(spec: CreatureSpec, position: ArrayLike = (0.0, 0.0, 0.0), time
 
 
 def compile_model(spec: CreatureSpec, **options: Unpack[ModelOptions]) -> mujoco.MjModel:
-    return _compiled(build_mjspec(spec, **options), spec)
+    return compiled(build_mjspec(spec, **options), spec)
 
 
-def _compiled(model: mujoco.MjSpec, spec: CreatureSpec) -> mujoco.MjModel:
+def compiled(model: mujoco.MjSpec, spec: CreatureSpec) -> mujoco.MjModel:
     """The compiled model, or a SpecError naming the creature and what MuJoCo refused (a creature
     read from a file has not been through the build's checks)."""
     try:
@@ -106,7 +106,7 @@ def export_model(spec: CreatureSpec, xml_path: Path | str) -> dict[str, Path]:
     xml_path = Path(xml_path)
     stem = xml_path.with_suffix("")
     model = build_mjspec(spec)
-    _compiled(model, spec)
+    compiled(model, spec)
     xml_path.write_text(model.to_xml())
     drag_path = stem.with_name(stem.name + ".drag.npz")
     drag: dict[str, NDArray[np.float64] | NDArray[np.bool_]] = {}

@@ -18,6 +18,7 @@ INTEGRATORS = ("rk4", "implicitfast", "implicit", "euler")
 CONTROLLERS = ("paper", "modulated", "mirrored")
 AERO_MODELS = ("drag", "lift")
 OBJECTIVES = ("approach", "natural")
+KERNELS = ("numpy", "compiled")
 
 
 @dataclass(frozen=True)
@@ -100,6 +101,11 @@ class FlightSettings:
     # torso, the head, and the wings' and tail's edges (drag.bluff_triangles). Under "lift",
     # 0.35 gives a sphere Hoerner's drag coefficient of 0.47 (test_lift.py).
     bluff_drag_coefficient: float | None = None
+    # Which code computes the drag: "numpy" (drag.NumpyDrag), called from Python as `drag`
+    # says; "compiled" (compiled_aero.py), inside MuJoCo's step at every stage of RK4 (or of
+    # the integrator), more exact than per substep and about as cheap as no drag at all. A run
+    # records the one it flew with, so each champion replays with its own.
+    kernel: str = "numpy"
 
     FIELDS: ClassVar[dict[str, Kind]] = {
         "control_step": POSITIVE, "substeps": Number(1, whole=True), "integrator": Text(INTEGRATORS),
@@ -113,6 +119,7 @@ class FlightSettings:
         "objective": Text(OBJECTIVES), "power_scale": POSITIVE, "steady_rate": NON_NEGATIVE,
         "launch_speed": NON_NEGATIVE, "steering_offsets": Flag(), "roll_reflex": FINITE, "pitch_reflex": FINITE,
         "reflex_lead": NON_NEGATIVE, "bluff_drag_coefficient": Nullable(NON_NEGATIVE),
+        "kernel": Text(KERNELS),
     }
 
     def validate(self) -> None:
@@ -137,6 +144,9 @@ class FlightSettings:
             if self.controller == "paper":
                 raise SettingError("Setting 'wingbeat_range' needs the controller 'modulated' or 'mirrored' (the "
                                    f"paper controller's wingbeat is its own output), not '{self.controller}'")
+        if self.kernel == "compiled" and self.drag != "substep":
+            raise SettingError(f"Setting 'kernel' 'compiled' computes the drag at every stage of each substep, "
+                               f"which needs 'drag' 'substep', not '{self.drag}' (held drag is numpy's)")
         if self.control_steps < 1:
             raise SettingError(f"Setting 'duration' must be at least one control step ({self.control_step:g} s), "
                                f"not {self.duration:g}")
