@@ -54,9 +54,9 @@ def transform(rotation_matrix=np.eye(3), translation=(0, 0, 0), scale=1.0):
     return m
 
 
-@pytest.mark.parametrize("drag", ["held", "substep"])
-def test_recording_poses_changes_no_flight(spec, drag):
-    flight = SETTINGS.replace("flight", drag=drag).flight
+@pytest.mark.parametrize("drag, kernel", [("held", "numpy"), ("substep", "numpy"), ("substep", "compiled")])
+def test_recording_poses_changes_no_flight(spec, drag, kernel):
+    flight = SETTINGS.replace("flight", drag=drag, kernel=kernel).flight
     simulator = FlightSimulator(spec, flight, capacity=3, threads=1)
     plain = simulator.evaluate(genomes(3), trace=True)
     recorded = simulator.evaluate(genomes(3), trace=True, poses=True)
