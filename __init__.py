@@ -23,3 +23,6 @@ def register():
 def unregister():
     for part in reversed(_parts()):
         part.unregister()
+    from .flap_addon.flight import compiled_aero
+
+    compiled_aero.uninstall()  # MuJoCo's passive callback is the process's: leave it as found

@@ -83,9 +83,10 @@ class Kernel:
         self._wrenches.restype = ctypes.c_int
 
     def install(self) -> None:
-        """Make flap_passive MuJoCo's passive callback, unless another one holds the place."""
+        """Make flap_passive MuJoCo's passive callback, unless another one holds the place (the
+        same function installed before, as by an earlier load of the add-on, is Flap's too)."""
         current = mujoco.get_mjcb_passive()
-        if current is self.passive:
+        if current is self.passive or (current is not None and _address(current) == _address(self.passive)):
             return
         if current is not None:
             raise KernelUnavailable("another passive callback is installed in MuJoCo (an add-on of "
@@ -102,6 +103,21 @@ class Kernel:
         if status != 0:
             raise ValueError("the compiled kernel cannot read this drag table")
         return out
+
+
+def _address(function: object) -> int | None:
+    """The C address of a ctypes function (None for anything else, a Python callable say)."""
+    try:
+        return ctypes.cast(function, ctypes.c_void_p).value  # type: ignore[arg-type]
+    except ctypes.ArgumentError:
+        return None
+
+
+def uninstall() -> None:
+    """Take flap_passive out of MuJoCo (the add-on's unregister), leaving anyone else's be."""
+    current = mujoco.get_mjcb_passive()
+    if current is not None and _loaded is not None and _address(current) == _address(_loaded.passive):
+        mujoco.set_mjcb_passive(None)
 
 
 _loaded: Kernel | None = None

@@ -133,20 +133,23 @@ def test_in_vacuum_a_flapping_creature_s_flight_is_numpy_s_to_the_bit(paper):
 
 
 def test_the_drag_at_every_stage_is_nearer_a_fine_reference_than_per_substep(paper):
-    """RK4 needs the force at each of its stages: recomputed there, one control step of a flapping
-    flight lands nearer a 32-substep reference than with the drag held over each substep."""
+    """RK4 needs the force at each of its stages: recomputed there, a flapping flight stays
+    nearer the same flight at 32 substeps than with the drag held over each substep. (The
+    reference is the per-stage one: held over a substep, the drag's error is first order in the
+    substep, and the two references differ by more than the per-stage flight from its own.)"""
     base = dataclasses.replace(preset_settings("natural").flight, duration=0.25)
     genomes = np.random.default_rng(14).uniform(-1, 1, (6, controller.genes(base)))
 
-    def heads(**changes):
-        flight = dataclasses.replace(base, **changes)
+    def heads(kernel, substeps=base.substeps):
+        flight = dataclasses.replace(base, kernel=kernel, substeps=substeps)
         return FlightSimulator(paper, flight, 6, threads=1).evaluate(genomes, early_stop=False, trace=True) \
             .trace["head"]
 
-    reference = heads(substeps=32)
-    per_substep = np.abs(heads() - reference).max()
-    per_stage = np.abs(heads(kernel="compiled") - reference).max()
-    assert per_stage < 0.5 * per_substep, (per_stage, per_substep)
+    reference = heads("compiled", substeps=32)
+    per_substep = np.abs(heads("numpy") - reference).max()
+    per_stage = np.abs(heads("compiled") - reference).max()
+    assert per_stage < 0.2 * per_substep, (per_stage, per_substep)
+    assert np.abs(heads("numpy", substeps=32) - reference).max() > per_stage
 
 
 # --- determinism and neighbours ----------------------------------------------------------
@@ -230,6 +233,20 @@ def test_a_library_for_another_mujoco_is_refused(monkeypatch):
     monkeypatch.setattr(mujoco, "mj_version", lambda: 3_999_999)
     with pytest.raises(compiled_aero.KernelUnavailable, match="built for MuJoCo 4000001, this is MuJoCo 3999999"):
         compiled_aero.Kernel(compiled_aero.library_path(compiled_aero.this_platform()))
+
+
+def test_a_reloaded_add_on_takes_its_own_callback_back_and_unregistering_removes_it(kernel, unloaded):
+    """A second load of the library (the add-on disabled and enabled again: a fresh module)
+    finds its own function installed and keeps it; uninstall leaves MuJoCo with none."""
+    again = compiled_aero.Kernel(kernel.path)
+    again.install()
+    assert mujoco.get_mjcb_passive() is kernel.passive
+    compiled_aero.load()
+    compiled_aero.uninstall()
+    try:
+        assert mujoco.get_mjcb_passive() is None
+    finally:
+        kernel.install()
 
 
 def test_another_passive_callback_keeps_its_place(kernel, unloaded):
