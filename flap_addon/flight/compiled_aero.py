@@ -17,6 +17,7 @@ inspection (`description`).
 import ctypes
 import platform
 import sys
+from _ctypes import FUNCFLAG_CDECL, CFuncPtr
 from pathlib import Path
 
 import mujoco
@@ -35,8 +36,21 @@ KERNEL_FOLDER = Path(__file__).with_name("kernel")
 # Blender's platform names (the extension manifest's) and each one's library suffix
 SUFFIXES = {"linux-x64": ".so", "windows-x64": ".dll", "macos-arm64": ".dylib"}
 EXPORTS = ("flap_init", "flap_passive", "flap_wrenches", "flap_header_version", "flap_table_format")
-_PASSIVE = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)
 _DOUBLES = ctypes.POINTER(ctypes.c_double)
+
+
+class FlapPassive(CFuncPtr):
+    """mjcb_passive's C type, as ctypes.CFUNCTYPE(None, c_void_p, c_void_p) makes it but under
+    a name of its own, by which any copy of this module (the add-on's, and a checkout's, in one
+    Blender) knows Flap's callback from someone else's."""
+
+    _argtypes_ = (ctypes.c_void_p, ctypes.c_void_p)
+    _restype_ = None
+    _flags_ = FUNCFLAG_CDECL
+
+
+def _is_flaps(callback: object) -> bool:
+    return bool(type(callback).__name__ == FlapPassive.__name__)
 
 
 class KernelUnavailable(RuntimeError):
@@ -77,18 +91,18 @@ class Kernel:
             raise KernelUnavailable(f"the compiled kernel {path.name} reads another table format")
         self.path = path
         self.vector_width = self._library.flap_init()  # doubles per vector instruction: 2 or 4 (AVX2)
-        self.passive = _PASSIVE(("flap_passive", self._library))
+        self.passive = FlapPassive(("flap_passive", self._library))
         self._wrenches = self._library.flap_wrenches
         self._wrenches.argtypes = (_DOUBLES, ctypes.c_int, ctypes.c_int, _DOUBLES, _DOUBLES)
         self._wrenches.restype = ctypes.c_int
 
     def install(self) -> None:
-        """Make flap_passive MuJoCo's passive callback, unless another one holds the place (the
-        same function installed before, as by an earlier load of the add-on, is Flap's too)."""
+        """Make flap_passive MuJoCo's passive callback, unless someone else's holds the place
+        (another copy of Flap's, as an earlier load of the add-on left it, gives it up)."""
         current = mujoco.get_mjcb_passive()
-        if current is self.passive or (current is not None and _address(current) == _address(self.passive)):
+        if current is self.passive:
             return
-        if current is not None:
+        if current is not None and not _is_flaps(current):
             raise KernelUnavailable("another passive callback is installed in MuJoCo (an add-on of "
                                     "someone else's?), and MuJoCo has room for one")
         mujoco.set_mjcb_passive(self.passive)
@@ -105,18 +119,9 @@ class Kernel:
         return out
 
 
-def _address(function: object) -> int | None:
-    """The C address of a ctypes function (None for anything else, a Python callable say)."""
-    try:
-        return ctypes.cast(function, ctypes.c_void_p).value  # type: ignore[arg-type]
-    except ctypes.ArgumentError:
-        return None
-
-
 def uninstall() -> None:
     """Take flap_passive out of MuJoCo (the add-on's unregister), leaving anyone else's be."""
-    current = mujoco.get_mjcb_passive()
-    if current is not None and _loaded is not None and _address(current) == _address(_loaded.passive):
+    if _is_flaps(mujoco.get_mjcb_passive()):
         mujoco.set_mjcb_passive(None)
 
 

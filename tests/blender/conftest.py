@@ -9,6 +9,7 @@ Which Flap: in the real Blender program with Flap installed in the user reposito
 import os
 
 import bpy
+import mujoco
 import pytest
 
 from tools import blender_session
@@ -91,6 +92,8 @@ def blender_state():
             (keymap.name, item.idname) for keymap in keyconfig.keymaps for item in keymap.keymap_items
         ],
         "flap operators": dir(bpy.ops.flap),
+        # process-global: Flap's compiled drag kernel installs itself there (compiled_aero.py)
+        "MuJoCo's passive callback": mujoco.get_mjcb_passive(),
     }
 
 

@@ -1,8 +1,10 @@
 """Flap registers as an extension and unregisters without leaving anything behind."""
 
+import importlib
 from contextlib import contextmanager
 
 import bpy
+import mujoco
 
 
 def test_settings_live_at_scene_flap():
@@ -46,7 +48,7 @@ def _assert_nothing_left(state_before_enable, state):
         assert state[key] == state_before_enable[key], f"{key} differ"
 
 
-def test_disable_leaves_nothing_behind(blender_state, state_before_enable, flap_session):
+def test_disable_leaves_nothing_behind(blender_state, state_before_enable, flap_session, extension_module):
     enable_extension, disable_extension = flap_session
     try:
         disable_extension()
@@ -55,6 +57,9 @@ def test_disable_leaves_nothing_behind(blender_state, state_before_enable, flap_
         with _recording_timers() as timers:
             enable_extension()
             assert hasattr(bpy.types.Scene, "flap")
+            # a flight under the compiled kernel installs MuJoCo's passive callback
+            kernel = importlib.import_module(f"{extension_module}.flap_addon.flight.compiled_aero").load()
+            assert mujoco.get_mjcb_passive() is kernel.passive
             disable_extension()
         _assert_nothing_left(state_before_enable, blender_state())
         assert [timer for timer in timers if bpy.app.timers.is_registered(timer)] == []

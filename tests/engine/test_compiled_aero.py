@@ -237,11 +237,10 @@ def test_a_library_for_another_mujoco_is_refused(monkeypatch):
 
 def test_a_reloaded_add_on_takes_its_own_callback_back_and_unregistering_removes_it(kernel, unloaded):
     """A second load of the library (the add-on disabled and enabled again: a fresh module)
-    finds its own function installed and keeps it; uninstall leaves MuJoCo with none."""
+    takes the place of the first one's callback; uninstall leaves MuJoCo with none."""
     again = compiled_aero.Kernel(kernel.path)
     again.install()
-    assert mujoco.get_mjcb_passive() is kernel.passive
-    compiled_aero.load()
+    assert mujoco.get_mjcb_passive() is again.passive
     compiled_aero.uninstall()
     try:
         assert mujoco.get_mjcb_passive() is None
