@@ -6,13 +6,18 @@
    (Blender 4.3 on Debian, 5.1+) on each platform into build/wheels/, binary only and
    without dependencies: numpy is never bundled, Blender ships its own. A wheel already
    there with the pinned SHA-256 is reused, so a second build needs no network.
-2. Stage. build/stage/ holds the source files the manifest's [build] section keeps
-   (from the files git tracks or would track: ignored files such as MUJOCO_LOG.TXT
-   stay out), wheels/, and a manifest that adds `platforms` and `wheels`. The
-   repository's own manifest lists no wheels, so the checkout stays a valid
-   development extension.
-3. Build. Blender's own tool, `blender_ext.py build --split-platforms`: one zip per
-   platform, whose manifest's [build.generated] names that platform and its two wheels.
+2. Stage. build/stage/PLATFORM/ holds what goes into that platform's zip: the source
+   files the manifest's [build] section keeps (from the files git tracks or would
+   track: ignored files such as MUJOCO_LOG.TXT stay out), the platform's compiled
+   kernel (flap_addon/flight/kernel/flap_aero-PLATFORM.EXT, where compiled_aero looks;
+   git ignores it, `make kernel` builds it), wheels/ with its two wheels, and a
+   manifest that adds `platforms` (that one) and `wheels` (those two). The repository's
+   own manifest lists no wheels, so the checkout stays a valid development extension.
+   A stage per platform, because Blender's tool splits only the wheels by platform:
+   from one stage every zip would carry all three libraries.
+3. Build. Blender's own tool, `blender_ext.py build --split-platforms`, on each stage:
+   the zip named for its platform, whose manifest's [build.generated] names that
+   platform and its two wheels.
 4. Check. Every zip is validated by Blender's tool and its contents are checked
    (`check_zip`); only then do the zips replace those in build/extension/.
 """
@@ -38,6 +43,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from flap_addon.flight.compiled_aero import SUFFIXES, library_path  # noqa: E402
+
 BUILD = ROOT / "build"
 WHEEL_CACHE = BUILD / "wheels"
 STAGE = BUILD / "stage"
@@ -89,6 +98,24 @@ FORBIDDEN_TOP = {"tests", "tools", ".ci", "docs", ".git", ".venv", "build", "out
 
 class BuildError(Exception):
     pass
+
+
+def kernel_member(platform: str) -> str:
+    """The platform's compiled kernel library, as a path in the checkout and in its zip:
+    where the installed extension's compiled_aero.library_path looks for it."""
+    return library_path(platform).resolve().relative_to(ROOT).as_posix()
+
+
+def zipped_kernels(names: list[str]) -> list[str]:
+    """Those of a zip's members that are a compiled kernel library, any platform's, wherever
+    in the zip they are."""
+    libraries = {library_path(platform).name for platform in SUFFIXES}
+    return sorted(name for name in names if name.rsplit("/", 1)[-1] in libraries)
+
+
+def wheels_of(platform: str) -> list[Wheel]:
+    """The platform's two wheels (cp311, cp313)."""
+    return [wheel for wheel in WHEELS if wheel.platform == platform]
 
 
 def wheel_path(wheel: Wheel) -> str:
@@ -173,6 +200,14 @@ def fetch_wheels() -> None:
 
 # --- 2. stage ----------------------------------------------------------------------------
 
+def check_kernels() -> None:
+    """Every platform's library is built (before any download: without them no zip is right)."""
+    missing = [member for member in map(kernel_member, PLATFORMS) if not (ROOT / member).is_file()]
+    if missing:
+        raise BuildError(f"the compiled kernel is not built ({', '.join(missing)} missing): "
+                         "run `make kernel` (tools/build_kernel.py)")
+
+
 def source_files(blender_ext: types.ModuleType) -> list[str]:
     """The checkout's files that go into the extension, as paths relative to ROOT.
 
@@ -197,34 +232,45 @@ def source_files(blender_ext: types.ModuleType) -> list[str]:
     return kept
 
 
-def staged_manifest() -> str:
-    """The repository's manifest with `platforms` and `wheels` added as top-level keys."""
+def staged_manifest(platform: str) -> str:
+    """The repository's manifest with `platforms` (this one) and `wheels` (its two) added as
+    top-level keys."""
+    wheels = [wheel_path(w) for w in wheels_of(platform)]
     text = (ROOT / MANIFEST).read_text(encoding="utf-8")
     lines = text.splitlines(keepends=True)
     # Top-level keys must precede the first table.
     first_table = next((i for i, line in enumerate(lines) if line.lstrip().startswith("[")), len(lines))
     added = ["\n# Added by tools/build_extension.py.\n",
-             "platforms = [" + ", ".join(f'"{p}"' for p in PLATFORMS) + "]\n",
-             "wheels = [\n", *(f'  "{wheel_path(w)}",\n' for w in WHEELS), "]\n\n"]
+             f'platforms = ["{platform}"]\n',
+             "wheels = [\n", *(f'  "{path}",\n' for path in wheels), "]\n\n"]
     staged = "".join(lines[:first_table] + added + lines[first_table:])
-    expected = tomllib.loads(text) | {"platforms": list(PLATFORMS), "wheels": [wheel_path(w) for w in WHEELS]}
+    expected = tomllib.loads(text) | {"platforms": [platform], "wheels": wheels}
     assert tomllib.loads(staged) == expected
     return staged
 
 
+def staged_files(files: list[str], platform: str) -> list[str]:
+    """What a platform's stage holds besides its manifest and wheels: the source files and
+    the platform's library."""
+    return [*files, kernel_member(platform)]
+
+
 def stage(files: list[str]) -> None:
+    """build/stage/PLATFORM for every platform."""
     if STAGE.exists():
         shutil.rmtree(STAGE)
-    for rel in files:
-        (STAGE / rel).parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(ROOT / rel, STAGE / rel)
-    (STAGE / MANIFEST).write_text(staged_manifest(), encoding="utf-8")
-    (STAGE / "wheels").mkdir()
-    for wheel in WHEELS:
-        try:
-            os.link(WHEEL_CACHE / wheel.filename, STAGE / "wheels" / wheel.filename)
-        except OSError:
-            shutil.copy2(WHEEL_CACHE / wheel.filename, STAGE / "wheels" / wheel.filename)
+    for platform in PLATFORMS:
+        folder = STAGE / platform
+        for rel in staged_files(files, platform):
+            (folder / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / rel, folder / rel)
+        (folder / MANIFEST).write_text(staged_manifest(platform), encoding="utf-8")
+        (folder / "wheels").mkdir()
+        for wheel in wheels_of(platform):
+            try:
+                os.link(WHEEL_CACHE / wheel.filename, folder / "wheels" / wheel.filename)
+            except OSError:
+                shutil.copy2(WHEEL_CACHE / wheel.filename, folder / "wheels" / wheel.filename)
 
 
 # --- 4. check ----------------------------------------------------------------------------
@@ -249,9 +295,11 @@ def check_zip(path: Path, platform: str, blender_ext_path: Path,
     Blender's tool validates it; its manifest is the repository's, with [build.generated]
     naming only `platform` and that platform's two mujoco-core wheels (cp311, cp313),
     which are in the zip byte for byte as pinned; no other wheel, no numpy, no
-    development files; the add-on's files present (exactly `expected_files` plus the
-    manifest and wheels, when given). On the platform this runs on, the bundled wheel for
-    this Python is unpacked and `mujoco` imported from it.
+    development files; the platform's compiled kernel where compiled_aero looks for it,
+    and no other platform's (which could not load there); the add-on's files present
+    (exactly `expected_files` plus the manifest and wheels, when given). On the platform
+    this runs on, the bundled wheel for this Python is unpacked and `mujoco` imported
+    from it.
     """
     blender_ext = load_blender_ext(blender_ext_path)
     problems = []
@@ -264,7 +312,7 @@ def check_zip(path: Path, platform: str, blender_ext_path: Path,
         names = [info.filename for info in archive.infolist() if not info.is_dir()]
         if (bad := archive.testzip()) is not None:
             problems.append(f"corrupt member {bad}")
-        wheels = [w for w in WHEELS if w.platform == platform]
+        wheels = wheels_of(platform)
 
         manifest = tomllib.loads(archive.read(MANIFEST).decode("utf-8"))
         generated = manifest.get("build", {}).get("generated", {})
@@ -297,6 +345,10 @@ def check_zip(path: Path, platform: str, blender_ext_path: Path,
             member = wheel_path(wheel)[2:]
             if member in names and sha256(archive.read(member)) != wheel.sha256:
                 problems.append(f"{member} does not match its pinned SHA-256")
+
+        kernels = zipped_kernels(names)
+        if kernels != [kernel_member(platform)]:
+            problems.append(f"compiled kernels in the zip {kernels}, expected [{kernel_member(platform)!r}]")
 
         for name in names:
             parts = name.split("/")
@@ -364,14 +416,16 @@ def import_check(wheel_bytes: bytes) -> list[str]:
 
 
 def check_build(out_dir: Path, blender_ext_path: Path, expected_files: list[str] | None = None) -> None:
+    """Every platform's zip is in out_dir and right (`expected_files`: the source files)."""
     names = sorted(p.name for p in out_dir.glob("*.zip"))
     expected = sorted(zip_name(platform) for platform in PLATFORMS)
     problems = [] if names == expected else [f"zips {names}, expected {expected}"]
     for platform in PLATFORMS:
         path = out_dir / zip_name(platform)
         if path.exists():
+            staged = None if expected_files is None else staged_files(expected_files, platform)
             problems += [f"{zip_name(platform)}: {p}" for p in
-                         check_zip(path, platform, blender_ext_path, expected_files)]
+                         check_zip(path, platform, blender_ext_path, staged)]
     if problems:
         raise BuildError("the built zips are wrong:\n  " + "\n  ".join(problems))
 
@@ -387,19 +441,23 @@ def main(argv: list[str] | None = None) -> int:
     try:
         tool = args.blender_ext or find_blender_ext()
         blender_ext = load_blender_ext(tool)
+        check_kernels()
         print(f"wheels ({MUJOCO}, Python {', '.join(PYTHONS)}; {', '.join(PLATFORMS)}) in build/wheels:")
         fetch_wheels()
         files = source_files(blender_ext)
         stage(files)
-        print(f"staged {len(files)} source files and {len(WHEELS)} wheels in build/stage")
+        print(f"staged {len(files)} source files, a compiled kernel and two wheels per platform "
+              f"in build/stage/{{{','.join(PLATFORMS)}}}")
 
         new = BUILD / "extension.new"
         if new.exists():
             shutil.rmtree(new)
         new.mkdir(parents=True)
-        log = run_blender_ext(tool, "build", "--source-dir", str(STAGE), "--output-dir", str(new),
-                              "--split-platforms")
-        print("\n".join(line for line in log.splitlines() if line.startswith("building:")))
+        with concurrent.futures.ThreadPoolExecutor(len(PLATFORMS)) as pool:
+            logs = list(pool.map(lambda platform: run_blender_ext(
+                tool, "build", "--source-dir", str(STAGE / platform), "--output-dir", str(new),
+                "--split-platforms"), PLATFORMS))
+        print("\n".join(line for log in logs for line in log.splitlines() if line.startswith("building:")))
         check_build(new, tool, files)
 
         OUT.mkdir(parents=True, exist_ok=True)
@@ -417,8 +475,9 @@ def main(argv: list[str] | None = None) -> int:
                 f"imports and steps beside this numpy"
                 if blender_ext.platform_from_this_system() in PLATFORMS and here in PYTHONS else "")
     print(f"checked: validated by Blender's tool; per platform exactly its two mujoco-core wheels "
-          f"(Python {' and '.join(PYTHONS)}, pinned SHA-256), no numpy, the staged source files and "
-          f"no development files{imported} ({time.perf_counter() - start:.1f} s)")
+          f"(Python {' and '.join(PYTHONS)}, pinned SHA-256) and its own compiled kernel only, "
+          f"no numpy, the staged source files and no development files{imported} "
+          f"({time.perf_counter() - start:.1f} s)")
     for platform in PLATFORMS:
         path = OUT / zip_name(platform)
         print(f"{path.relative_to(ROOT)}  {path.stat().st_size / 1e6:.1f} MB")

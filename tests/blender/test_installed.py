@@ -51,6 +51,20 @@ def test_mujoco_is_the_bundled_wheel(installed, capsys):
               f"(Python {sys.version.split()[0]})")
 
 
+def test_the_compiled_kernel_loads_from_the_installed_extension(installed):
+    """The zip carries the Linux library where compiled_aero looks, and it loads beside the
+    bundled MuJoCo: flights under kernel "compiled" get it, not numpy."""
+    package, _manifest = installed
+    compiled_aero = importlib.import_module(f"{INSTALLED_MODULE}.flap_addon.flight.compiled_aero")
+    assert compiled_aero.unavailable() is None
+    path = compiled_aero.load().path
+    assert path == package / "flap_addon" / "flight" / "kernel" / "flap_aero-linux-x64.so"
+    # the file this process mapped: the installed copy, not the checkout's (tests/engine's)
+    mapped = {fields[5] for fields in (line.split(maxsplit=5) for line in
+                                       Path("/proc/self/maps").read_text().splitlines()) if len(fields) == 6}
+    assert str(path.resolve()) in mapped
+
+
 def test_the_installed_files_are_this_checkouts(installed):
     """A stale install (a zip built before the last change) would test old code."""
     package, _manifest = installed
