@@ -57,6 +57,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     bench = commands.add_parser("bench", help="time a generation against bare MuJoCo stepping, then "
                                 "what an animator waits for (Inspect on dense meshes, Cancel)")
     bench.add_argument("--quick", action="store_true", help="fewer repeats and sizes (a smoke run)")
+    bench.add_argument("--json", type=Path, help="also write the generation bench's medians, every round's times, "
+                       "its ratios and the machine here as JSON (docs/performance.md)")
 
     args = parser.parse_args(argv)
     try:
@@ -66,9 +68,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _replay(args)
         if args.command == "robustness":
             return _robustness(args)
-        from .study.bench import run_bench
+        from .study.bench import FULL, QUICK, run_bench
         from .study.bench_interactive import run_interactive_bench
-        run_bench(quick=args.quick)
+        if args.json:
+            _require_file_path(args.json, "--json")
+        run_bench(QUICK if args.quick else FULL, args.json)
         run_interactive_bench(quick=args.quick)
         return 0
     except FlapError as error:

@@ -3,19 +3,26 @@
 A benchmark, not a test: it prints tables, for whoever optimises the flight
 loop. Everything runs on one model (the paper creature) in one process, and
 each round times every case once, so a burst of load elsewhere on a small,
-shared machine hits them all alike; times are medians over rounds. Dense
-creatures are made by subdividing the paper creature's triangles
-(`subdivide`), which the drag-panel tests reuse.
+shared machine hits them all alike; times are medians over rounds, and each ratio
+is the median over rounds of that round's ratio. Dense creatures are made by
+subdividing the paper creature's triangles (`subdivide`), which the drag-panel
+tests reuse. `--json FILE` also writes the medians, every round's times, the ratios
+(RATIOS: stable keys), the targets' verdicts (TARGETS), the machine, MuJoCo and the
+compiled kernel's library.
 """
 
 import dataclasses
+import datetime
 import functools
+import json
 import os
+import platform
 import statistics
 import time
 from collections import defaultdict
-from collections.abc import Callable, Sequence
-from typing import ParamSpec, TypeVar
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any, ParamSpec, TypeVar
 
 import mujoco
 import mujoco.batch
@@ -28,20 +35,70 @@ from ..creature.paper_creature import paper_rig
 from ..creature.spec import BodySpec, CreatureSpec, DragSurface
 from ..evolution.gaits import best_gaits, grid_gaits
 from ..evolution.trials import Trials
-from ..flight import controller
+from ..flight import compiled_aero, controller
 from ..flight.aero_batch import VELOCITY_STAGE
 from ..flight.drag import DragSurfaces, NumpyDrag
 from ..flight.drag_merge import merged_surfaces
 from ..flight.simulator import FlightSimulator
 
 POPULATION = 40
-TARGETS = {"held": 2.0, "substep": 3.0}  # generation ÷ bare physics
 MERGE_ANGLE = 5.0  # degrees, the merged variant of the triangle scaling
 SEED = 0
+BARE = "one step() call"  # bare stepping, constant controls: what the generations are divided by
+# The paper preset's generation as each drag computation flies it: its flight settings' changes.
+# "compiled": compiled_aero's kernel, the drag inside MuJoCo's step at every RK4 stage.
+VARIANTS: dict[str, dict[str, str]] = {"held": {"drag": "held", "kernel": "numpy"},
+                                       "substep": {"drag": "substep", "kernel": "numpy"},
+                                       "compiled": {"drag": "substep", "kernel": "compiled"}}
+# A generation of each preset on its own paper creature: (preset, its flight settings' changes).
+# natural ships on the compiled kernel; on numpy's (per substep) it flies as it did before
+# issue 15, and still does where the library cannot run.
+COMPARED_PRESETS: dict[str, tuple[str, dict[str, str]]] = {
+    "default": ("default", {}), "natural numpy": ("natural", {"kernel": "numpy"}),
+    "natural compiled": ("natural", {"kernel": "compiled"})}
+# The JSON's "ratios": key -> (case, the case it is divided by), both timed in the same rounds;
+# each is the median over rounds of that round's ratio. "replayed": the same flights stepped bare.
+RATIOS: dict[str, tuple[str, str]] = {
+    "held_same_flights": ("held", "held replayed"),
+    "substep_same_flights": ("substep", "substep replayed"),
+    "compiled_same_flights": ("compiled", "compiled replayed"),
+    "held_constant_controls": ("held", BARE),
+    "substep_constant_controls": ("substep", BARE),
+    "compiled_constant_controls": ("compiled", BARE),
+    "compiled_vs_substep": ("compiled", "substep"),  # the compiled kernel against numpy per substep
+    "per_control_step_constant_controls": ("per control step", BARE),  # MuJoCo's call overhead
+    "per_substep_constant_controls": ("per substep", BARE),
+    "held_replayed_constant_controls": ("held replayed", BARE),  # flapping flights' dearer physics
+    "substep_replayed_constant_controls": ("substep replayed", BARE),
+    "compiled_replayed_constant_controls": ("compiled replayed", BARE),
+    "natural_vs_default": ("natural numpy", "default"),  # natural on numpy's kernel, as before issue 15
+    "natural_compiled_vs_default": ("natural compiled", "default"),  # natural as it ships
+    "natural_compiled_vs_numpy": ("natural compiled", "natural numpy"),
+}
+# Targets, printed as verdicts and written in the JSON, never asserted: the numpy loop's
+# (generation ÷ bare physics), issue 15's for the compiled kernel and for natural's generation.
+TARGETS = {"held_constant_controls": 2.0, "held_same_flights": 2.0, "substep_constant_controls": 3.0,
+           "substep_same_flights": 3.0, "compiled_constant_controls": 1.6, "compiled_same_flights": 1.15,
+           "natural_compiled_vs_default": 1.0}
 # One step() call of a generation: the rows stepped, their ctrl and xfrc_applied, nstep.
 _StepCall = tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64], int]
 _Parameters = ParamSpec("_Parameters")
 _Result = TypeVar("_Result")
+
+
+@dataclasses.dataclass(frozen=True)
+class BenchSize:
+    """How much the bench flies: FULL (`bench`) or QUICK (`bench --quick`, a smoke run)."""
+
+    rounds: int  # interleaved rounds, each timing every case once
+    duration: float | None = None  # s every flight flies (None: its preset's)
+    population: int = POPULATION
+    quick: bool = False  # the scaling table at two sizes, one round of two control steps
+    details: bool = True  # the profile, the scaling table and the gait searches (printed only)
+
+
+FULL = BenchSize(5)
+QUICK = BenchSize(1, duration=2.0, quick=True)
 
 
 def subdivide(spec: CreatureSpec, segments: int) -> CreatureSpec:
@@ -105,89 +162,142 @@ def wrench_errors(bodies: tuple[BodySpec, ...], surfaces: Sequence[DragSurface],
     return float(relative[:, 0].max()), float(relative[:, 1].max())
 
 
-def run_bench(quick: bool = False) -> None:
-    repeats = 1 if quick else 5
-    settings = presets.settings("paper")
-    if quick:
-        settings = settings.replace("flight", duration=2.0)
+def run_bench(size: BenchSize = FULL, json_path: Path | None = None) -> dict[str, Any]:
+    """Time and print the bench; write what it measured to `json_path` as JSON (and return it)."""
+    started, load_at_start = datetime.datetime.now(datetime.timezone.utc), os.getloadavg()[0]
+    population, refusal = size.population, compiled_aero.unavailable()
+    variants = {name: changes for name, changes in VARIANTS.items()
+                if refusal is None or changes["kernel"] != "compiled"}  # without the library: numpy's only
+    settings = _shortened(presets.settings("paper"), size)
     flight = settings.flight
     spec = build_creature(paper_rig(), settings.creature)
     substeps = flight.control_steps * flight.substeps
-    genomes = _genomes(settings, POPULATION)
-    simulators = {drag: FlightSimulator(spec, settings.replace("flight", drag=drag).flight, POPULATION)
-                  for drag in TARGETS}
-    model = simulators["held"].air.model
-    print(f"Flap bench: paper creature ({spec.triangle_count} triangles), population {POPULATION}, "
+    genomes = _genomes(settings, population)
+    simulators = {name: FlightSimulator(spec, settings.replace("flight", **changes).flight, population)
+                  for name, changes in variants.items()}
+    model = simulators["substep"].air.model  # the creature's model without a drag table: MuJoCo alone
+    threads = simulators["substep"].air.batch.nthread
+    print(f"Flap bench: paper creature ({spec.triangle_count} triangles), population {population}, "
           f"{flight.duration:g} s = {substeps} substeps; MuJoCo {mujoco.__version__}, numpy {np.__version__}")
-    print(f"threads: 0 = all CPUs ({simulators['held'].air.batch.nthread} threads; os.cpu_count() "
-          f"{os.cpu_count()}) for bare and full alike; medians of {repeats} interleaved rounds; "
-          f"load average {os.getloadavg()[0]:.1f} at the start\n")
-    cases: dict[str, Callable[[], object]] = {"one step() call": _bare_case(model, substeps, substeps),
-                                              "per control step": _bare_case(model, substeps, flight.substeps),
-                                              "per substep": _bare_case(model, substeps, 1)}
+    print(f"threads: 0 = all CPUs ({threads} threads; os.cpu_count() {os.cpu_count()}) for bare and full alike; "
+          f"medians of {size.rounds} interleaved rounds; load average {load_at_start:.1f} at the start")
+    print(f"{compiled_aero.description()}\n")
+    cases: dict[str, Callable[[], object]] = {BARE: _bare_case(model, substeps, substeps, population),
+                                              "per control step": _bare_case(model, substeps, flight.substeps,
+                                                                             population),
+                                              "per substep": _bare_case(model, substeps, 1, population)}
     failures: dict[str, int] = {}
     identical: dict[str, bool] = {}
     twists: dict[str, NDArray[np.float64]] = {}
-    for drag, simulator in simulators.items():
-        calls, twists[drag], failures[drag] = _record(simulator, genomes)  # also a warm-up
-        cases[drag] = functools.partial(simulator.evaluate, genomes, early_stop=False)
-        cases[f"{drag} replayed"], identical[drag] = _replay_case(simulator, calls)
-    times = _interleaved(cases, repeats)
+    for name, simulator in simulators.items():
+        calls, twists[name], failures[name] = _record(simulator, genomes)  # also a warm-up
+        cases[name] = functools.partial(simulator.evaluate, genomes, early_stop=False)
+        replay, identical[name] = _replay_case(simulator, calls, simulator.air.model)
+        if simulator.air.compiled:  # its flights stepped bare: on the model without the drag table
+            replay = _replay_case(simulator, calls, model)[0]
+        cases[f"{name} replayed"] = replay
+    times = _interleaved(cases, size.rounds)
     median = {name: statistics.median(values) for name, values in times.items()}
-    ratio = {name: statistics.median(a / b for a, b in zip(values, times["one step() call"]))
-             for name, values in times.items()}
 
     print("Bare mujoco.batch.Batch stepping, constant ctrl, nothing bound but ctrl:")
-    for name, chunk in (("one step() call", substeps), ("per control step", flight.substeps), ("per substep", 1)):
+    for name, chunk in ((BARE, substeps), ("per control step", flight.substeps), ("per substep", 1)):
         print(f"  {name:<18} nstep={chunk:<5} {median[name]:7.3f} s  "
-              f"{_per_substep(median[name], POPULATION, substeps)}  ÷ one call {ratio[name]:4.2f}")
+              f"{_per_substep(median[name], population, substeps)}  ÷ one call {_ratio(times, name, BARE):4.2f}")
     print("\nFull generation (FlightSimulator.evaluate, early_stop=False), paper preset, genomes "
           f"U(±{settings.evolution.initial_range:g}), seed {SEED}; 'replayed': the same flights' ctrl and "
-          "xfrc_applied fed to a bare batch in the same step() calls (bit-identical physics, no Python):")
-    for drag in TARGETS:
-        replayed = f"{drag} replayed"
-        same = statistics.median(a / b for a, b in zip(times[drag], times[replayed]))
-        print(f"  drag {drag:<8} {median[drag]:7.3f} s  {_per_substep(median[drag], POPULATION, substeps)}  "
-              f"÷ bare {ratio[drag]:4.2f} ({_verdict(ratio[drag], drag)})  "
-              f"÷ its flights stepped bare {same:4.2f} ({_verdict(same, drag)})  failed creatures {failures[drag]}")
-        print(f"    replayed {median[replayed]:7.3f} s  {_per_substep(median[replayed], POPULATION, substeps)}  "
-              f"÷ bare {ratio[replayed]:4.2f}  (bit-identical: {'yes' if identical[drag] else 'NO'})")
+          "xfrc_applied fed to a bare batch in the same step() calls (bit-identical physics, no Python);\n"
+          "compiled kernel: drag 'substep', kernel 'compiled' (the drag inside MuJoCo's step at every RK4 stage, "
+          "one step() call a control step), replayed: its ctrl on the model without its drag table (MuJoCo alone):")
+    for name, simulator in simulators.items():
+        replayed = f"{name} replayed"
+        label = "compiled kernel" if simulator.air.compiled else f"drag {name}"
+        print(f"  {label:<15} {median[name]:7.3f} s  {_per_substep(median[name], population, substeps)}  "
+              f"÷ bare {_judged(times, name, BARE)}  ÷ its flights stepped bare {_judged(times, name, replayed)}"
+              f"  failed creatures {failures[name]}")
+        same = "yes" if identical[name] else "NO"
+        note = f"no drag; with the table: bit-identical {same}" if simulator.air.compiled else f"bit-identical: {same}"
+        print(f"    replayed {median[replayed]:7.3f} s  {_per_substep(median[replayed], population, substeps)}  "
+              f"÷ bare {_ratio(times, replayed, BARE):4.2f}  ({note})")
+    if refusal is None:
+        print(f"  compiled kernel ÷ drag substep (numpy) {_ratio(times, 'compiled', 'substep'):4.2f}")
+    else:
+        print(f"  no compiled kernel: {refusal}")
 
-    bare_calls = {"held": median["per control step"], "substep": median["per substep"]}
-    replays = {drag: median[f"{drag} replayed"] for drag in TARGETS}
-    _profile(simulators, genomes, median["one step() call"], bare_calls, replays)
-    _triangle_scaling(spec, settings, model, twists["substep"], quick)
-    _preset_costs(repeats, quick)
-    print(f"\nload average {os.getloadavg()[0]:.1f} at the end")
+    if size.details:
+        bare_calls = {name: median["per substep" if name == "substep" else "per control step"] for name in simulators}
+        replays = {name: median[f"{name} replayed"] for name in simulators}
+        _profile(simulators, genomes, median[BARE], bare_calls, replays)
+        _triangle_scaling(spec, settings, model, twists["substep"], size.quick)
+    generation = list(times)
+    groups = {"generation": generation, "presets": _preset_costs(size, refusal is None, times)}
+    load_at_end = os.getloadavg()[0]
+    print(f"\nload average {load_at_end:.1f} at the end")
+    ratios = {key: _ratio(times, case, divisor) if case in times and divisor in times else None
+              for key, (case, divisor) in RATIOS.items()}
+    kernel = compiled_aero.load() if refusal is None else None
+    result = {
+        "format": 1, "date": started.isoformat(timespec="seconds"), "size": dataclasses.asdict(size),
+        "setup": {"creature": "paper", "triangles": spec.triangle_count, "preset": "paper", "seed": SEED,
+                  "population": population, "duration": flight.duration, "substeps": substeps},
+        "machine": {**_machine(), "batch_threads": threads, "load_average": [load_at_start, load_at_end]},
+        "mujoco": mujoco.__version__, "numpy": np.__version__,
+        "kernel": {"description": compiled_aero.description(), "unavailable": refusal,
+                   "library": None if kernel is None else kernel.path.name,
+                   "vector_width": None if kernel is None else kernel.vector_width},
+        "medians": {name: statistics.median(values) for name, values in times.items()},
+        "times": times, "groups": groups, "ratios": ratios,
+        "ratio_definitions": {key: list(definition) for key, definition in RATIOS.items()},
+        "targets": {key: {"at_most": target, "met": _met(ratios[key], target)} for key, target in TARGETS.items()},
+        "failed_creatures": failures, "bit_identical_replays": identical,
+    }
+    if json_path is not None:
+        json_path.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
+        print(f"Written {json_path}")
+    return result
 
 
-COMPARED_PRESETS = ("default", "natural")  # the natural preset's budget: 1.5x the default's generation (issue 14)
+def _shortened(settings: presets.RunSettings, size: BenchSize) -> presets.RunSettings:
+    return settings if size.duration is None else settings.replace("flight", duration=size.duration)
 
 
-def _preset_costs(repeats: int, quick: bool) -> None:
+def _machine() -> dict[str, Any]:
+    """The CPU's model (from /proc/cpuinfo where there is one) and how many threads it runs."""
+    try:
+        lines = Path("/proc/cpuinfo").read_text(encoding="utf-8", errors="replace").splitlines()
+    except OSError:
+        lines = []
+    models = [line.split(":", 1)[1].strip() for line in lines if line.startswith("model name") and ":" in line]
+    return {"cpu": models[0] if models else platform.processor() or None, "threads": os.cpu_count(),
+            "platform": platform.platform(), "python": platform.python_version()}
+
+
+def _preset_costs(size: BenchSize, compiled: bool, times: dict[str, list[float]]) -> list[str]:
     """A whole generation of each preset on its own paper creature (every flight of every genome:
-    EvolutionSettings.flights_per_genome), all flying the whole duration."""
+    EvolutionSettings.flights_per_genome), all flying the whole duration; their times go into
+    `times`, and their names are returned."""
     cases: dict[str, Callable[[], object]] = {}
     compared: dict[str, tuple[presets.RunSettings, CreatureSpec]] = {}
-    for name in COMPARED_PRESETS:
-        settings = presets.settings(name)
-        if quick:
-            settings = settings.replace("flight", duration=2.0)
+    for name, (preset, changes) in COMPARED_PRESETS.items():
+        if changes.get("kernel") == "compiled" and not compiled:
+            continue
+        settings = _shortened(presets.settings(preset), size).replace("flight", **changes)
         creature = build_creature(paper_rig(), settings.creature)
         compared[name] = settings, creature
-        trials = Trials(creature, settings, SEED, POPULATION)
-        cases[name] = functools.partial(trials.evaluate, _genomes(settings, POPULATION), early_stop=False)
+        trials = Trials(creature, settings, SEED, size.population)
+        cases[name] = functools.partial(trials.evaluate, _genomes(settings, size.population), early_stop=False)
         cases[name]()  # a warm-up
-    times = _interleaved(cases, repeats)
-    first = COMPARED_PRESETS[0]
-    print(f"\nA generation of each preset (Trials.evaluate, early_stop=False, {POPULATION} genomes "
-          f"U(±initial_range), seed {SEED}, each flying its preset's flights_per_genome), medians of {repeats} "
-          "interleaved rounds:")
-    for name in COMPARED_PRESETS:
-        ratio = statistics.median(a / b for a, b in zip(times[name], times[first]))
-        print(f"  {name:<10} {statistics.median(times[name]):7.3f} s  ÷ {first} {ratio:4.2f}")
-    for name in COMPARED_PRESETS:
-        _gait_search_cost(name, *compared[name], statistics.median(times[name]))
+    measured = _interleaved(cases, size.rounds)
+    times.update(measured)
+    first = next(iter(cases))
+    print(f"\nA generation of each preset (Trials.evaluate, early_stop=False, {size.population} genomes "
+          f"U(±initial_range), seed {SEED}, each flying its preset's flights_per_genome; natural on either "
+          f"kernel), medians of {size.rounds} interleaved rounds:")
+    for name in cases:
+        print(f"  {name:<17} {statistics.median(times[name]):7.3f} s  ÷ {first} {_judged(times, name, first)}")
+    if size.details:
+        for name in cases:
+            _gait_search_cost(name, *compared[name], statistics.median(times[name]))
+    return list(cases)
 
 
 def _gait_search_cost(name: str, settings: presets.RunSettings, creature: CreatureSpec, generation: float) -> None:
@@ -201,8 +311,22 @@ def _gait_search_cost(name: str, settings: presets.RunSettings, creature: Creatu
           f"falls, as a run flies them): {spent:.3f} s, {spent / generation:.1f} of its generations above")
 
 
-def _verdict(ratio: float, drag: str) -> str:
-    return f"target ≤ {TARGETS[drag]:.1f}: {'ok' if ratio <= TARGETS[drag] else 'over'}"
+def _ratio(times: Mapping[str, Sequence[float]], case: str, divisor: str) -> float:
+    """The median over rounds of the round's ratio of two cases timed in the same rounds."""
+    return statistics.median(a / b for a, b in zip(times[case], times[divisor], strict=True))
+
+
+def _judged(times: Mapping[str, Sequence[float]], case: str, divisor: str) -> str:
+    """The ratio, and its verdict where TARGETS has a target for it."""
+    ratio = _ratio(times, case, divisor)
+    key = next((key for key in TARGETS if RATIOS[key] == (case, divisor)), None)
+    if key is None:
+        return f"{ratio:4.2f}"
+    return f"{ratio:4.2f} (target ≤ {TARGETS[key]:g}: {'ok' if ratio <= TARGETS[key] else 'over'})"
+
+
+def _met(ratio: float | None, target: float) -> bool | None:
+    return None if ratio is None else ratio <= target
 
 
 def _genomes(settings: presets.RunSettings, count: int) -> NDArray[np.float64]:
@@ -246,22 +370,27 @@ def _record(simulator: FlightSimulator, genomes: NDArray[np.float64],
         failed = simulator.evaluate(genomes, early_stop=False).failed
     finally:
         del air.batch.step
-    twists = np.concatenate([twist[~failed[ids]] for ids, twist in samples])
+    twists = np.concatenate([twist[~failed[ids]] for ids, twist in samples]) if samples \
+        else np.empty((0, len(air.bodies), 6))  # a flight shorter than `every` calls
     return calls, twists, int(failed.sum())
 
 
-def _replay_case(simulator: FlightSimulator,
-                 calls: list[_StepCall]) -> tuple[Callable[[], None], bool]:
-    """The recorded flights on a bare batch of the same model, and whether they end where
-    the simulator's did (they should, bit for bit: same model, same inputs)."""
-    batch = mujoco.batch.Batch(simulator.air.model, simulator.capacity, 0, persistent=True)
+def _replay_case(simulator: FlightSimulator, calls: list[_StepCall],
+                 model: mujoco.MjModel) -> tuple[Callable[[], None], bool]:
+    """The recorded flights on a bare batch of `model`, and whether they end where the
+    simulator's did (on its own model they should, bit for bit: same model, same inputs).
+    Flights under the compiled kernel wrote no xfrc_applied: only their ctrl is fed."""
+    batch = mujoco.batch.Batch(model, simulator.capacity, 0, persistent=True)
     ctrl, xfrc, qpos = batch.bind("ctrl"), batch.bind("xfrc_applied"), batch.bind("qpos")
+    forces = not simulator.air.compiled
 
     def fly() -> None:
         batch.reset(stage=VELOCITY_STAGE)
         xfrc[:] = 0.0
-        for ids, controls, forces, nstep in calls:
-            ctrl[ids], xfrc[ids] = controls, forces
+        for ids, controls, applied, nstep in calls:
+            ctrl[ids] = controls
+            if forces:
+                xfrc[ids] = applied
             batch.step(ids, nstep=nstep, stage=VELOCITY_STAGE)
 
     fly()
@@ -286,10 +415,12 @@ class _Timers:
 
 def _profile(simulators: dict[str, FlightSimulator], genomes: NDArray[np.float64], physics: float,
              bare_calls: dict[str, float], replays: dict[str, float]) -> None:
-    """Where a generation's time goes beyond bare physics, held and per-substep drag side by side.
+    """Where a generation's time goes beyond bare physics, held and per-substep drag and the
+    compiled kernel side by side.
 
-    bare_calls: bare stepping in the calls each drag rule makes (nstep=4 or 1); replays: its
-    flights replayed in those calls.
+    bare_calls: bare stepping in the calls each variant makes (nstep=4 or 1); replays: its
+    flights replayed in those calls (the compiled kernel's without its drag, which is
+    therefore in its step() beyond the replay).
     """
     columns = {drag: _profile_rows(simulator, genomes, physics, bare_calls[drag], replays[drag])
                for drag, simulator in simulators.items()}
@@ -326,7 +457,7 @@ def _profile_rows(simulator: FlightSimulator, genomes: NDArray[np.float64], phys
     return [("bare physics (constant ctrl, one step() call)", physics),
             ("step() call overhead (bare in the generation's calls, minus the above)", bare_calls - physics),
             ("flapping flights' dearer physics (replayed, minus the above)", replay - bare_calls),
-            ("step() beyond its replay (caches, bound outputs, one run's noise)", seconds["step"] - replay),
+            ("step() beyond its replay (compiled: its drag; caches, one run's noise)", seconds["step"] - replay),
             ("drag wrenches (NumpyDrag)", seconds["wrenches"]),
             ("drag gathers, rotation to world, scatter (rest of apply_drag)",
              seconds["apply_drag"] - seconds["wrenches"]),
