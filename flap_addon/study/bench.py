@@ -40,10 +40,12 @@ from ..flight.aero_batch import VELOCITY_STAGE
 from ..flight.drag import DragSurfaces, NumpyDrag
 from ..flight.drag_merge import merged_surfaces
 from ..flight.simulator import FlightSimulator
+from . import drag_accuracy
 
 POPULATION = 40
 MERGE_ANGLE = 5.0  # degrees, the merged variant of the triangle scaling
 SEED = 0
+ACCURACY_GENOMES, ACCURACY_SPREAD = 20, 1.0  # the accuracy table's flights: genes U(±1), flapping hard
 BARE = "one step() call"  # bare stepping, constant controls: what the generations are divided by
 # The paper preset's generation as each drag computation flies it: its flight settings' changes.
 # "compiled": compiled_aero's kernel, the drag inside MuJoCo's step at every RK4 stage.
@@ -230,6 +232,7 @@ def run_bench(size: BenchSize = FULL, json_path: Path | None = None) -> dict[str
         _triangle_scaling(spec, settings, model, twists["substep"], size.quick)
     generation = list(times)
     groups = {"generation": generation, "presets": _preset_costs(size, refusal is None, times)}
+    accuracy = _accuracy() if refusal is None and size.details else None
     load_at_end = os.getloadavg()[0]
     print(f"\nload average {load_at_end:.1f} at the end")
     ratios = {key: _ratio(times, case, divisor) if case in times and divisor in times else None
@@ -248,11 +251,35 @@ def run_bench(size: BenchSize = FULL, json_path: Path | None = None) -> dict[str
         "times": times, "groups": groups, "ratios": ratios,
         "ratio_definitions": {key: list(definition) for key, definition in RATIOS.items()},
         "targets": {key: {"at_most": target, "met": _met(ratios[key], target)} for key, target in TARGETS.items()},
-        "failed_creatures": failures, "bit_identical_replays": identical,
+        "failed_creatures": failures, "bit_identical_replays": identical, "accuracy": accuracy,
     }
     if json_path is not None:
         json_path.write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
         print(f"Written {json_path}")
+    return result
+
+
+def _accuracy() -> dict[str, dict[str, dict[str, float]]]:
+    """Each drag rule's head error against a 32-substep flight (drag_accuracy.py), after one
+    control step and after half a second, for the default and natural presets; printed, and
+    {preset: {"<duration> s": {rule: median and largest error, m}}} for the JSON."""
+    print(f"\nAccuracy: the head's distance from the same flight at {drag_accuracy.REFERENCE_SUBSTEPS} substeps "
+          f"on the compiled kernel ({ACCURACY_GENOMES} genomes U(±{ACCURACY_SPREAD:g}), the floor off), "
+          "median and largest over the genomes, mm:")
+    result: dict[str, dict[str, dict[str, float]]] = {}
+    for name in ("default", "natural"):
+        settings = presets.settings(name)
+        spec = build_creature(paper_rig(), settings.creature)
+        genomes = np.random.default_rng(SEED).uniform(-ACCURACY_SPREAD, ACCURACY_SPREAD,
+                                                      (ACCURACY_GENOMES, controller.genes(settings.flight)))
+        result[name] = {}
+        for duration in (settings.flight.control_step, 0.5):
+            errors = drag_accuracy.head_errors(spec, settings.flight, genomes, duration)
+            result[name][f"{duration:.4g} s"] = {f"{rule} {kind}": float(value) for rule, error in errors.items()
+                                                 for kind, value in (("median", np.median(error)),
+                                                                     ("largest", error.max()))}
+            print(f"  {name:<8} after {duration:6.4f} s: " + ", ".join(
+                f"{rule} {1000 * np.median(error):.3f} / {1000 * error.max():.3f}" for rule, error in errors.items()))
     return result
 
 

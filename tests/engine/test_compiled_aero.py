@@ -27,6 +27,7 @@ from flap_addon.flight.simulator import FlightSimulator
 from flap_addon.flight.task import FlightSettings
 from flap_addon.flight.vacuum import vacuum_flight
 from flap_addon.presets import settings as preset_settings
+from flap_addon.study import drag_accuracy
 from tests.engine.test_drag import (CD, PLATE_MASS, PLATE_SIDE, RHO, TERMINAL, assert_close_per_body,
                                     plate_creature, plate_surface, random_creature_states)
 
@@ -134,22 +135,14 @@ def test_in_vacuum_a_flapping_creature_s_flight_is_numpy_s_to_the_bit(paper):
 
 def test_the_drag_at_every_stage_is_nearer_a_fine_reference_than_per_substep(paper):
     """RK4 needs the force at each of its stages: recomputed there, a flapping flight stays
-    nearer the same flight at 32 substeps than with the drag held over each substep. (The
-    reference is the per-stage one: held over a substep, the drag's error is first order in the
-    substep, and the two references differ by more than the per-stage flight from its own.)"""
-    base = dataclasses.replace(preset_settings("natural").flight, duration=0.25)
-    genomes = np.random.default_rng(14).uniform(-1, 1, (6, controller.genes(base)))
-
-    def heads(kernel, substeps=base.substeps):
-        flight = dataclasses.replace(base, kernel=kernel, substeps=substeps)
-        return FlightSimulator(paper, flight, 6, threads=1).evaluate(genomes, early_stop=False, trace=True) \
-            .trace["head"]
-
-    reference = heads("compiled", substeps=32)
-    per_substep = np.abs(heads("numpy") - reference).max()
-    per_stage = np.abs(heads("compiled") - reference).max()
-    assert per_stage < 0.2 * per_substep, (per_stage, per_substep)
-    assert np.abs(heads("numpy", substeps=32) - reference).max() > per_stage
+    nearer the same flight at 32 substeps than with the drag held over each substep, and that
+    nearer than held over the control step (drag_accuracy.py; the reference is the per-stage
+    one, which numpy's per-substep flight at 32 substeps is still further from)."""
+    flight = preset_settings("natural").flight
+    genomes = np.random.default_rng(14).uniform(-1, 1, (6, controller.genes(flight)))
+    errors = {rule: np.median(error) for rule, error in drag_accuracy.head_errors(paper, flight, genomes, 0.25).items()}
+    assert errors["stage"] < 0.2 * errors["substep"] < 0.2 * errors["held"], errors
+    assert errors["substep at 32"] > errors["stage"]
 
 
 # --- determinism and neighbours ----------------------------------------------------------
