@@ -7,7 +7,6 @@ fixed perturbed ones, drawn once from the run's seed) and drag rules rewards
 flight that does not depend on either.
 """
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,8 +64,8 @@ class Trials:
         self.starts = trial_starts(evolution, seed)
         self.drags = evolution.trial_drags or (settings.flight.drag,)
         self.rule = evolution.trial_fitness
-        self.simulators = [FlightSimulator(spec, dataclasses.replace(settings.flight, drag=drag),
-                                           capacity * len(self.starts), threads) for drag in self.drags]
+        self.simulators = [FlightSimulator(spec, settings.flight.with_drag(drag), capacity * len(self.starts),
+                                           threads) for drag in self.drags]
 
     def evaluate(self, genomes: NDArray[np.float64], early_stop: bool = True) -> TrialsEvaluation:
         """Every genome's trials; `early_stop` False flies each the whole duration (for timing)."""

@@ -4,6 +4,7 @@ Defaults are the study's values (PAPER.md); every number is a setting so that a
 preset file can change it.
 """
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import ClassVar
@@ -150,6 +151,11 @@ class FlightSettings:
         if self.control_steps < 1:
             raise SettingError(f"Setting 'duration' must be at least one control step ({self.control_step:g} s), "
                                f"not {self.duration:g}")
+
+    def with_drag(self, rule: str) -> "FlightSettings":
+        """These settings under the drag rule `rule` (DRAG_RULES): held drag is numpy's, so under
+        it a compiled kernel's settings fly numpy's; per substep they keep their kernel."""
+        return dataclasses.replace(self, drag=rule, kernel=self.kernel if rule == "substep" else "numpy")
 
     @property
     def timestep(self) -> float:

@@ -53,10 +53,11 @@ def replay(directory: Path | str, drag: str | None = None, drag_coefficient: flo
     """Fly the champion alone under its own settings, or with the drag rule or Cd changed."""
     champion, spec = load_champion(directory)
     settings = champion.settings
-    changes = {key: value for key, value in (("drag", drag), ("drag_coefficient", drag_coefficient))
-               if value is not None}
-    if changes:
-        settings = settings.replace("flight", **changes)
+    if drag is not None:
+        settings = settings.replace("flight", **{key: getattr(settings.flight.with_drag(drag), key)
+                                                 for key in ("drag", "kernel")})
+    if drag_coefficient is not None:
+        settings = settings.replace("flight", drag_coefficient=drag_coefficient)
     simulator = FlightSimulator(spec, settings.flight, capacity=1, threads=threads)
     return champion, simulator.evaluate(champion.genome, trace=True)
 

@@ -159,6 +159,7 @@ class Robustness:
     measures: FlightMeasures | None = None  # of the recorded flight under the run's drag
     to_fitness: Milestone | None = None  # best fitness >= FITNESS_MILESTONE first
     to_reach: Milestone | None = None  # a creature within REACH m while the champion stays up
+    kernel: str = "numpy"  # the kernel of its own drag rule's flights (FlightSettings.kernel); held is numpy's
     recorded_flight: RecordedFlight | None = field(default=None, repr=False, compare=False)  # not serialised
 
     def flight(self, condition: str, drag: str) -> list[AssessedFlight]:
@@ -213,11 +214,12 @@ def assess_champion(champion: Champion, spec: CreatureSpec, history: Sequence[Ma
                         champion_generation=champion.generation,
                         recorded_fitness=champion.fitness, reproduced=False,
                         training_flights=flight_count(settings),
-                        trial_fitness=settings.evolution.trial_fitness, drag=own, perturbation_seed=seed)
+                        trial_fitness=settings.evolution.trial_fitness, drag=own, perturbation_seed=seed,
+                        kernel=settings.flight.kernel)
     genome = champion.genome
     result.reproduced = reproduces(champion, spec, threads)
     for drag in (own, *(rule for rule in DRAG_RULES if rule != own)):
-        flight = settings.replace("flight", drag=drag).flight
+        flight = settings.flight.with_drag(drag)
         simulator = FlightSimulator(spec, flight, capacity=1 + len(perturbed), threads=threads)
         flown = np.concatenate([np.zeros((1, 6)), perturbed])
         evaluation = simulator.evaluate(np.repeat(genome[None], len(flown), axis=0), trace=drag == own,
@@ -360,7 +362,8 @@ def describe(result: Robustness) -> str:
            else "a champion without its run's history")
     lines = [f"{result.run}: seed {result.seed}, {run}, champion of generation {result.champion_generation}, "
              f"fitness {result.recorded_fitness:.1f} ({trained}"
-             f"{'reproduced exactly' if result.reproduced else 'NOT reproduced'}), drag '{result.drag}'",
+             f"{'reproduced exactly' if result.reproduced else 'NOT reproduced'}), drag '{result.drag}'"
+             + (" on the compiled kernel (every RK4 stage)" if result.kernel == "compiled" else ""),
              f"  {'flights':<22} {'fitness':>10} {'airborne':>9} {'closest m':>10} {'< 3 m':>6} {'both':>6}"]
     for drag in (result.drag, *(rule for rule in DRAG_RULES if rule != result.drag)):
         for condition in ("recorded", "perturbed"):

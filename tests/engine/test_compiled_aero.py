@@ -28,6 +28,7 @@ from flap_addon.flight.task import FlightSettings
 from flap_addon.flight.vacuum import vacuum_flight
 from flap_addon.presets import settings as preset_settings
 from flap_addon.study import drag_accuracy
+from flap_addon.study.robustness import assess_champion, describe
 from tests.engine.test_drag import (CD, PLATE_MASS, PLATE_SIDE, RHO, TERMINAL, assert_close_per_body,
                                     plate_creature, plate_surface, random_creature_states)
 
@@ -191,6 +192,11 @@ def test_a_run_records_its_kernel_and_its_champion_replays_with_it(paper, tmp_pa
     assert reproduces(champion, paper)
     as_numpy = dataclasses.replace(champion, settings=champion.settings.replace("flight", kernel="numpy"))
     assert not reproduces(as_numpy, paper)
+    # robustness flies it under held drag too, which is numpy's
+    assessed = assess_champion(champion, paper, starts=2)
+    assert assessed.kernel == "compiled" and "on the compiled kernel" in describe(assessed)
+    assert {flight.drag for flight in assessed.flights} == {"substep", "held"}
+    assert COMPILED.with_drag("held").kernel == "numpy" and COMPILED.with_drag("substep").kernel == "compiled"
 
 
 # --- when the library cannot run --------------------------------------------------------
