@@ -23,6 +23,6 @@ def register():
 def unregister():
     for part in reversed(_parts()):
         part.unregister()
-    from .flap_addon.flight import compiled_aero
+    from . import flap_addon
 
-    compiled_aero.uninstall()  # MuJoCo's passive callback is the process's: leave it as found
+    flap_addon.release()  # MuJoCo's passive callback is the process's: leave it as found
