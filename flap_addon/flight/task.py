@@ -104,8 +104,9 @@ class FlightSettings:
     bluff_drag_coefficient: float | None = None
     # Which code computes the drag: "numpy" (drag.NumpyDrag), called from Python as `drag`
     # says; "compiled" (compiled_aero.py), inside MuJoCo's step at every stage of RK4 (or of
-    # the integrator), more exact than per substep and about as cheap as no drag at all. A run
-    # records the one it flew with, so each champion replays with its own.
+    # the integrator), more exact than per substep and cheaper (a generation 0.66-0.70 of numpy's
+    # per substep: docs/performance.md). A run records the one it flew with, so each champion
+    # replays with its own.
     kernel: str = "numpy"
 
     FIELDS: ClassVar[dict[str, Kind]] = {
