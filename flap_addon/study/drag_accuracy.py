@@ -29,8 +29,9 @@ def head_errors(spec: CreatureSpec, flight: FlightSettings, genomes: NDArray[np.
                 duration: float) -> dict[str, NDArray[np.float64]]:
     """Per rule (and "substep at 32": numpy's at the reference's substeps), each genome's
     largest head distance (m) from the reference over a flight of `duration` s, floor off."""
-    if compiled_aero.unavailable() is not None:
-        raise compiled_aero.KernelUnavailable(f"the reference needs the compiled kernel: {compiled_aero.unavailable()}")
+    refusal = compiled_aero.unavailable()
+    if refusal is not None:
+        raise compiled_aero.KernelUnavailable(f"the reference needs the compiled kernel: {refusal}")
     base = dataclasses.replace(flight, duration=duration, floor=flight.start[2] - 1e9, tilt_limit=0.0)
 
     def heads(**changes: Any) -> NDArray[np.float64]:
