@@ -5,6 +5,7 @@ from pathlib import Path
 import bpy
 from bpy_extras.io_utils import ExportHelper
 
+from ..blender.file_paths import file_path_options
 from ..blender.refusals import reports_refusals
 from ..blender.scene_rig import ReadsCreature, creature_from_scene
 from ..flap_addon import rig
@@ -20,6 +21,9 @@ class FLAP_OT_export_mjcf(ReadsCreature, bpy.types.Operator, ExportHelper):
 
     filename_ext = ".xml"
     filter_glob: bpy.props.StringProperty(default="*.xml", options={"HIDDEN"})
+    # ExportHelper's, with '//' paths declared as resolved (execute: bpy.path.abspath)
+    filepath: bpy.props.StringProperty(name="File Path", description="Filepath used for exporting the file",
+                                       maxlen=1024, subtype="FILE_PATH", options=file_path_options())
 
     @reports_refusals
     def execute(self, context):

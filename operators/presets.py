@@ -11,6 +11,7 @@ from pathlib import Path
 
 import bpy
 
+from ..blender.file_paths import file_path_options
 from ..blender.presets import library, preset_name_for, preset_settings
 from ..blender.refusals import reports_refusals
 from ..flap_addon.errors import SettingError
@@ -24,7 +25,7 @@ class FLAP_OT_apply_preset(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     filepath: bpy.props.StringProperty(
-        name="File", subtype="FILE_PATH", options={"SKIP_SAVE"},
+        name="File", subtype="FILE_PATH", options=file_path_options("SKIP_SAVE"),
         description="The preset's .json file (the preset menu sets it)")
     name: bpy.props.StringProperty(
         name="Name", options={"SKIP_SAVE"},

@@ -20,6 +20,15 @@ ROOT = Path(__file__).resolve().parent.parent
 _repo_dir = None  # kept alive for the process: its finalizer removes the directory
 
 
+def in_bpy_module() -> bool:
+    """The PyPI `bpy` module (a Python that imports bpy), not the Blender program.
+
+    `bpy.app.module` says so where Blender has it (4.4 and newer; a feature, not a version
+    number); the 4.2 module lacks it, and is told by having no Blender binary to start.
+    """
+    return bool(getattr(bpy.app, "module", not bpy.app.binary_path))
+
+
 def _reporting(function, *args, **kwargs):
     """Call an addon_utils function and raise the first error it reports.
 

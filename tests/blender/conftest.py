@@ -19,7 +19,7 @@ INSTALLED_MODULE = "bl_ext.user_default.flap"
 
 def _installed():
     """Flap is installed in the real Blender's user repository (never used with `bpy`)."""
-    if getattr(bpy.app, "module", False):
+    if blender_session.in_bpy_module():
         return False
     for repo in bpy.context.preferences.extensions.repos:
         if repo.module == "user_default" and repo.enabled:

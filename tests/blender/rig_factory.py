@@ -388,10 +388,21 @@ def rotation_z(degrees) -> np.ndarray:
 RIGIFY_BIRD = """
 import bpy  # first: it puts Blender's modules (addon_utils) on the path
 import addon_utils
+import os
 import sys
+import traceback
 from mathutils import Vector
 bpy.ops.wm.read_factory_settings(use_empty=True)
-addon_utils.enable("rigify", default_set=False)
+bpy.context.preferences.use_preferences_save = False
+
+def failed(error):  # at once: the 4.5 bpy module hangs at exit after an add-on's register() fails
+    traceback.print_exception(error)
+    sys.stderr.flush()
+    os._exit(1)
+
+# Rigify's register() reads its own preferences (4.5 and newer), which need its preferences
+# entry: default_set=True (this Blender's own preferences, never saved)
+addon_utils.enable("rigify", default_set=True, handle_error=failed)
 bpy.ops.object.armature_bird_metarig_add()
 armature = bpy.context.active_object
 
@@ -425,6 +436,9 @@ armature.select_set(True)
 bpy.context.view_layer.objects.active = armature
 bpy.ops.object.parent_set(type="ARMATURE_AUTO")
 bpy.ops.wm.save_as_mainfile(filepath=sys.argv[-1])
+sys.stdout.flush()
+sys.stderr.flush()
+os._exit(0)  # saved: skip the exit, which with Rigify enabled crashes (4.2) or hangs (4.5) in the bpy module
 """
 
 
@@ -439,11 +453,14 @@ def rigify_bird(directory):
     import sys
     from pathlib import Path
 
+    from tools import blender_session
+
     path = Path(directory) / "rigify_bird.blend"
-    if getattr(bpy.app, "module", False):  # the bpy module: this interpreter runs it
+    if blender_session.in_bpy_module():  # the bpy module: this interpreter runs it
         command = [sys.executable, "-c", RIGIFY_BIRD, str(path)]
     else:  # the Blender program
         command = [bpy.app.binary_path, "-b", "--factory-startup", "--python-expr", RIGIFY_BIRD, "--", str(path)]
-    subprocess.run(command, check=True, capture_output=True, timeout=300)
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, f"making Rigify's bird failed:\n{done.stderr[-3000:]}"
     bpy.ops.wm.open_mainfile(filepath=str(path))
     return next(obj for obj in bpy.data.objects if obj.type == "ARMATURE")

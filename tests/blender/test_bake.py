@@ -19,6 +19,8 @@ import numpy as np
 import pytest
 from mathutils import Matrix
 
+from tools import blender_session
+
 ROOT = Path(__file__).resolve().parents[2]
 FLIGHT = {"duration": 2.0}
 _RECORDS = {}
@@ -434,7 +436,7 @@ def test_a_bake_in_a_reopened_file_undoes_and_redoes(extension_module, tmp_path)
     script = tmp_path / "reopen_bake_undo.py"
     script.write_text(REOPEN_BAKE_UNDO.format(root=str(ROOT), module=extension_module,
                                               path=str(tmp_path / "saved.blend")), encoding="utf-8")
-    if getattr(bpy.app, "module", False):  # the PyPI bpy module: a Python that imports it
+    if blender_session.in_bpy_module():  # the PyPI bpy module: a Python that imports it
         command = [sys.executable, str(script)]
     else:  # the real Blender program
         command = [bpy.app.binary_path, "-b", "--factory-startup", "--python-exit-code", "1", "--python", str(script)]

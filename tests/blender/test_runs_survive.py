@@ -163,8 +163,13 @@ def test_a_linked_armature_is_refused_up_front_and_nothing_is_written(library):
 
 
 def _override_creature(path):
+    """The library's creature linked into the scene and made a library override there, as a user does
+    (Blender 5.3 overrides only linked data in use: a collection that nothing uses is refused)."""
     collection = _link_creature(path)
-    collection.override_hierarchy_create(bpy.context.scene, bpy.context.view_layer)
+    scene = bpy.context.scene
+    scene.collection.children.link(collection)
+    assert collection.override_hierarchy_create(scene, bpy.context.view_layer) is not None
+    scene.collection.children.unlink(collection)  # replaced by its override, as Make Library Override does
     (armature,) = [o for o in bpy.data.objects if o.type == "ARMATURE" and o.override_library is not None]
     bpy.context.scene.flap.armature = armature
     return armature
