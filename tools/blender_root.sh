@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The real Blender program (Debian trixie's Blender 4.3, Python 3.13) in a Debian root
-# outside the checkout, for `make test-blender` and `make test-ui`.
+# outside the checkout, for `make test-blender` and `make test-ui`; its python3.13 (with
+# python3.13-venv) also runs `make test-matrix`'s Python 3.13 lanes on a host without one.
 #
 #   tools/blender_root.sh prepare         create the root unless its stamp is there
 #   tools/blender_root.sh run CMD [ARG…]  run CMD inside the root (the root prepared first)
@@ -22,7 +23,7 @@ set -euo pipefail
 ROOT_DIR=${FLAP_BLENDER_ROOT:-/var/tmp/flap-blender-root}
 MIRROR=${FLAP_DEBIAN_MIRROR:-http://deb.debian.org/debian}
 SUITE=trixie
-PACKAGES=(blender python3-numpy libgl1-mesa-dri libegl1 libglx-mesa0 xvfb xauth x11-apps imagemagick)
+PACKAGES=(blender python3-numpy python3.13-venv libgl1-mesa-dri libegl1 libglx-mesa0 xvfb xauth x11-apps imagemagick)
 # The stamp names what was installed: another package list makes a new root.
 STAMP="$ROOT_DIR/.flap-root-stamp"
 STAMP_TEXT="$SUITE ${PACKAGES[*]}"
