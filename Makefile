@@ -118,8 +118,10 @@ $(BLENDER_PYTEST): requirements.txt $(STAMP)
 
 # The Blender and engine suites under every Blender of tests/matrix.txt (bpy 4.2 to 5.3, Python
 # 3.11 and 3.13), each in its own venv, build/matrix/LANE, made on first use and reused while
-# its pins stand (tools/test_matrix.py); a lane whose Python or wheels cannot be had fails the
-# run, named. LANES="4.2 5.3" runs only those; JOBS=2 tests two lanes side by side.
+# its pins stand (tools/test_matrix.py), and each Blender's extension tool validates the zips
+# (built first); Python 3.13 comes from Debian's packages, on a bookworm host in the root of
+# tools/blender_root.sh. A lane whose Python or wheels cannot be had fails the run, named.
+# LANES="4.2 5.3" runs only those; JOBS=2 tests two lanes side by side.
 .PHONY: test-matrix
 test-matrix: $(KERNEL) extension
 	$(PYTHON) tools/test_matrix.py $(if $(LANES),--lanes "$(LANES)") $(if $(JOBS),--jobs $(JOBS))
