@@ -4,7 +4,7 @@ compiled kernel; docs/mujoco-4.1.md is what it found for MuJoCo 4.1.0).
 
     python tools/replay_champions.py [RUNS] [--only TEXT] [--json FILE]
 
-A champion is scored as its run scored it (`Trials`: every flight of a run that scores
+A champion is scored as its run scored it (`replayed_fitness`: every flight of a run that scores
 several, the way `reproduces` checks), on the creature.npz beside it, else on the built-in
 creature its settings build (the tuning runs keep none). Prints a line a champion and how
 many replay exactly; --json writes the rows.
@@ -15,7 +15,7 @@ import json
 import sys
 from pathlib import Path
 
-from flap_addon.evolution.trials import Trials
+from flap_addon.evolution.trials import replayed_fitness
 from flap_addon.flight import compiled_aero
 from flap_addon.study.replay import load_champion_file
 
@@ -24,8 +24,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def replay_row(champion_path: Path, runs: Path) -> dict:
     champion, spec = load_champion_file(champion_path)
-    trials = Trials(spec, champion.settings, champion.seed, capacity=1, threads=1)
-    replayed = float(trials.evaluate(champion.genome[None]).fitness[0])
+    replayed = replayed_fitness(champion, spec)
     recorded = float(champion.fitness)
     return {"run": champion_path.parent.relative_to(runs).as_posix(),
             "kernel": compiled_aero.kernel_for(champion.settings.flight),

@@ -76,11 +76,16 @@ class Trials:
         return TrialsEvaluation.of(evaluations, count, self.rule)
 
 
-def reproduces(champion: Champion, spec: CreatureSpec, threads: int = 1) -> bool:
-    """Whether a champion scores exactly its recorded fitness over the trials its run scored
-    it by (for a run of one flight: that flight)."""
+def replayed_fitness(champion: Champion, spec: CreatureSpec, threads: int = 1) -> float:
+    """A champion's fitness flown again over the trials its run scored it by (for a run of
+    one flight: that flight)."""
     trials = Trials(spec, champion.settings, champion.seed, capacity=1, threads=threads)
-    return bool(trials.evaluate(champion.genome[None]).fitness[0] == champion.fitness)
+    return float(trials.evaluate(champion.genome[None]).fitness[0])
+
+
+def reproduces(champion: Champion, spec: CreatureSpec, threads: int = 1) -> bool:
+    """Whether a champion scores exactly its recorded fitness again (`replayed_fitness`)."""
+    return replayed_fitness(champion, spec, threads) == champion.fitness
 
 
 def flight_count(settings: RunSettings) -> int:
