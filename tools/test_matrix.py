@@ -22,6 +22,7 @@ Standard library only: it runs before any venv exists.
 """
 
 import argparse
+import functools
 import json
 import os
 import re
@@ -140,6 +141,7 @@ def _apt_install(version: str) -> str:
     return ""
 
 
+@functools.cache  # once a run: lanes of one Python share it (and its apt-get attempts)
 def find_python(version: str) -> tuple[Interpreter | None, str]:
     """A Python `version` (X.Y) that can make venvs, or None and why not. In order: the Python
     running this (the one `make test` uses), the host's Debian /usr/bin/pythonX.Y (its
@@ -194,8 +196,8 @@ def prepare(lane: Lane, pins: list[str], result: Result) -> list[str] | None:
     stamp = venv / ".stamp"
     measures = venv / ".measured.json"
     python = interpreter.command(venv / "bin" / "python")
-    wanted = "\n".join([f"{interpreter.where} {interpreter.path} {interpreter.version}",
-                        *requirements(lane, pins)]) + "\n"
+    packages = requirements(lane, pins)
+    wanted = "\n".join([f"{interpreter.where} {interpreter.path} {interpreter.version}", *packages]) + "\n"
     if stamp.is_file() and stamp.read_text() == wanted and os.path.lexists(venv / "bin" / "python"):
         result.setup = json.loads(measures.read_text()) if measures.is_file() else {}
         print(f"lane {lane.name}: reusing {venv.relative_to(ROOT)}", flush=True)
@@ -214,17 +216,17 @@ def prepare(lane: Lane, pins: list[str], result: Result) -> list[str] | None:
     wheels.mkdir(parents=True, exist_ok=True)
     done = run([sys.executable, "-m", "pip", "--disable-pip-version-check", "download", "--no-cache-dir",
                 "--only-binary=:all:", "--python-version", lane.python, "--implementation", "cp",
-                "--dest", str(wheels), *requirements(lane, pins)])
+                "--dest", str(wheels), *packages])
     if done.returncode != 0:
         result.status = "unavailable"
-        result.reason = (f"pip cannot get {' '.join(requirements(lane, pins)[:2])} for Python "
+        result.reason = (f"pip cannot get {' '.join(packages[:2])} for Python "
                          f"{interpreter.version}: {_tail(done)}")
         return None
     # The files this lane needs, newly saved or already there: what a fresh machine downloads.
     used = re.findall(r"(?:Saved|File was already downloaded) (\S+)", done.stdout)
     download = sum(os.path.getsize(path) for path in set(used) if os.path.isfile(path))
     done = run([*python, "-m", "pip", "--disable-pip-version-check", "install", "--no-index",
-                "--find-links", str(wheels), *requirements(lane, pins)])
+                "--find-links", str(wheels), *packages])
     if done.returncode != 0:
         result.status, result.reason = "setup failed", f"pip install: {_tail(done)}"
         return None
