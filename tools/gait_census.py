@@ -1,0 +1,103 @@
+"""Which fixed wingbeats keep a creature up, per frequency: why a rig flies, or does not.
+
+    .venv/bin/python tools/gait_census.py CREATURE.npz [CREATURE.npz ...] [--preset natural]
+        [--balance FRACTION]
+
+Flies the gait grid of `gait_seeds` (flap_addon.evolution.gaits: 1,296 constant-output
+networks at 0.95, 1.2 and 1.45× the creature's natural wingbeat) once each from the plain
+start under the preset's flight settings, and prints per frequency how many stay airborne
+the whole flight and the best fitness. A rig none of whose wingbeats stays up cannot be
+evolved from the gait seeds; one that stays up only at the top frequency is short of lift
+at its allometric wingbeat, and its champions will press the controller's ceiling.
+
+`--balance FRACTION` first moves the torso's centre of mass along the creature's forward
+axis by FRACTION of the way that puts the whole creature's centre of mass over its wings'
+centre of area (1: right over it): an experiment on what balance does, not a creature
+Flap builds (the point may lie outside the torso, where no mass of it can be).
+"""
+
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from flap_addon import presets  # noqa: E402  (needs the root on sys.path)
+from flap_addon.creature.spec import CreatureSpec  # noqa: E402
+from flap_addon.evolution import gaits  # noqa: E402
+from flap_addon.flight import controller  # noqa: E402
+from flap_addon.flight.task import FlightSettings  # noqa: E402
+from flap_addon.flight.simulator import FlightSimulator  # noqa: E402
+
+TORSO, WINGS = "body", ("wing_left", "wing_right")
+
+
+def centre_of_mass(spec: CreatureSpec) -> NDArray[np.float64]:
+    """The whole creature's, in the creature frame at rest."""
+    moments = sum(body.mass * spec.in_creature_frame(body, body.com) for body in spec.bodies)
+    return np.asarray(moments) / spec.total_mass
+
+
+def wings_centre_of_area(spec: CreatureSpec) -> NDArray[np.float64]:
+    """Of both wings' triangles, in the creature frame at rest."""
+    surfaces = [(spec.in_creature_frame(spec.body(name), spec.body(name).surface.centroids),
+                 spec.body(name).surface.areas) for name in WINGS]
+    centroids = np.concatenate([c for c, _ in surfaces])
+    areas = np.concatenate([a for _, a in surfaces])
+    return np.asarray(areas @ centroids / areas.sum())
+
+
+def balanced(spec: CreatureSpec, fraction: float) -> CreatureSpec:
+    """`spec` with its torso's centre of mass moved forward or back (creature x) so that the
+    creature's comes `fraction` of the way to over its wings' centre of area."""
+    shortfall = wings_centre_of_area(spec)[0] - centre_of_mass(spec)[0]
+    torso = spec.body(TORSO)
+    com = torso.com.copy()
+    com[0] += fraction * shortfall * spec.total_mass / torso.mass
+    return dataclasses.replace(spec, bodies=tuple(dataclasses.replace(body, com=com) if body.name == TORSO else body
+                                                  for body in spec.bodies))
+
+
+def census(spec: CreatureSpec, flight: FlightSettings) -> list[tuple[float, int, int, float]]:
+    """Per multiple of the natural wingbeat: (multiple, airborne, flown, best fitness)."""
+    grid = gaits.grid_gaits()
+    simulator = FlightSimulator(spec, flight, capacity=len(grid), threads=1)
+    multiples = grid[:, 0].copy()
+    grid[:, 0] = [gaits.frequency_output(simulator, multiple) for multiple in multiples]
+    genomes = np.array([controller.constant_genome(flight, gaits.gait_outputs(flight.controller, gait))
+                        for gait in grid])
+    flown = simulator.evaluate(genomes)
+    rows = []
+    for multiple in gaits.GAIT_WINGBEATS:
+        chosen = multiples == multiple
+        rows.append((multiple, int(flown.airborne[chosen].sum()), int(chosen.sum()),
+                     float(flown.fitness[chosen].max())))
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("creatures", nargs="+", type=Path, help="creature .npz files (tools/rig_creature.py)")
+    parser.add_argument("--preset", default="natural", help="whose flight settings (default natural)")
+    parser.add_argument("--balance", type=float, default=0.0,
+                        help="move the centre of mass this fraction of the way over the wings first")
+    args = parser.parse_args(argv)
+    flight = presets.settings(args.preset).flight
+    for path in args.creatures:
+        spec = CreatureSpec.load(path)
+        offset = wings_centre_of_area(spec)[0] - centre_of_mass(spec)[0]
+        if args.balance:
+            spec = balanced(spec, args.balance)
+        print(f"{path.name}: wings' centre of area {offset:+.2f} m ahead of the centre of mass"
+              + (f", moved {args.balance:g} of the way over it" if args.balance else ""))
+        for multiple, airborne, flown, best in census(spec, flight):
+            print(f"  {multiple:g}× natural: airborne {airborne}/{flown}, best fitness {best:,.0f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
