@@ -106,6 +106,8 @@ def _evolve(args: argparse.Namespace) -> int:
         run = EvolutionRun.start(args.out, spec, settings, seed, threads=args.threads)
         print(f"Evolving '{spec.name}' ({spec.triangle_count} triangles) with preset '{preset}', "
               f"seed {seed}, into {args.out}", flush=True)
+    if run.gait_warning:
+        print(f"Warning: {run.gait_warning}", flush=True)
     while run.generation < args.generations:
         print(run.step().line(), flush=True)
     champion = run.champion

@@ -15,6 +15,7 @@ into the engine), this is all of the engine the glue uses; see docs/architecture
 
 import base64
 import binascii
+import functools
 import io
 import json
 from collections.abc import Iterator
@@ -139,6 +140,19 @@ class RunRecord:
     def state(self) -> str:
         """How the run ended, else "stored" (a run) or "champion" (a champion without its run)."""
         return self.ended or ("stored" if self.resumable else "champion")
+
+    @functools.cached_property
+    def gait_warning(self) -> str | None:
+        """The run's warning that none of its gait search's fixed wingbeats stayed up (None
+        without a search, or when one did): from its checkpoint's header, read once (the
+        panels ask on every redraw)."""
+        from .evolution.gaits import no_flier_warning
+
+        if not self.resumable:
+            return None
+        with np.load(io.BytesIO(self._binary("checkpoint.npz"))) as arrays:
+            search = json.loads(str(arrays["header"])).get("gait_search")
+        return None if search is None else no_flier_warning(self.creature().name, search)
 
     def unpack(self, directory: Path | str) -> Path:
         """Write the run's files into `directory`, ready to resume or replay."""

@@ -35,6 +35,7 @@ class RunSummary:
     error: str | None = None
     champion: str | None = None  # which champion it holds (flight_quality.champion_key); None while running
     preparing: str | None = None  # what a live run does before its first generation, in words
+    warning: str | None = None  # RunRecord.gait_warning: its gait search found nothing that stays up
 
     @property
     def running(self) -> bool:
@@ -76,7 +77,8 @@ def summary(context) -> RunSummary | None:
     live = live_run.current()
     if live is not None and (armature is None or armature.name == live.armature_name):
         return RunSummary(live.armature_name, "running", live.generations, live.history, live.elapsed, live.eta,
-                          preparing=live.preparing)
+                          preparing=live.preparing,
+                          warning=None if live.record is None else live.record.gait_warning)
     if armature is None:
         return None
     try:
@@ -89,4 +91,4 @@ def summary(context) -> RunSummary | None:
     state, error = (record.state, None) if record.state in SOUND_STATES else ("failed", record.state)
     return RunSummary(armature.name, state, record.generations or len(history), history,
                       sum(row["seconds"] for row in history), error=error,
-                      champion=champion_key(armature.flap_run, record))
+                      champion=champion_key(armature.flap_run, record), warning=record.gait_warning)

@@ -263,6 +263,8 @@ class FLAP_PT_results(FlapPanel, bpy.types.Panel):
                 wrapped_label(layout, context, run.error[:1].upper() + run.error[1:], "ERROR")
             else:
                 wrapped_label(layout, context, STATES[run.state], "SORTTIME" if run.running else "CHECKMARK")
+            if run.warning is not None:
+                wrapped_label(layout, context, run.warning, "ERROR")
             if run.generations:  # a champion without its run has no progress to show
                 factor, text = progress(run)
                 if hasattr(layout, "progress"):  # Blender 4.0 and newer

@@ -29,9 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from flap_addon import presets  # noqa: E402  (needs the root on sys.path)
 from flap_addon.creature.spec import CreatureSpec  # noqa: E402
 from flap_addon.evolution import gaits  # noqa: E402
-from flap_addon.flight import controller  # noqa: E402
 from flap_addon.flight.task import FlightSettings  # noqa: E402
-from flap_addon.flight.simulator import FlightSimulator  # noqa: E402
 
 TORSO, WINGS = "body", ("wing_left", "wing_right")
 
@@ -64,18 +62,12 @@ def balanced(spec: CreatureSpec, fraction: float) -> CreatureSpec:
 
 def census(spec: CreatureSpec, flight: FlightSettings) -> list[tuple[float, int, int, float]]:
     """Per multiple of the natural wingbeat: (multiple, airborne, flown, best fitness)."""
-    grid = gaits.grid_gaits()
-    simulator = FlightSimulator(spec, flight, capacity=len(grid), threads=1)
-    multiples = grid[:, 0].copy()
-    grid[:, 0] = [gaits.frequency_output(simulator, multiple) for multiple in multiples]
-    genomes = np.array([controller.constant_genome(flight, gaits.gait_outputs(flight.controller, gait))
-                        for gait in grid])
-    flown = simulator.evaluate(genomes)
+    search = gaits.search_gaits(spec, flight, threads=1)
     rows = []
     for multiple in gaits.GAIT_WINGBEATS:
-        chosen = multiples == multiple
-        rows.append((multiple, int(flown.airborne[chosen].sum()), int(chosen.sum()),
-                     float(flown.fitness[chosen].max())))
+        chosen = search.multiples == multiple
+        rows.append((multiple, int(search.airborne[chosen].sum()), int(chosen.sum()),
+                     float(search.fitness[chosen].max())))
     return rows
 
 
@@ -92,7 +84,8 @@ def main(argv: list[str] | None = None) -> int:
         offset = wings_centre_of_area(spec)[0] - centre_of_mass(spec)[0]
         if args.balance:
             spec = balanced(spec, args.balance)
-        print(f"{path.name}: wings' centre of area {offset:+.2f} m ahead of the centre of mass"
+        where = f"{offset:.2f} m ahead of" if offset >= 0 else f"{-offset:.2f} m behind"
+        print(f"{path.name}: wings' centre of area {where} the centre of mass"
               + (f", moved {args.balance:g} of the way over it" if args.balance else ""))
         for multiple, airborne, flown, best in census(spec, flight):
             print(f"  {multiple:g}× natural: airborne {airborne}/{flown}, best fitness {best:,.0f}")

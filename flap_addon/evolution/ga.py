@@ -96,7 +96,7 @@ class RealCodedGA:
     def __init__(self, settings: EvolutionSettings, genes: int, seed: int,
                  centres: NDArray[np.float64] | None = None):
         """The first population uniform in ±initial_range, around the genomes `centres` in turn
-        if given (gaits.best_gaits), else around 0; the same draw either way."""
+        if given (gaits.GaitSearch.best), else around 0; the same draw either way."""
         settings.validate()
         self.settings = settings
         self.rng = np.random.default_rng(seed)

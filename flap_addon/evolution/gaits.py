@@ -9,6 +9,8 @@ best: evolution then begins with creatures that stay up and upright, and learns 
 """
 
 import itertools
+from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -60,15 +62,54 @@ def search_words(gait_seeds: int) -> str:
     return f"flying {len(grid_gaits()):,} fixed wingbeats to start around the {gait_seeds} best"
 
 
-def best_gaits(spec: CreatureSpec, flight: FlightSettings, count: int,
-               threads: int = 0) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """The constant genomes (controller.constant_genome) of the `count` fittest wingbeats of the
-    grid, fittest first (ties in grid order), each flown once from the plain start under
-    `flight`, and their fitness."""
+@dataclass(frozen=True)
+class GaitSearch:
+    """The grid flown once each from the plain start, in grid order: what a run starts around,
+    and whether any of it stays up (a creature none of whose fixed wingbeats does is one
+    evolution is unlikely to make fly: the run says so)."""
+
+    creature: str
+    multiples: NDArray[np.float64]  # (G,) each gait's wingbeat, a multiple of the natural one
+    genomes: NDArray[np.float64]  # (G, genes) controller.constant_genome of each gait
+    fitness: NDArray[np.float64]  # (G,)
+    airborne: NDArray[np.bool_]  # (G,) above the floor the whole flight
+    seconds: NDArray[np.float64]  # (G,) how long above it
+
+    def best(self, count: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The genomes of the `count` fittest gaits, fittest first (ties in grid order), and
+        their fitness."""
+        chosen = np.argsort(-self.fitness, kind="stable")[:count]
+        return self.genomes[chosen], self.fitness[chosen]
+
+    @property
+    def summary(self) -> dict[str, int | float]:
+        """What a run keeps of it (its checkpoint's `gait_search`)."""
+        return {"flown": len(self.fitness), "airborne": int(self.airborne.sum()),
+                "longest": float(self.seconds.max())}
+
+    @property
+    def warning(self) -> str | None:
+        """Said when no gait stays up: None when one does."""
+        return no_flier_warning(self.creature, self.summary)
+
+
+def no_flier_warning(creature: str, summary: Mapping[str, int | float]) -> str | None:
+    """GaitSearch.warning from what a run keeps of its search (GaitSearch.summary)."""
+    if summary["airborne"]:
+        return None
+    return (f"None of the {summary['flown']:,} fixed wingbeats of the gait search kept '{creature}' up the "
+            f"whole flight (the longest {summary['longest']:.1f} s): evolution starts from creatures that fall "
+            "and rarely finds flight. Its wings may be too far behind its centre of mass, or too small for "
+            "its weight (docs/natural-flight.md, Which game rigs fly)")
+
+
+def search_gaits(spec: CreatureSpec, flight: FlightSettings, threads: int = 0) -> GaitSearch:
+    """Every gait of the grid, each flown once from the plain start under `flight`."""
     gaits = grid_gaits()
     simulator = FlightSimulator(spec, flight, capacity=len(gaits), threads=threads)
-    gaits[:, 0] = [frequency_output(simulator, multiple) for multiple in gaits[:, 0]]  # in output units
+    multiples = gaits[:, 0].copy()
+    gaits[:, 0] = [frequency_output(simulator, multiple) for multiple in multiples]  # in output units
     genomes = np.array([controller.constant_genome(flight, gait_outputs(flight.controller, gait)) for gait in gaits])
-    fitness = simulator.evaluate(genomes).fitness
-    best = np.argsort(-fitness, kind="stable")[:count]
-    return genomes[best], fitness[best]
+    flown = simulator.evaluate(genomes)
+    return GaitSearch(spec.name, multiples, genomes, flown.fitness, flown.airborne,
+                      flown.steps * flight.control_step)

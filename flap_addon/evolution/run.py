@@ -29,9 +29,9 @@ from ..creature.spec import CreatureSpec
 from ..errors import SettingError
 from ..flight import compiled_aero, controller
 from ..presets import RunSettings
-from ..schema import COUNT, OBJECT, REAL, TEXT, Flag, Listing, Nullable, Record, check
+from ..schema import COUNT, NON_NEGATIVE, OBJECT, REAL, TEXT, Flag, Listing, Nullable, Record, check
 from .champion import Champion
-from .gaits import best_gaits
+from .gaits import no_flier_warning, search_gaits
 from .ga import RealCodedGA
 from .history import HISTORY_ROW, GenerationStats, history_csv
 from .trials import Trials
@@ -95,6 +95,7 @@ class Checkpoint:
     history: list[GenerationStats]
     champion: dict[str, Any] | None  # the champion's header fields (_CHECKPOINTED)
     champion_genome: NDArray[np.float64] | None
+    gait_search: dict[str, Any] | None  # GaitSearch.summary of the run's gait search, if it had one
 
     @classmethod
     def read(cls, path: Path) -> "Checkpoint":
@@ -137,7 +138,7 @@ class Checkpoint:
         return cls(header["seed"], settings, {**header["ga"], "population": arrays["population"],
                                               "fitness": arrays["fitness"]},
                    [GenerationStats(**row) for row in header["history"]], header["champion"],
-                   arrays.get("champion_genome"))
+                   arrays.get("champion_genome"), header.get("gait_search"))
 
 
 _CHECKPOINT_HEADER = Record({
@@ -146,17 +147,20 @@ _CHECKPOINT_HEADER = Record({
     "history": Listing(HISTORY_ROW, wanted="a list of history rows"),
     "champion": Nullable(Record({"fitness": REAL, "generation": COUNT, "airborne": Flag(), "closest": REAL},
                                 name="a champion")),
-}, optional=("versions",), name="a checkpoint header")
+    "gait_search": Record({"flown": COUNT, "airborne": COUNT, "longest": NON_NEGATIVE}, name="a gait search"),
+}, optional=("versions", "gait_search"), name="a checkpoint header")
 
 
 class EvolutionRun:
     """One seed's evolution in one directory."""
 
     def __init__(self, directory: Path | str, spec: CreatureSpec, settings: RunSettings, seed: int, threads: int = 0,
-                 centres: NDArray[np.float64] | None = None):
-        """`centres`: the genomes the first population starts around (RealCodedGA)."""
+                 centres: NDArray[np.float64] | None = None, gait_search: dict[str, Any] | None = None):
+        """`centres`: the genomes the first population starts around (RealCodedGA), found by the
+        gait search `gait_search` sums up (GaitSearch.summary)."""
         self.directory = Path(directory)
         self.spec, self.settings, self.seed = spec, settings, seed
+        self.gait_search = gait_search
         genes = controller.genes(settings.flight)
         self.ga = RealCodedGA(settings.evolution, genes, seed, centres)
         self.history: list[GenerationStats] = []
@@ -174,15 +178,17 @@ class EvolutionRun:
         # the kernel this run flies with is the one it records (compiled, unless it cannot run here)
         settings = settings.replace("flight", kernel=compiled_aero.kernel_for(settings.flight))
         gaits = settings.evolution.gait_seeds
-        centres = best_gaits(spec, settings.flight, gaits, threads)[0] if gaits else None
-        return cls(directory, spec, settings, seed, threads, centres)
+        if not gaits:
+            return cls(directory, spec, settings, seed, threads)
+        search = search_gaits(spec, settings.flight, threads)
+        return cls(directory, spec, settings, seed, threads, search.best(gaits)[0], search.summary)
 
     @classmethod
     def resume(cls, directory: Path | str, threads: int = 0) -> "EvolutionRun":
         directory = run_directory(directory)
         checkpoint = Checkpoint.read(directory / "checkpoint.npz")
         run = cls(directory, CreatureSpec.load(directory / "creature.npz"), checkpoint.settings, checkpoint.seed,
-                  threads)
+                  threads, gait_search=checkpoint.gait_search)
         run.ga = RealCodedGA.from_state(checkpoint.settings.evolution, checkpoint.ga)
         run.history = checkpoint.history
         if checkpoint.champion is not None:
@@ -193,6 +199,11 @@ class EvolutionRun:
     @property
     def generation(self) -> int:
         return self.ga.generation
+
+    @property
+    def gait_warning(self) -> str | None:
+        """GaitSearch.warning of the run's gait search (None without one, or when a gait flew)."""
+        return None if self.gait_search is None else no_flier_warning(self.spec.name, self.gait_search)
 
     def step(self) -> GenerationStats:
         """Evaluate one generation, breed the next, and save everything."""
@@ -225,6 +236,8 @@ class EvolutionRun:
                   "settings": self.settings.to_dict(), "versions": versions(),
                   "ga": {"generation": state["generation"], "rng": state["rng"]},
                   "history": [stats.__dict__ for stats in self.history], "champion": champion}
+        if self.gait_search is not None:
+            header["gait_search"] = self.gait_search
         arrays = {"header": np.array(json.dumps(header)), "population": state["population"],
                   "fitness": state["fitness"]}
         if self.champion is not None:

@@ -33,7 +33,7 @@ from .. import presets
 from ..creature.build import build_creature
 from ..creature.paper_creature import paper_rig
 from ..creature.spec import BodySpec, CreatureSpec, DragSurface
-from ..evolution.gaits import best_gaits, grid_gaits
+from ..evolution.gaits import grid_gaits, search_gaits
 from ..evolution.trials import Trials
 from ..flight import compiled_aero, controller
 from ..flight.aero_batch import VELOCITY_STAGE
@@ -332,7 +332,7 @@ def _gait_search_cost(name: str, settings: presets.RunSettings, creature: Creatu
     if not settings.evolution.gait_seeds:
         return
     started = time.perf_counter()
-    best_gaits(creature, settings.flight, settings.evolution.gait_seeds)
+    search_gaits(creature, settings.flight).best(settings.evolution.gait_seeds)
     spent = time.perf_counter() - started
     print(f"  {name}'s gait search, once a run ({len(grid_gaits()):,} fixed wingbeats, each flown until it "
           f"falls, as a run flies them): {spent:.3f} s, {spent / generation:.1f} of its generations above")

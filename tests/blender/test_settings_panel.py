@@ -458,6 +458,23 @@ def test_results_panel_shows_a_stored_run(tmp_path):
     best = max(row["best"] for row in record.history)
     assert sidebar.format_fitness(best) in texts and "Best" in texts and "Failures" in texts
     assert "Time Left" not in texts  # not running
+    assert run_summary.summary(bpy.context).warning is None  # no gait search to warn of
+
+
+def test_results_panel_warns_when_no_fixed_wingbeat_kept_the_creature_up(tmp_path):
+    bpy.ops.flap.add_creature()
+    bpy.ops.flap.apply_preset(name="natural")  # its gait search flies 1,296 fixed wingbeats first
+    settings().population, settings().duration = 4, 0.3
+    armature, spec = scene_rig.creature_from_scene(bpy.context)
+    chosen = settings().run_settings(bpy.context)
+    falling = chosen.replace("flight", floor=chosen.flight.start[2] - 0.05)  # none stays above it
+    _line, record = next(iter(run_record.EvolutionHere(tmp_path / "run", 2, run_record.NewRun(spec, falling, 0))))
+    run_storage.store_run(armature, record)
+    shown = run_summary.summary(bpy.context)
+    assert shown.warning == record.gait_warning
+    assert shown.warning.startswith(f"None of the 1,296 fixed wingbeats of the gait search kept '{spec.name}' up")
+    labels = [(given["text"], given.get("icon")) for name, given in draw_all()["FLAP_PT_results"] if name == "label"]
+    assert (shown.warning, "ERROR") in labels
 
 
 def test_results_panel_shows_a_damaged_run_as_an_error(tmp_path):

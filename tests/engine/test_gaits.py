@@ -1,17 +1,20 @@
 """Gait seeding: a grid of fixed wingbeats flown first, and the population started around the best."""
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
 
+from flap_addon import cli
 from flap_addon.errors import SettingError
 from flap_addon.evolution.ga import RealCodedGA
-from flap_addon.evolution.gaits import GAIT_WINGBEATS, best_gaits, frequency_output, gait_outputs, grid_gaits
+from flap_addon.evolution.gaits import GAIT_WINGBEATS, frequency_output, gait_outputs, grid_gaits, search_gaits
 from flap_addon.evolution.run import EvolutionRun, builtin_creature
 from flap_addon.flight import controller
 from flap_addon.flight.simulator import FlightSimulator
 from flap_addon.presets import PresetLibrary
+from flap_addon.run_record import RunRecord
 from flap_addon.study.robustness import wingbeat_frequency
 
 # The natural preset's physics and controller, its flights short enough for a test.
@@ -64,7 +67,7 @@ def test_a_grid_wingbeat_beats_at_its_multiple_of_the_natural_one(creature, wing
 def test_gait_seeds_need_a_natural_wingbeat(creature):
     airless = dataclasses.replace(SHORT.flight, air_density=0.0, wingbeat_range=(0.0, 0.0))
     with pytest.raises(SettingError, match="'gait_seeds' needs the creature's natural wingbeat"):
-        best_gaits(creature, airless, 3, threads=1)
+        search_gaits(creature, airless, threads=1)
 
 
 def test_the_first_population_is_the_same_draw_around_the_centres():
@@ -77,14 +80,14 @@ def test_the_first_population_is_the_same_draw_around_the_centres():
 
 def test_the_best_gaits_are_the_grid_fittest_first_and_fly_as_scored(creature):
     grid = len(grid_gaits())
-    genomes, fitness = best_gaits(creature, SHORT.flight, grid, threads=1)
+    genomes, fitness = search_gaits(creature, SHORT.flight, threads=1).best(grid)
     assert len(genomes) == grid and np.all(np.diff(fitness) <= 0) and fitness[0] > fitness[-1]
     alone = FlightSimulator(creature, SHORT.flight, 1, threads=1).evaluate(genomes[0]).fitness[0]
     assert alone == fitness[0]  # a flight does not depend on the others in its batch
 
 
 def test_a_run_with_gait_seeds_starts_at_the_fittest_gaits(creature, tmp_path):
-    centres, fitness = best_gaits(creature, SHORT.flight, 3, threads=1)
+    centres, fitness = search_gaits(creature, SHORT.flight, threads=1).best(3)
     run = EvolutionRun.start(tmp_path / "run", creature, SHORT, seed=1, threads=1)
     rows = np.arange(8) % 3
     assert np.abs(run.ga.population - centres[rows]).max() <= 1e-9
@@ -95,3 +98,37 @@ def test_a_run_with_gait_seeds_starts_at_the_fittest_gaits(creature, tmp_path):
 def test_gait_seeds_need_a_steady_controller():
     with pytest.raises(SettingError, match="'gait_seeds' needs the controller 'modulated' or 'mirrored'"):
         SHORT.replace("flight", controller="paper", wingbeat_range=(0, 0))
+
+
+def test_a_run_whose_gaits_all_fall_says_so_and_keeps_saying_it_when_resumed(creature, tmp_path):
+    # no gait can stay above a floor just under the start: each comes down within the flight
+    falling = SHORT.replace("flight", floor=SHORT.flight.start[2] - 0.05, duration=0.5)
+    search = search_gaits(creature, falling.flight, threads=1)
+    assert search.summary["flown"] == len(grid_gaits()) and search.summary["airborne"] == 0
+    assert 0 < search.summary["longest"] < 0.5
+    assert f"None of the 1,296 fixed wingbeats of the gait search kept '{creature.name}' up" in search.warning
+    run = EvolutionRun.start(tmp_path / "run", creature, falling, seed=1, threads=1)
+    assert run.gait_warning == search.warning
+    run.step()
+    assert EvolutionRun.resume(tmp_path / "run", threads=1).gait_warning == search.warning
+    assert RunRecord.pack(tmp_path / "run").gait_warning == search.warning  # what Blender's Results show
+
+
+def test_a_run_with_a_gait_that_flies_gives_no_warning(creature, tmp_path):
+    search = search_gaits(creature, SHORT.flight, threads=1)
+    assert search.summary["airborne"] > 0 and search.warning is None
+    run = EvolutionRun.start(tmp_path / "run", creature, SHORT, seed=1, threads=1)
+    assert run.gait_warning is None
+    run.step()
+    assert RunRecord.pack(tmp_path / "run").gait_warning is None
+
+
+def test_the_command_line_prints_the_warning_after_the_search(creature, tmp_path, capsys):
+    falling = SHORT.replace("flight", floor=SHORT.flight.start[2] - 0.05, duration=0.5)
+    preset = tmp_path / "falling.json"
+    preset.write_text(json.dumps(falling.to_dict()))
+    assert cli.main(["evolve", "--preset", str(preset), "--generations", "1", "--threads", "1",
+                     "--out", str(tmp_path / "run")]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    warned = [index for index, line in enumerate(lines) if line.startswith("Warning: None of the 1,296 fixed")]
+    assert len(warned) == 1 and lines[warned[0] + 1].startswith("generation     0")  # before generation 1's line
