@@ -128,7 +128,9 @@ test-matrix: $(KERNEL) extension
 
 venv: $(STAMP)
 
-$(STAMP): requirements.txt
+$(STAMP): requirements.txt requirements-farm.txt
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install -r requirements.txt
+	$(VENV)/bin/pip install -r requirements-farm.txt || echo "Ray could not be installed here: the farm's tests" \
+		"(tests/engine/test_farm*.py) will be skipped"
 	touch $@

@@ -11,7 +11,7 @@ from . import presets
 from .creature.spec import CreatureSpec
 from .errors import FlapError, SettingError
 from .evolution.gaits import search_words
-from .evolution.run import EvolutionRun, builtin_creature
+from .evolution.run import EvolutionRun, TrialsFactory, builtin_creature
 from .flight.task import DRAG_RULES
 
 
@@ -33,6 +33,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     evolve.add_argument("--resume", action="store_true", help="continue the run in --out exactly")
     evolve.add_argument("--threads", type=int, default=0, help="simulation threads (0: all CPUs); "
                         "results do not depend on it")
+    evolve.add_argument("--ray", nargs="?", const="", metavar="ADDRESS",
+                        help="fly each generation on a Ray cluster (host:port of its head; none: a cluster "
+                        "on this machine), bit for bit what one machine gives; needs requirements-farm.txt")
+    evolve.add_argument("--workers", type=int, help="with --ray: actors to fly on (default: one a CPU of the "
+                        "cluster)")
     evolve.add_argument("--watch-stdin", action="store_true", help="stop when standard input closes "
                         "(the program that started this one has gone)")
     evolve.add_argument("--low-priority", action="store_true", help="run below interactive programs "
@@ -88,11 +93,12 @@ def _evolve(args: argparse.Namespace) -> int:
         threading.Thread(target=_exit_at_end_of_input, daemon=True).start()
     if args.low_priority and hasattr(os, "nice"):  # Windows: the parent sets the priority class
         os.nice(10)
+    trials = _farm(args)
     if args.resume:
         if args.target or args.creature or args.preset or args.seed is not None:
             raise SettingError("--resume continues a run with its own creature, settings and seed: "
                                "drop --preset/--seed/--target/--creature")
-        run = EvolutionRun.resume(args.out, threads=args.threads)
+        run = EvolutionRun.resume(args.out, threads=args.threads, trials=trials)
         print(f"Resuming {args.out} at generation {run.generation} (seed {run.seed})", flush=True)
     else:
         preset, seed = args.preset or "paper", 0 if args.seed is None else args.seed
@@ -103,7 +109,7 @@ def _evolve(args: argparse.Namespace) -> int:
         if settings.evolution.gait_seeds:
             print(f"Before generation 1: {search_words(settings.evolution.gait_seeds)} (setting "
                   "'gait_seeds')", flush=True)
-        run = EvolutionRun.start(args.out, spec, settings, seed, threads=args.threads)
+        run = EvolutionRun.start(args.out, spec, settings, seed, threads=args.threads, trials=trials)
         print(f"Evolving '{spec.name}' ({spec.triangle_count} triangles) with preset '{preset}', "
               f"seed {seed}, into {args.out}", flush=True)
     if run.gait_warning:
@@ -115,6 +121,23 @@ def _evolve(args: argparse.Namespace) -> int:
         print(f"Champion: fitness {champion.fitness:.1f} from generation {champion.generation}; "
               f"{args.out / 'champion.json'}", flush=True)
     return 0
+
+
+def _farm(args: argparse.Namespace) -> TrialsFactory | None:
+    """With --ray, the cluster joined (or started here) and what flies the run on it."""
+    if args.ray is None:
+        if args.workers is not None:
+            raise SettingError("--workers is for --ray: without it the run flies here, on --threads")
+        return None
+    if args.workers is not None and args.workers < 1:
+        raise SettingError(f"--workers must be 1 or more, not {args.workers}")
+    from .evolution import farm
+
+    cpus = farm.connect(args.ray or None)
+    workers = args.workers or cpus
+    print(f"Flying on Ray ({args.ray or 'a cluster on this machine'}): {workers} actors, the cluster's "
+          f"{cpus} CPUs", flush=True)
+    return farm.farm_trials(workers)
 
 
 def _exit_at_end_of_input() -> None:

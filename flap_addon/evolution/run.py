@@ -13,9 +13,10 @@ import json
 import tempfile
 import time
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import mujoco
 import numpy as np
@@ -34,7 +35,16 @@ from .champion import Champion
 from .gaits import no_flier_warning, search_gaits
 from .ga import RealCodedGA
 from .history import HISTORY_ROW, GenerationStats, history_csv
-from .trials import Trials
+from .trials import Trials, TrialsEvaluation
+
+# What flies a run's generations: made with the creature, settings, seed and population.
+TrialsFactory = Callable[[CreatureSpec, RunSettings, int, int], "Evaluator"]
+
+
+class Evaluator(Protocol):
+    """Trials, or what stands for it (farm.FarmTrials)."""
+
+    def evaluate(self, genomes: NDArray[np.float64], early_stop: bool = True) -> TrialsEvaluation: ...
 
 CHECKPOINT_FORMAT = "flap-checkpoint"
 CHECKPOINT_VERSION = 1
@@ -155,9 +165,11 @@ class EvolutionRun:
     """One seed's evolution in one directory."""
 
     def __init__(self, directory: Path | str, spec: CreatureSpec, settings: RunSettings, seed: int, threads: int = 0,
-                 centres: NDArray[np.float64] | None = None, gait_search: dict[str, Any] | None = None):
+                 centres: NDArray[np.float64] | None = None, gait_search: dict[str, Any] | None = None,
+                 trials: TrialsFactory | None = None):
         """`centres`: the genomes the first population starts around (RealCodedGA), found by the
-        gait search `gait_search` sums up (GaitSearch.summary)."""
+        gait search `gait_search` sums up (GaitSearch.summary); `trials` makes what flies the
+        generations (farm.farm_trials: on a Ray cluster), Trials on `threads` here if None."""
         self.directory = Path(directory)
         self.spec, self.settings, self.seed = spec, settings, seed
         self.gait_search = gait_search
@@ -165,11 +177,13 @@ class EvolutionRun:
         self.ga = RealCodedGA(settings.evolution, genes, seed, centres)
         self.history: list[GenerationStats] = []
         self.champion: Champion | None = None
-        self.trials = Trials(spec, settings, seed, settings.evolution.population, threads)
+        population = settings.evolution.population
+        self.trials = Trials(spec, settings, seed, population, threads) if trials is None else \
+            trials(spec, settings, seed, population)
 
     @classmethod
     def start(cls, directory: Path | str, spec: CreatureSpec, settings: RunSettings, seed: int,
-              threads: int = 0) -> "EvolutionRun":
+              threads: int = 0, trials: TrialsFactory | None = None) -> "EvolutionRun":
         directory = run_directory(directory, create=True)
         if (directory / "checkpoint.npz").exists():
             raise SettingError(f"'{directory}' already holds a run: pass --resume to continue it, "
@@ -179,16 +193,16 @@ class EvolutionRun:
         settings = settings.replace("flight", kernel=compiled_aero.kernel_for(settings.flight))
         gaits = settings.evolution.gait_seeds
         if not gaits:
-            return cls(directory, spec, settings, seed, threads)
+            return cls(directory, spec, settings, seed, threads, trials=trials)
         search = search_gaits(spec, settings.flight, threads)
-        return cls(directory, spec, settings, seed, threads, search.best(gaits)[0], search.summary)
+        return cls(directory, spec, settings, seed, threads, search.best(gaits)[0], search.summary, trials)
 
     @classmethod
-    def resume(cls, directory: Path | str, threads: int = 0) -> "EvolutionRun":
+    def resume(cls, directory: Path | str, threads: int = 0, trials: TrialsFactory | None = None) -> "EvolutionRun":
         directory = run_directory(directory)
         checkpoint = Checkpoint.read(directory / "checkpoint.npz")
         run = cls(directory, CreatureSpec.load(directory / "creature.npz"), checkpoint.settings, checkpoint.seed,
-                  threads, gait_search=checkpoint.gait_search)
+                  threads, gait_search=checkpoint.gait_search, trials=trials)
         run.ga = RealCodedGA.from_state(checkpoint.settings.evolution, checkpoint.ga)
         run.history = checkpoint.history
         if checkpoint.champion is not None:
