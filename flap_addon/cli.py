@@ -43,6 +43,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     evolve.add_argument("--low-priority", action="store_true", help="run below interactive programs "
                         "(Blender's UI stays smooth; spare CPU still goes to the run)")
 
+    sweep = commands.add_parser("sweep", help="evolve many seeds at once, each a run directory, and tabulate "
+                                "them; the best run copied to OUT/best")
+    sweep.add_argument("--seeds", required=True, help="seeds and ranges: 1-32, 1,4,9 or 1-4,9")
+    sweep.add_argument("--generations", type=int, required=True, help="generations each seed's run reaches")
+    sweep.add_argument("--preset", help="settings, as evolve's (default: paper)")
+    sweep.add_argument("--creature", type=Path, help="creature spec, as evolve's (default: the built-in one)")
+    sweep.add_argument("--out", type=Path, required=True, help="folder of the runs (OUT/seed-S), OUT/sweep.csv "
+                       "and OUT/best; a sweep into it again goes on where it stopped")
+    sweep.add_argument("--ray", nargs="?", const="", metavar="ADDRESS", help="each seed a task on a Ray cluster, "
+                       "as many at once as it has CPUs (address as evolve's); without it, one after another here")
+    sweep.add_argument("--threads", type=int, default=0, help="without --ray: simulation threads (0: all CPUs)")
+
     replay = commands.add_parser("replay", help="re-fly a run's champion and write a trace")
     replay.add_argument("run", type=Path, help="run directory written by evolve")
     replay.add_argument("--out", type=Path, required=True, help="trace CSV to write")
@@ -71,6 +83,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _evolve(args)
         if args.command == "replay":
             return _replay(args)
+        if args.command == "sweep":
+            return _sweep(args)
         if args.command == "robustness":
             return _robustness(args)
         from .study.bench import FULL, QUICK, run_bench
@@ -120,6 +134,26 @@ def _evolve(args: argparse.Namespace) -> int:
     if champion is not None:
         print(f"Champion: fitness {champion.fitness:.1f} from generation {champion.generation}; "
               f"{args.out / 'champion.json'}", flush=True)
+    return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from .evolution import sweep
+
+    seeds = sweep.parse_seeds(args.seeds)
+    if args.generations < 1:
+        raise SettingError(f"--generations must be 1 or more, not {args.generations}")
+    settings = presets.settings(args.preset or "paper")
+    spec = CreatureSpec.load(args.creature) if args.creature else builtin_creature(settings)
+    if args.ray is not None:
+        from .evolution import farm
+
+        cpus = farm.connect(args.ray or None)
+        print(f"Sweeping {len(seeds)} seeds on Ray ({args.ray or 'a cluster on this machine'}), "
+              f"{cpus} at a time", flush=True)
+    results = sweep.sweep(args.out, spec, settings, seeds, args.generations, on_ray=args.ray is not None,
+                          threads=args.threads, report=lambda line: print(line, flush=True))
+    print(sweep.describe(results), flush=True)
     return 0
 
 

@@ -25,6 +25,7 @@ from ..creature.spec import CreatureSpec
 from ..errors import SettingError
 from ..flight import compiled_aero
 from ..presets import RunSettings
+from .run import VERSION_VARIABLE, versions
 from .trials import Trials, TrialsEvaluation
 
 ENGINE = Path(__file__).resolve().parents[1]  # flap_addon/, shipped to the cluster's workers
@@ -35,7 +36,7 @@ INSTALL = "pip install -r requirements-farm.txt"
 REACH_TIMEOUT = 5.0  # s: a head that does not answer a connection in this time is not there
 
 
-def _ray() -> Any:
+def ray_module() -> Any:
     """The ray module, or a SettingError saying how to get it."""
     try:
         import ray
@@ -49,11 +50,12 @@ def connect(address: str | None, cpus: int | None = None) -> int:
     client server; None: start one on this machine, of `cpus` CPUs or all), with the engine
     shipped to its workers; the cluster's CPUs. A SettingError names an address it cannot
     reach, at once: Ray itself waits minutes for a head that is not there."""
-    ray = _ray()
+    ray = ray_module()
     if address is not None and address != "auto":  # auto: the cluster `ray start` runs on this machine
         _check_reachable(address)
     os.environ.setdefault("RAY_ACCEL_ENV_VAR_OVERRIDE_ON_ZERO", "0")  # Ray's own advice, else a warning a run
-    environment = {"py_modules": [str(ENGINE)], "env_vars": dict.fromkeys(MATHS_THREADS, "1")}
+    variables = {**dict.fromkeys(MATHS_THREADS, "1"), VERSION_VARIABLE: versions()["flap"]}
+    environment = {"py_modules": [str(ENGINE)], "env_vars": variables}
     try:
         ray.init(address=address, num_cpus=cpus if address is None else None, runtime_env=environment,
                  include_dashboard=False, log_to_driver=False, configure_logging=False)
@@ -80,7 +82,9 @@ class FlightWorker:
     """One actor's share of the flights: the creature (sent once, as its .npz bytes) and its
     simulator, scoring genomes as the run's Trials do."""
 
-    def __init__(self, creature: bytes, settings: dict[str, Any], seed: int, capacity: int):
+    def __init__(self, creature: bytes, settings: dict[str, Any], seed: int, capacity: int,
+                 driver_versions: dict[str, str]):
+        check_versions(driver_versions)
         run_settings = RunSettings.from_dict(settings)
         flight = run_settings.flight
         here = compiled_aero.kernel_for(flight)
@@ -97,13 +101,23 @@ class FlightWorker:
         return os.getpid()
 
 
+def check_versions(driver: dict[str, str]) -> None:
+    """A SettingError unless this worker runs the Flap, MuJoCo and numpy the run's driver does:
+    another version may fly other numbers."""
+    here = versions()
+    differ = [f"{name} {here[name]} (the run's {driver[name]})" for name in driver if here.get(name) != driver[name]]
+    if differ:
+        raise SettingError(f"Worker on {platform.node()} has {', '.join(differ)}: it may fly other numbers; "
+                           "install the same versions on every node")
+
+
 class FarmTrials:
     """Trials.evaluate on `workers` Ray actors (every CPU of the cluster by default), each
     restarted by Ray if it dies and its flights flown again (`max_restarts`, `max_task_retries`)."""
 
     def __init__(self, spec: CreatureSpec, settings: RunSettings, seed: int, capacity: int,
                  workers: int | None = None):
-        ray = _ray()
+        ray = ray_module()
         if not ray.is_initialized():
             raise SettingError("FarmTrials needs a Ray cluster: farm.connect() first")
         cpus = int(ray.cluster_resources().get("CPU", 0))
@@ -116,7 +130,8 @@ class FarmTrials:
         actor = ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=-1)(FlightWorker)
         share = math.ceil(capacity / workers)
         self._ray = ray
-        self.actors = [actor.remote(buffer.getvalue(), settings.to_dict(), seed, share) for _ in range(workers)]
+        self.actors = [actor.remote(buffer.getvalue(), settings.to_dict(), seed, share, versions())
+                       for _ in range(workers)]
 
     def evaluate(self, genomes: NDArray[np.float64], early_stop: bool = True) -> TrialsEvaluation:
         """As Trials.evaluate: the genomes in consecutive shares, one an actor, joined in order."""

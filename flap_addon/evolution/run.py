@@ -10,6 +10,7 @@ would have produced (the `seconds` column aside, which is wall time).
 
 import functools
 import json
+import os
 import tempfile
 import time
 import tomllib
@@ -50,6 +51,9 @@ CHECKPOINT_FORMAT = "flap-checkpoint"
 CHECKPOINT_VERSION = 1
 _CHECKPOINTED = ("fitness", "generation", "airborne", "closest")  # the champion in a checkpoint's header
 _MANIFEST = Path(__file__).resolve().parents[2] / "blender_manifest.toml"
+# Flap's version where the engine runs without the manifest beside it (a farm's workers, to
+# which farm.connect ships flap_addon/ alone and this variable with it).
+VERSION_VARIABLE = "FLAP_VERSION"
 
 
 def versions() -> dict[str, str]:
@@ -60,7 +64,7 @@ def versions() -> dict[str, str]:
 @functools.cache
 def _versions() -> tuple[tuple[str, str], ...]:
     """Read once a process: every generation's save records them twice."""
-    flap = "unknown"
+    flap = os.environ.get(VERSION_VARIABLE, "unknown")  # a copy of the engine without its manifest
     if _MANIFEST.is_file():
         flap = tomllib.loads(_MANIFEST.read_text(encoding="utf-8")).get("version", flap)
     return (("flap", flap), ("mujoco", mujoco.__version__), ("numpy", np.__version__))

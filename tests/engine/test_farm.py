@@ -1,6 +1,6 @@
 """A run flown on a local Ray cluster (two CPUs) is bit for bit the run flown here, also
-when a worker dies in the middle of a generation; an address nothing answers at is refused
-at once, naming it. tests/engine/test_farm_cluster.py does the same on two nodes."""
+when a worker dies in the middle of a generation, and so is a sweep of seeds; a worker of
+other versions refuses, and an address nothing answers at is refused at once, naming it. tests/engine/test_farm_cluster.py does the same on two nodes."""
 
 import gc
 import json
@@ -16,8 +16,8 @@ ray = pytest.importorskip("ray", reason="Ray is not installed in this Python (th
 
 from flap_addon import cli, presets  # noqa: E402  (after the skip: the farm needs Ray)
 from flap_addon.errors import SettingError  # noqa: E402
-from flap_addon.evolution import farm  # noqa: E402
-from flap_addon.evolution.run import EvolutionRun, builtin_creature  # noqa: E402
+from flap_addon.evolution import farm, sweep  # noqa: E402
+from flap_addon.evolution.run import EvolutionRun, builtin_creature, versions  # noqa: E402
 from flap_addon.evolution.trials import Trials  # noqa: E402
 from flap_addon.flight import compiled_aero, controller  # noqa: E402
 
@@ -79,6 +79,23 @@ def test_workers_fly_the_compiled_kernel_shipped_to_them(cluster):
     genomes = np.random.default_rng(2).uniform(-3, 3, size=(6, controller.genes(natural.flight)))
     on_farm = farm.FarmTrials(creature, natural, 1, 6, workers=2).evaluate(genomes)
     np.testing.assert_array_equal(on_farm.fitness, Trials(creature, natural, 1, 6, threads=1).evaluate(genomes).fitness)
+
+
+def test_a_sweep_on_the_cluster_is_the_sweep_here(cluster, tmp_path):
+    creature = builtin_creature(SETTINGS)
+    for where, on_ray in (("here", False), ("farm", True)):
+        sweep.sweep(tmp_path / where, creature, SETTINGS, [1, 2], 2, on_ray=on_ray, threads=1, report=lambda _: None)
+    for seed in (1, 2):
+        assert run_files(sweep.seed_directory(tmp_path / "farm", seed)) == \
+            run_files(sweep.seed_directory(tmp_path / "here", seed))
+    assert (tmp_path / "farm" / "sweep.csv").read_text() == (tmp_path / "here" / "sweep.csv").read_text()
+
+
+def test_a_worker_of_other_versions_refuses_to_fly():
+    driver = {**versions(), "mujoco": "0.0.1"}
+    with pytest.raises(SettingError, match=r"has mujoco \S+ \(the run's 0.0.1\): it may fly other numbers"):
+        farm.check_versions(driver)
+    farm.check_versions(versions())  # the same versions: no complaint
 
 
 def test_an_address_nothing_answers_at_is_refused_at_once_by_name(tmp_path, capsys):
