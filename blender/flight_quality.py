@@ -1,6 +1,6 @@
 """The champion's flight quality, measured once when a champion arrives, kept on Scene.flap.
 
-Is the flight one to render? Its upright share, its wingbeat against the creature's natural
+Is the flight one to render? Whether it stays up the whole flight, its upright share, its wingbeat against the creature's natural
 one and its drift from free fall in vacuum, measured by the engine (`RunRecord.flight_quality`:
 the champion flown once more and once in vacuum, a second or two for a 20 s flight) when an
 evolution ends, in this process or in a child (`live_run`), and when Load Example Champion
@@ -44,6 +44,7 @@ def measure_flight(armature, record) -> None:
         measures, poor = record.flight_quality()
         for scene in scenes:
             settings = scene.flap
+            settings.flight_aloft = known(measures.aloft, 0.0)
             settings.flight_upright = known(measures.upright, 0.0)
             settings.flight_wingbeat = known(measures.wingbeat_hz)
             settings.flight_natural_wingbeat = known(measures.natural_wingbeat_hz)

@@ -48,6 +48,7 @@ MASS_MODEL_ITEMS = (
 
 # The measures of a flight's quality that can be poor (the engine's names: study.robustness.shortcomings).
 FLIGHT_QUALITY_ITEMS = (
+    ("aloft", "Aloft", "Down on the floor before the flight's end"),
     ("upright", "Upright", "Upright less than 95% of the flight"),
     ("wingbeat", "Wingbeat", "A wingbeat outside 0.5 to 1.5 times the natural one"),
     ("vacuum_drift", "Vacuum Drift", "A drift from free fall in vacuum over 0.5 m"),
@@ -199,6 +200,10 @@ class FlapSettings(bpy.types.PropertyGroup):
     flight_upright: bpy.props.FloatProperty(
         name="Upright", subtype="FACTOR", min=0.0, max=1.0,
         description="Share of the champion's flight with its torso tilted under 60° from upright",
+    )
+    flight_aloft: bpy.props.FloatProperty(
+        name="Aloft", subtype="FACTOR", min=0.0, max=1.0,
+        description="Share of the champion's flight flown above the floor (all of it: it never came down)",
     )
     flight_wingbeat: bpy.props.FloatProperty(
         name="Wingbeat", description="The champion's wingbeat in Hz (-1: its wings did not beat twice)",

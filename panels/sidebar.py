@@ -103,7 +103,8 @@ def quality_rows(settings) -> list[tuple[str, str, bool]]:
     poor = settings.flight_poor
     wingbeat = (f"{format_number(settings.flight_wingbeat, 1, ' Hz')} "
                 f"(natural {format_number(settings.flight_natural_wingbeat, 1)})")
-    return [("Upright", f"{settings.flight_upright:.0%}", "upright" in poor),
+    return [("Aloft", f"{settings.flight_aloft:.0%}", "aloft" in poor),
+            ("Upright", f"{settings.flight_upright:.0%}", "upright" in poor),
             ("Wingbeat", wingbeat, "wingbeat" in poor),
             ("Vacuum Drift", format_number(settings.flight_vacuum_drift, 2, " m"), "vacuum_drift" in poor)]
 

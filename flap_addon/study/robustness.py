@@ -130,6 +130,7 @@ class FlightMeasures:
     arrival: float  # s until the head first came within REACH of the target; nan if never
     turns: float  # whole turns of the path seen from above, positive to the left (path_turns)
     vacuum_drift: float  # m, the genome's centre of mass from free fall in vacuum (flight.vacuum); nan if not known
+    aloft: float  # share of the flight's control steps flown above the floor (1: all of it); nan if not known
 
 
 @dataclass(frozen=True)
@@ -282,16 +283,16 @@ def measure_champion(champion: Champion, spec: CreatureSpec, recorded: RecordedF
     if recorded is None:
         simulator = FlightSimulator(spec, flight, capacity=1, threads=threads)
         recorded = RecordedFlight.of(simulator.evaluate(champion.genome[None], trace=True, poses=True), 0)
-    return measure(recorded, flight.control_step, flight.target,
+    return measure(recorded, flight.control_step, flight.target, control_steps=flight.control_steps,
                    natural_wingbeat_hz=natural_wingbeat(spec, flight.gravity, flight.air_density),
                    vacuum_drift=float(vacuum.vacuum_drift(spec, flight, champion.genome, threads)[0]))
 
 
-def measure(flight: RecordedFlight, control_step: float, target: ArrayLike,
+def measure(flight: RecordedFlight, control_step: float, target: ArrayLike, control_steps: int = 0,
             natural_wingbeat_hz: float = math.nan, vacuum_drift: float = math.nan) -> FlightMeasures:
-    """Wingbeat, roll and pitch ranges, time upright, upside down and above the floor, arrival
-    at `target` and turns of one flight; the two measures not read off a flight are given
-    (nan: not known)."""
+    """Wingbeat, roll and pitch ranges, time upright, upside down and above the floor (of the
+    whole flight's `control_steps`: aloft), arrival at `target` and turns of one flight; the
+    measures not read off a flight are given (0 steps, nan: not known)."""
     roll, pitch = flight.roll, flight.pitch
     _, x, y, _ = flight.body_orientation.T
     up_z = 1.0 - 2.0 * (x * x + y * y)  # the torso's z axis, world z component: the cosine of its tilt
@@ -302,16 +303,19 @@ def measure(flight: RecordedFlight, control_step: float, target: ArrayLike,
                           float(np.mean(up_z > math.cos(math.radians(UPRIGHT_TILT)))),
                           float(np.mean(up_z < 0.0)), len(flight.time) * control_step,
                           float(flight.time[near[0]]) if len(near) else math.nan,
-                          path_turns(flight.time, flight.head), vacuum_drift)
+                          path_turns(flight.time, flight.head), vacuum_drift,
+                          min(len(flight.time) / control_steps, 1.0) if control_steps else math.nan)
 
 
 def shortcomings(measures: FlightMeasures) -> tuple[str, ...]:
-    """The measures that make a flight one not to render, of "upright" (under UPRIGHT_SHARE),
-    "wingbeat" (outside WINGBEAT_BAND times the natural wingbeat) and "vacuum_drift" (over
-    flight.vacuum.HONEST_DRIFT); a measure not known (nan) is one of them."""
+    """The measures that make a flight one not to render, of "aloft" (down before the end),
+    "upright" (under UPRIGHT_SHARE), "wingbeat" (outside WINGBEAT_BAND times the natural
+    wingbeat) and "vacuum_drift" (over flight.vacuum.HONEST_DRIFT); a measure not known (nan)
+    is one of them."""
     low, high = WINGBEAT_BAND
     natural = measures.natural_wingbeat_hz
-    return tuple(name for name, good in (("upright", measures.upright >= UPRIGHT_SHARE),
+    return tuple(name for name, good in (("aloft", measures.aloft == 1.0),
+                                         ("upright", measures.upright >= UPRIGHT_SHARE),
                                          ("wingbeat", low * natural <= measures.wingbeat_hz <= high * natural),
                                          ("vacuum_drift", measures.vacuum_drift <= vacuum.HONEST_DRIFT))
                  if not good)
@@ -379,7 +383,7 @@ def describe(result: Robustness) -> str:
                          f"{sum(f.reached for f in flights):>3}/{n:<2} {k:>3}/{n:<2}")
     if result.measures is not None:
         m = result.measures
-        lines.append(f"recorded flight: upright {m.upright:.0%} of the time (tilted under {UPRIGHT_TILT:g} deg), "
+        lines.append(f"recorded flight: aloft {m.aloft:.0%} of it, upright {m.upright:.0%} of the time (tilted under {UPRIGHT_TILT:g} deg), "
                      f"upside down {m.inverted:.0%}, wingbeat {m.wingbeat_hz:.2f} Hz against a natural "
                      f"{m.natural_wingbeat_hz:.2f} Hz, vacuum drift {m.vacuum_drift:.2f} m, roll "
                      f"{m.roll_range[0]:.0f} to {m.roll_range[1]:.0f} deg, pitch {m.pitch_range[0]:.0f} to "

@@ -500,13 +500,14 @@ def test_results_panel_shows_the_example_champions_flight_quality():
     assert math.isfinite(flap.flight_vacuum_drift) and flap.flight_vacuum_drift >= 0.0
     low, high = robustness.WINGBEAT_BAND
     assert flap.flight_poor == {name for name, poor in (
-        ("upright", flap.flight_upright < robustness.UPRIGHT_SHARE),
+        ("aloft", flap.flight_aloft < 1.0), ("upright", flap.flight_upright < robustness.UPRIGHT_SHARE),
         ("wingbeat", not low * natural <= flap.flight_wingbeat <= high * natural),
         ("vacuum_drift", flap.flight_vacuum_drift > robustness.vacuum.HONEST_DRIFT)) if poor}
     assert flap.flight_poor == set()  # the shipped example is a flight to render
     calls = draw_all()["FLAP_PT_results"]
     labels = {given["text"]: given.get("icon") for name, given in calls if name == "label"}
-    for label, poor in (("Upright", "upright"), ("Wingbeat", "wingbeat"), ("Vacuum Drift", "vacuum_drift")):
+    for label, poor in (("Aloft", "aloft"), ("Upright", "upright"), ("Wingbeat", "wingbeat"),
+                        ("Vacuum Drift", "vacuum_drift")):
         assert labels[label] == ("ERROR" if poor in flap.flight_poor else "CHECKMARK"), label
     assert f"{flap.flight_upright:.0%}" in labels and f"{flap.flight_vacuum_drift:.2f} m" in labels
     assert f"{flap.flight_wingbeat:.1f} Hz (natural {natural:.1f})" in labels
@@ -519,14 +520,15 @@ def test_the_flight_quality_rows_say_what_is_not_known():
     assert [flight_quality.known(value) for value in (math.nan, math.inf, -math.inf, 0.25)] == [-1.0] * 3 + [0.25]
     flap = settings()
     flap.flight_upright, flap.flight_wingbeat, flap.flight_natural_wingbeat = 0.975, -1.0, 1.68
-    flap.flight_vacuum_drift, flap.flight_poor = -1.0, {"wingbeat", "vacuum_drift"}
-    assert sidebar.quality_rows(flap) == [("Upright", "98%", False), ("Wingbeat", "– (natural 1.7)", True),
-                                          ("Vacuum Drift", "–", True)]
+    flap.flight_aloft, flap.flight_vacuum_drift, flap.flight_poor = 0.11, -1.0, {"aloft", "wingbeat", "vacuum_drift"}
+    assert sidebar.quality_rows(flap) == [("Aloft", "11%", True), ("Upright", "98%", False),
+                                          ("Wingbeat", "– (natural 1.7)", True), ("Vacuum Drift", "–", True)]
     descriptions = [item.description for item in
                     bpy.types.Scene.bl_rna.properties["flap"].fixed_type.properties["flight_poor"].enum_items]
     low, high = robustness.WINGBEAT_BAND
-    assert f"{robustness.UPRIGHT_SHARE:.0%}" in descriptions[0] and f"{low:g} to {high:g}" in descriptions[1]
-    assert f"{robustness.vacuum.HONEST_DRIFT:g} m" in descriptions[2]  # the tooltips say the engine's bounds
+    assert "before the flight's end" in descriptions[0]
+    assert f"{robustness.UPRIGHT_SHARE:.0%}" in descriptions[1] and f"{low:g} to {high:g}" in descriptions[2]
+    assert f"{robustness.vacuum.HONEST_DRIFT:g} m" in descriptions[3]  # the tooltips say the engine's bounds
 
 
 def test_results_rows_and_progress_for_a_live_run():

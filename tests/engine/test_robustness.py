@@ -94,9 +94,9 @@ def test_counts_and_measures_of_the_recorded_flight(assessed):
         assert n == 3 and k == sum(f.airborne and f.closest < 3.0 for f in perturbed)
     recorded, measures = assessed.recorded(), assessed.measures
     if recorded.airborne:
-        assert measures.time_above_floor == pytest.approx(2.0)
+        assert measures.time_above_floor == pytest.approx(2.0) and measures.aloft == 1.0
     else:
-        assert measures.time_above_floor < 2.0
+        assert measures.time_above_floor < 2.0 and measures.aloft < 1.0
     assert measures.roll_range[0] <= measures.roll_range[1] and measures.pitch_range[0] <= measures.pitch_range[1]
     assert assessed.generations == 2 and assessed.wall_seconds > 0
 
@@ -106,14 +106,14 @@ def test_the_result_is_plain_json(assessed):
     assert len(values["flights"]) == 8 and values["robust"]["held"][1] == 3
     assert values["flights"][0]["reached"] == assessed.flights[0].reached
     assert set(values["measures"]) == {"wingbeat_hz", "natural_wingbeat_hz", "roll_range", "pitch_range", "upright",
-                                       "inverted", "time_above_floor", "arrival", "turns", "vacuum_drift"}
+                                       "inverted", "time_above_floor", "arrival", "turns", "vacuum_drift", "aloft"}
 
 
 def test_not_finite_numbers_become_null():
     flight = robustness.AssessedFlight("recorded", "held", [0.0] * 6, -math.inf, False, math.inf, True)
     result = robustness.Robustness("r", 1, 0, 0.0, 0, 1.0, False, 1, "mean", "held", 0, [flight],
                                    robustness.FlightMeasures(math.nan, 1.7, (0.0, 1.0), (0.0, 1.0), 1.0, 0.0, 0.5,
-                                                             math.nan, 0.0, math.inf))
+                                                             math.nan, 0.0, math.inf, math.nan))
     values = json.loads(result.to_json())
     assert values["flights"][0]["fitness"] is None and values["flights"][0]["closest"] is None
     assert values["measures"]["wingbeat_hz"] is None and values["to_fitness"] is None
@@ -150,9 +150,9 @@ def test_roll_is_unwrapped_through_a_whole_turn():
     time = np.arange(1, 51) / 60.0
     flight = robustness.RecordedFlight(time, np.zeros((50, 3)), np.zeros((50, 4)), np.zeros((50, 4)),
                                        np.arange(200) / 240.0, quaternions, roll, pitch)
-    measures = robustness.measure(flight, 1 / 60, target=(40.0, 40.0, 40.0))
+    measures = robustness.measure(flight, 1 / 60, target=(40.0, 40.0, 40.0), control_steps=200)
     assert measures.roll_range == pytest.approx((0.0, 540.0))
-    assert measures.time_above_floor == pytest.approx(50 / 60)
+    assert measures.time_above_floor == pytest.approx(50 / 60) and measures.aloft == 0.25  # 50 steps of 200
     assert math.isnan(measures.arrival) and measures.turns == 0.0  # it stayed at the origin
     assert measures.inverted == pytest.approx(0.5, abs=0.01)  # from 1/4 to 3/4 of a turn, and past 5/4
     assert measures.upright == pytest.approx(1 / 3, abs=0.01)  # under 60° from upright: 180° of the 540
@@ -288,9 +288,9 @@ def test_the_command_takes_a_champion_file(example_file, tmp_path, capsys):
     assert "bird.json' was evolved on creature 'Bird'" in capsys.readouterr().err
 
 
-def quality(upright=0.97, wingbeat=1.6, natural=1.7, drift=0.03):
+def quality(upright=0.97, wingbeat=1.6, natural=1.7, drift=0.03, aloft=1.0):
     return robustness.FlightMeasures(wingbeat, natural, (0.0, 1.0), (0.0, 1.0), upright, 0.0, 2.0, math.nan, 0.0,
-                                     drift)
+                                     drift, aloft)
 
 
 def test_a_flight_to_render_is_upright_beats_near_its_natural_wingbeat_and_does_not_drift():
@@ -301,6 +301,8 @@ def test_a_flight_to_render_is_upright_beats_near_its_natural_wingbeat_and_does_
     assert robustness.shortcomings(quality(wingbeat=2.5, upright=0.95)) == ()
     assert robustness.shortcomings(quality(drift=0.51)) == ("vacuum_drift",)
     assert robustness.shortcomings(quality(wingbeat=math.nan, drift=math.inf)) == ("wingbeat", "vacuum_drift")
+    assert robustness.shortcomings(quality(aloft=0.11)) == ("aloft",)  # upright and honest, but down in 2 s
+    assert robustness.shortcomings(quality(aloft=math.nan)) == ("aloft",)
 
 
 def test_the_stored_champions_flight_quality_is_its_robustness_measures(example_file, example_assessed):
