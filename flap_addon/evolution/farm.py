@@ -46,14 +46,14 @@ def ray_module() -> Any:
 
 
 def connect(address: str | None, cpus: int | None = None) -> int:
-    """Join the Ray cluster at `address` (host:port of its head, or ray://host:port of its
-    client server; None: start one on this machine, of `cpus` CPUs or all), with the engine
+    """Join the Ray cluster at `address` (host:port of its head, "auto" for the one `ray start`
+    runs on this machine; None: start one here, of `cpus` CPUs or all), with the engine
     shipped to its workers; the cluster's CPUs. A SettingError names an address it cannot
     reach, at once: Ray itself waits minutes for a head that is not there."""
     ray = ray_module()
     if address is not None and address != "auto":  # auto: the cluster `ray start` runs on this machine
         _check_reachable(address)
-    os.environ.setdefault("RAY_ACCEL_ENV_VAR_OVERRIDE_ON_ZERO", "0")  # Ray's own advice, else a warning a run
+    os.environ.setdefault("RAY_ACCEL_ENV_VAR_OVERRIDE_ON_ZERO", "0")  # as Ray advises: else it warns every run
     variables = {**dict.fromkeys(MATHS_THREADS, "1"), VERSION_VARIABLE: versions()["flap"]}
     environment = {"py_modules": [str(ENGINE)], "env_vars": variables}
     try:
@@ -67,7 +67,7 @@ def connect(address: str | None, cpus: int | None = None) -> int:
 
 def _check_reachable(address: str) -> None:
     """A SettingError unless something listens at the address's host and port."""
-    host, separator, port = address.removeprefix("ray://").rpartition(":")
+    host, separator, port = address.rpartition(":")
     if not separator or not host or not port.isdigit():
         raise SettingError(f"The Ray address '{address}' is not host:port (e.g. 192.168.1.20:6379, the head's "
                            "address that `ray start --head` prints)")
