@@ -2,10 +2,9 @@
 
 Is the flight one to render? Whether it stays up the whole flight, its upright share, its
 wingbeat against the creature's natural one and its drift from free fall in vacuum, measured
-by the engine (`RunRecord.flight_quality`:
-the champion flown once more and once in vacuum, a second or two for a 20 s flight) when an
-evolution ends, in this process or in a child (`live_run`), and when Load Example Champion
-stores its champion. The Results panel shows them beside fitness while the scene's creature's
+by the engine (`RunRecord.flight_quality`: the champion flown once more and once in vacuum,
+a second or two for a 20 s flight) when an evolution ends, in this process or in a child
+(`live_run`), and when Load Example Champion stores its champion. The Results panel shows them beside fitness while the scene's creature's
 run still holds the champion they were measured of (`champion_key`).
 """
 
