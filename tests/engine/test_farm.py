@@ -72,8 +72,11 @@ def test_a_worker_killed_mid_generation_is_replaced_and_its_flights_flown_again(
         np.testing.assert_array_equal(getattr(survived, name), getattr(here, name))
 
 
-@pytest.mark.skipif(compiled_aero.unavailable() is not None, reason="the compiled kernel cannot run here")
 def test_workers_fly_the_compiled_kernel_shipped_to_them(cluster):
+    # asked here, not in a skipif mark: loading the kernel at collection would install its callback
+    # before tests/blender records Blender's state without Flap
+    if compiled_aero.unavailable() is not None:
+        pytest.skip(f"the compiled kernel cannot run here: {compiled_aero.unavailable()}")
     natural = presets.settings("natural").replace("flight", duration=0.5)
     creature = builtin_creature(natural)
     genomes = np.random.default_rng(2).uniform(-3, 3, size=(6, controller.genes(natural.flight)))
