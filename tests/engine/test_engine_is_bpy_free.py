@@ -42,13 +42,17 @@ sys.meta_path.insert(0, NoBlender())
 IMPORT_ALL = WITHOUT_BLENDER + """
 import importlib, importlib.util, pkgutil, sys
 from pathlib import Path
+import pytest
 import flap_addon
 for module in pkgutil.walk_packages(flap_addon.__path__, "flap_addon."):
     if not module.name.endswith(".__main__"):  # running it would start the command line
         importlib.import_module(module.name)
 for path in sorted(Path("tests/engine").glob("test_*.py")):
     spec = importlib.util.spec_from_file_location(f"engine_tests.{path.stem}", path)
-    spec.loader.exec_module(importlib.util.module_from_spec(spec))
+    try:
+        spec.loader.exec_module(importlib.util.module_from_spec(spec))
+    except pytest.skip.Exception:  # skipped whole where its extra is not installed (Ray: test_farm*.py)
+        pass
 """
 
 # One test per engine package, run where Blender cannot be imported (pytest also imports
