@@ -80,9 +80,7 @@ class RunRecord:
     @classmethod
     def from_champion(cls, champion: Champion, spec: CreatureSpec) -> "RunRecord":
         """A record holding only a champion (no history, no checkpoint): one to bake, not resume."""
-        buffer = io.BytesIO()
-        spec.write(buffer)
-        return cls(0, None, champion.document, [], {"creature.npz": _lines(buffer.getvalue())})
+        return cls(0, None, champion.document, [], {"creature.npz": _lines(spec.to_bytes())})
 
     @classmethod
     def example(cls, name: str = EXAMPLE) -> "RunRecord":

@@ -10,6 +10,7 @@ origin at the torso's centre of mass; every body's axes are parallel to it at
 rest. `creature_to_world` maps it to the Blender scene the rig came from.
 """
 
+import io
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -151,6 +152,12 @@ class CreatureSpec:
     def save(self, path: Path | str) -> Path:
         """Write the spec atomically (a half-written file never replaces a good one)."""
         return write_atomically(Path(path), self.write)
+
+    def to_bytes(self) -> bytes:
+        """The spec's .npz as bytes, to store in a record or send to another process."""
+        buffer = io.BytesIO()
+        self.write(buffer)
+        return buffer.getvalue()
 
     def write(self, stream: BinaryIO) -> None:
         """The spec's .npz into an open binary stream."""

@@ -111,6 +111,21 @@ def check_versions(driver: dict[str, str]) -> None:
                            "install the same versions on every node")
 
 
+def actor_count(workers: int | None) -> int:
+    """The actors a run flies on: `workers`, or one a CPU of the connected cluster; a
+    SettingError without a cluster, or for more than its CPUs (an actor waits for a CPU of its
+    own, so the generation would never end)."""
+    ray = ray_module()
+    if not ray.is_initialized():
+        raise SettingError("Flying on Ray needs a cluster: farm.connect() first")
+    cpus = int(ray.cluster_resources().get("CPU", 0))
+    workers = workers or max(cpus, 1)
+    if workers > cpus:
+        raise SettingError(f"{workers} workers for a Ray cluster of {cpus} CPUs: each takes one CPU; "
+                           f"ask for {cpus} or fewer")
+    return workers
+
+
 class FarmTrials:
     """Trials.evaluate on `workers` Ray actors (every CPU of the cluster by default), each
     restarted by Ray if it dies and its flights flown again (`max_restarts`, `max_task_retries`)."""
@@ -118,20 +133,11 @@ class FarmTrials:
     def __init__(self, spec: CreatureSpec, settings: RunSettings, seed: int, capacity: int,
                  workers: int | None = None):
         ray = ray_module()
-        if not ray.is_initialized():
-            raise SettingError("FarmTrials needs a Ray cluster: farm.connect() first")
-        cpus = int(ray.cluster_resources().get("CPU", 0))
-        workers = workers or max(cpus, 1)
-        if workers > cpus:  # an actor waits for a CPU of its own: the generation would never end
-            raise SettingError(f"{workers} workers for a Ray cluster of {cpus} CPUs: each takes one CPU; "
-                               f"ask for {cpus} or fewer")
-        buffer = io.BytesIO()
-        spec.write(buffer)
+        workers = actor_count(workers)
         actor = ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=-1)(FlightWorker)
-        share = math.ceil(capacity / workers)
+        share, creature = math.ceil(capacity / workers), spec.to_bytes()
         self._ray = ray
-        self.actors = [actor.remote(buffer.getvalue(), settings.to_dict(), seed, share, versions())
-                       for _ in range(workers)]
+        self.actors = [actor.remote(creature, settings.to_dict(), seed, share, versions()) for _ in range(workers)]
 
     def evaluate(self, genomes: NDArray[np.float64], early_stop: bool = True) -> TrialsEvaluation:
         """As Trials.evaluate: the genomes in consecutive shares, one an actor, joined in order."""
@@ -151,5 +157,7 @@ class FarmTrials:
 
 
 def farm_trials(workers: int | None = None) -> Callable[[CreatureSpec, RunSettings, int, int], FarmTrials]:
-    """EvolutionRun's `trials` factory for a run flown on the connected cluster."""
-    return lambda spec, settings, seed, capacity: FarmTrials(spec, settings, seed, capacity, workers)
+    """EvolutionRun's `trials` factory for a run flown on the connected cluster, its actors
+    counted (and too many refused) now, before the run's gait search."""
+    count = actor_count(workers)
+    return lambda spec, settings, seed, capacity: FarmTrials(spec, settings, seed, capacity, count)

@@ -23,13 +23,13 @@ from ..atomic import write_atomically
 from ..creature.spec import CreatureSpec
 from ..errors import SettingError
 from ..presets import RunSettings
+from ..study.robustness import REACH, milestones
 from .champion import Champion
 from .farm import check_versions, ray_module
 from .history import read_history
 from .run import EvolutionRun, versions
 
 RUN_FILES = ("creature.npz", "checkpoint.npz", "champion.json", "history.csv")  # history last: see EvolutionRun.save
-REACH = 3.0  # m: a seed reaches when its champion stays up the whole flight and comes this near the target
 BEST = "best"
 
 
@@ -41,8 +41,8 @@ class SeedResult:
     generations: int
     best: float  # the champion's fitness
     closest: float  # m, the champion's nearest approach to the target
-    reached: bool  # the champion stayed up the whole flight and came within REACH m
-    to_reach: int | None  # the first generation whose champion did that; None if none has
+    reached: bool  # the champion stayed up the whole flight and came within robustness.REACH m
+    to_reach: int | None  # the first generation that did (robustness.milestones); None if none has
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -89,7 +89,12 @@ def evolve_seed(files: dict[str, bytes], settings: dict[str, Any], seed: int, ge
         write_run(directory, files)
         evolve_to(directory, CreatureSpec.load(directory / "creature.npz"), RunSettings.from_dict(settings), seed,
                   generations, threads=1)
-        return {name: (directory / name).read_bytes() for name in RUN_FILES if (directory / name).is_file()}
+        return read_run(directory)
+
+
+def read_run(directory: Path) -> dict[str, bytes]:
+    """A seed's run files there, by name."""
+    return {name: (directory / name).read_bytes() for name in RUN_FILES if (directory / name).is_file()}
 
 
 def write_run(directory: Path, files: dict[str, bytes]) -> None:
@@ -111,9 +116,7 @@ def sweep(out: Path, spec: CreatureSpec, settings: RunSettings, seeds: list[int]
         if seed not in due:
             report(f"seed {seed}: {generations} generations already")
     if on_ray:
-        buffer = io.BytesIO()
-        spec.write(buffer)
-        _sweep_on_ray(out, buffer.getvalue(), settings, due, generations, report)
+        _sweep_on_ray(out, spec.to_bytes(), settings, due, generations, report)
     else:
         for seed in due:
             evolve_to(seed_directory(out, seed), spec, settings, seed, generations, threads)
@@ -133,8 +136,8 @@ def _sweep_on_ray(out: Path, creature: bytes, settings: RunSettings, seeds: list
     if not ray.is_initialized():
         raise SettingError("A sweep on Ray needs a cluster: farm.connect() first")
     task = ray.remote(num_cpus=1, max_retries=-1)(evolve_seed)
-    pending = {task.remote(_files(seed_directory(out, seed)) or {"creature.npz": creature}, settings.to_dict(),
-                           seed, generations, versions()): seed for seed in seeds}
+    pending = {task.remote(_resumable(seed_directory(out, seed)) or {"creature.npz": creature},
+                           settings.to_dict(), seed, generations, versions()): seed for seed in seeds}
     while pending:
         [done], _ = ray.wait(list(pending), num_returns=1)
         seed = pending.pop(done)
@@ -142,20 +145,17 @@ def _sweep_on_ray(out: Path, creature: bytes, settings: RunSettings, seeds: list
         report(_line(result_of(seed_directory(out, seed), seed)))
 
 
-def _files(directory: Path) -> dict[str, bytes] | None:
+def _resumable(directory: Path) -> dict[str, bytes] | None:
     """A seed's run files, None when it has no checkpoint to resume from."""
-    if not (directory / "checkpoint.npz").is_file():
-        return None
-    return {name: (directory / name).read_bytes() for name in RUN_FILES if (directory / name).is_file()}
+    return read_run(directory) if (directory / "checkpoint.npz").is_file() else None
 
 
 def result_of(directory: Path, seed: int) -> SeedResult:
     champion = Champion.of_run(directory)
     history = read_history(directory / "history.csv")
-    to_reach = next((int(row["generation"]) for row in history
-                     if row.get("champion_airborne") == 1 and row["closest"] < REACH), None)
+    reached = milestones(history)[1]
     return SeedResult(seed, len(history), champion.fitness, champion.closest,
-                      champion.airborne and champion.closest < REACH, to_reach)
+                      champion.airborne and champion.closest < REACH, None if reached is None else reached.generation)
 
 
 def _line(result: SeedResult) -> str:
@@ -178,7 +178,8 @@ def describe(results: list[SeedResult]) -> str:
     rows = [f"{'seed':>6} {'generations':>11} {'best':>12} {'closest m':>10}  reached (generation)"]
     for result in results:
         reached = f"yes ({result.to_reach})" if result.reached else "no"
-        rows.append(f"{result.seed:>6} {result.generations:>11} {result.best:>12,.1f} {result.closest:>10.2f}  {reached}")
+        rows.append(f"{result.seed:>6} {result.generations:>11} {result.best:>12,.1f} {result.closest:>10.2f}  "
+                    f"{reached}")
     best = max(results, key=lambda result: result.best)
     reached_count = sum(result.reached for result in results)
     rows.append(f"{reached_count} of {len(results)} seeds reached; the best, seed {best.seed}, is in {BEST}/")

@@ -94,6 +94,12 @@ def test_a_sweep_on_the_cluster_is_the_sweep_here(cluster, tmp_path):
     assert (tmp_path / "farm" / "sweep.csv").read_text() == (tmp_path / "here" / "sweep.csv").read_text()
 
 
+def test_more_workers_than_the_cluster_has_cpus_are_refused_when_the_factory_is_made(cluster):
+    # the command line makes it before the run starts, so before a gait search of a minute
+    with pytest.raises(SettingError, match="3 workers for a Ray cluster of 2 CPUs: each takes one CPU"):
+        farm.farm_trials(3)
+
+
 def test_a_worker_of_other_versions_refuses_to_fly():
     driver = {**versions(), "mujoco": "0.0.1"}
     with pytest.raises(SettingError, match=r"has mujoco \S+ \(the run's 0.0.1\): it may fly other numbers"):
