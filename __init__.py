@@ -9,10 +9,10 @@ it too).
 
 def _parts():
     from . import operators, panels
-    from .blender import live_run, properties
+    from .blender import farm, live_run, properties
 
     # live_run after the operators: its Esc key calls flap.cancel.
-    return (properties, operators, live_run, panels)
+    return (properties, farm, operators, live_run, panels)
 
 
 def register():

@@ -46,6 +46,12 @@ MASS_MODEL_ITEMS = (
     ("density", "Density", "Every body at the density below (the study: balsa, 100 kg/m³)"),
 )
 
+RUN_ON_ITEMS = (
+    ("LOCAL", "This Computer", "Fly every generation here, in a child process"),
+    ("RAY", "Ray Cluster", "Fly every generation on a Ray cluster's CPUs, bit for bit what this computer gives "
+     "(the Python with Ray is set in Flap's preferences)"),
+)
+
 # The measures of a flight's quality that can be poor (the engine's names: study.robustness.shortcomings).
 FLIGHT_QUALITY_ITEMS = (
     ("aloft", "Aloft", "Down on the floor before the flight's end"),
@@ -167,6 +173,19 @@ class FlapSettings(bpy.types.PropertyGroup):
         name="Seed", default=0, min=0,
         description="Seed of the evolution's random numbers: the same seed and settings evolve the same "
         "flight on this machine; another seed tries another way",
+    )
+    run_on: bpy.props.EnumProperty(
+        name="Run On", items=RUN_ON_ITEMS, default="LOCAL",
+        description="Where Evolve Flight flies the generations; the run and its champion are the same either way",
+    )
+    ray_address: bpy.props.StringProperty(
+        name="Address", default="127.0.0.1:6379",
+        description="The Ray cluster's head, host:port, as `ray start --head` prints it (127.0.0.1:6379: a "
+        "cluster started on this computer)",
+    )
+    ray_workers: bpy.props.IntProperty(
+        name="Workers", default=0, min=0, soft_max=512,
+        description="Ray actors to fly on, one CPU each; 0 uses every CPU of the cluster",
     )
     duration: bpy.props.FloatProperty(
         name="Flight Duration", default=FLIGHT.duration, min=0.1, soft_max=120.0, unit="TIME_ABSOLUTE",

@@ -40,10 +40,10 @@ from .schema import COUNT, OBJECT, TEXT, TEXTS, Listing, Nullable, Record, check
 if TYPE_CHECKING:  # the simulation (mujoco) is imported only by what flies
     from .animation.bake import BakedMotion
     from .animation.bake_child import BakeInChild
-    from .evolution.child_run import ChildRun
+    from .evolution.child_run import ChildRun, RayCluster
     from .study.robustness import FlightMeasures
 
-__all__ = ["RunRecord", "NewRun", "EvolutionHere", "evolve_in_child", "continuous"]
+__all__ = ["RunRecord", "NewRun", "EvolutionHere", "evolve_in_child", "ray_cluster", "continuous"]
 
 RECORD_FORMAT = "flap-run"
 RECORD_VERSION = 1
@@ -301,15 +301,27 @@ class EvolutionHere:
             yield line, RunRecord.pack(run.directory, self.generations, ended)
 
 
-def evolve_in_child(directory: Path, generations: int, new: NewRun | None = None) -> "ChildRun":
-    """Start evolving in a child process (resuming the run in `directory` when `new` is None);
-    the child writes `directory` after every generation, `RunRecord.pack` reads it."""
+def ray_cluster(python: str, address: str, workers: int = 0) -> "RayCluster":
+    """The Ray cluster at `address` for a child run to fly on from the interpreter `python`,
+    checked: a SettingError names the address or the interpreter at fault (RayCluster.check)."""
+    from .evolution.child_run import RayCluster
+
+    cluster = RayCluster(python, address, workers)
+    cluster.check()
+    return cluster
+
+
+def evolve_in_child(directory: Path, generations: int, new: NewRun | None = None,
+                    cluster: "RayCluster | None" = None) -> "ChildRun":
+    """Start evolving in a child process (resuming the run in `directory` when `new` is None),
+    its flights flown here or on `cluster`; the child writes `directory` after every
+    generation, `RunRecord.pack` reads it."""
     from .evolution.child_run import ChildRun
 
     if new is None:
-        return ChildRun.start(directory, generations, resume=True)
+        return ChildRun.start(directory, generations, resume=True, cluster=cluster)
     directory.mkdir(parents=True, exist_ok=True)
     settings_file = directory / "settings.json"
     settings_file.write_text(json.dumps(new.settings.to_dict()), encoding="utf-8")
     return ChildRun.start(directory, generations, seed=new.seed, settings_file=settings_file,
-                          creature_file=new.spec.save(directory / "creature.npz"))
+                          creature_file=new.spec.save(directory / "creature.npz"), cluster=cluster)

@@ -4,6 +4,8 @@ One operator, two ways (like Blender's extension manager): invoked from the UI i
 starts the evolution in a child process and returns at once, a timer following it
 (`blender.live_run`); under `blender -b`, from a script, or with mode="WAIT", it
 evolves in this process and returns when done, printing a line per generation.
+With Run On: Ray Cluster the child flies its generations on the cluster (`blender.farm`),
+checked before anything starts; only the child can, as Blender's Python has no Ray.
 Either way the whole run goes into the armature's Text after every generation
 (`blender.run_storage.store_run`).
 """
@@ -15,6 +17,7 @@ from pathlib import Path
 import bpy
 
 from ..blender import live_run
+from ..blender.farm import ray_cluster
 from ..blender.flight_quality import measure_flight
 from ..blender.refusals import reports_refusals
 from ..blender.run_storage import require_saved_here, store_run, stored_record
@@ -59,11 +62,16 @@ class FLAP_OT_evolve(ReadsCreature, bpy.types.Operator):
 
     @reports_refusals
     def _run(self, context, mode):
+        if context.scene.flap.run_on == "RAY" and mode != "CHILD_PROCESS":
+            raise SettingError("Run On: Ray Cluster evolves in a child process, as Evolve Flight from the sidebar "
+                               "does: from a script ask for mode='CHILD_PROCESS', or run the command line's "
+                               "`evolve --ray ADDRESS`")
+        cluster = ray_cluster(context)
         scratch = Path(tempfile.mkdtemp(prefix="flap-run-"))
         try:
             armature, generations, done, new = self._prepare(context, scratch)
             if mode == "CHILD_PROCESS":  # the child's directory from here on, removed when its run ends
-                return self._start_child(armature, scratch, generations, done, new)
+                return self._start_child(armature, scratch, generations, done, new, cluster)
         except BaseException:
             shutil.rmtree(scratch, ignore_errors=True)
             raise
@@ -94,16 +102,17 @@ class FLAP_OT_evolve(ReadsCreature, bpy.types.Operator):
         armature, spec = creature_from_scene(context)
         return armature, generations, 0, NewRun(spec, settings.run_settings(context), settings.seed)
 
-    def _start_child(self, armature, scratch, generations, done, new):
+    def _start_child(self, armature, scratch, generations, done, new, cluster):
         try:
-            child = evolve_in_child(scratch, generations, new)
+            child = evolve_in_child(scratch, generations, new, cluster)
         except OSError as error:
             raise SettingError(f"Cannot start the evolution process: {error}") from error
         # A new run gets its own Text once its first generation is done; the old run's stays.
         live_run.begin(child, armature, armature.flap_run if new is None else None, generations, done,
                        new.preparing if new is not None else None)
         what = f"Resuming '{armature.name}' at generation {done}" if done else f"Evolving '{armature.name}'"
-        self.report({"INFO"}, f"{what} to {generations} generations in the background; Esc cancels")
+        where = "in the background" if cluster is None else f"on the Ray cluster at {cluster.address}"
+        self.report({"INFO"}, f"{what} to {generations} generations {where}; Esc cancels")
         return {"FINISHED"}
 
     def _evolve_here(self, context, armature, evolution, generations):

@@ -238,6 +238,14 @@ class FLAP_PT_evolve(FlapPanel, bpy.types.Panel):
 
     def draw(self, context):
         layout = self.layout
+        settings = context.scene.flap
+        column = layout.column()
+        column.use_property_split = True
+        column.use_property_decorate = False
+        column.prop(settings, "run_on")
+        if settings.run_on == "RAY":
+            column.prop(settings, "ray_address")
+            column.prop(settings, "ray_workers")
         column = layout.column()
         column.scale_y = 1.4
         if live_run.current() is not None:

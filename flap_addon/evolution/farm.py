@@ -52,7 +52,7 @@ def connect(address: str | None, cpus: int | None = None) -> int:
     reach, at once: Ray itself waits minutes for a head that is not there."""
     ray = ray_module()
     if address is not None and address != "auto":  # auto: the cluster `ray start` runs on this machine
-        _check_reachable(address)
+        check_reachable(address)
     os.environ.setdefault("RAY_ACCEL_ENV_VAR_OVERRIDE_ON_ZERO", "0")  # as Ray advises: else it warns every run
     variables = {**dict.fromkeys(MATHS_THREADS, "1"), VERSION_VARIABLE: versions()["flap"]}
     environment = {"py_modules": [str(ENGINE)], "env_vars": variables}
@@ -65,7 +65,7 @@ def connect(address: str | None, cpus: int | None = None) -> int:
     return int(ray.cluster_resources().get("CPU", 0))
 
 
-def _check_reachable(address: str) -> None:
+def check_reachable(address: str) -> None:
     """A SettingError unless something listens at the address's host and port."""
     host, separator, port = address.rpartition(":")
     if not separator or not host or not port.isdigit():

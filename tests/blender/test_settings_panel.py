@@ -411,6 +411,10 @@ def test_evolve_panel_draws_the_run_bake_and_example_buttons():
     buttons = [(given.get("operator"), given.get("text")) for name, given in calls if name == "operator"]
     assert buttons == [("flap.evolve", "Evolve Flight"), ("flap.bake", "Preview Champion"), ("flap.bake", "Bake"),
                        ("flap.load_example_champion", None)]
+    assert [given["property"] for name, given in calls if name == "prop"] == ["run_on"]
+    settings().run_on = "RAY"
+    calls = draw_all()["FLAP_PT_evolve"]
+    assert [given["property"] for name, given in calls if name == "prop"] == ["run_on", "ray_address", "ray_workers"]
 
 
 def test_a_bad_setting_is_shown_in_the_settings_panel():

@@ -11,8 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-ray = pytest.importorskip("ray", reason="Ray is not installed in this Python (the farm extra: "
-                          "pip install -r requirements-farm.txt; make test installs it)")
+from tests.ray_nodes import NO_RAY
+
+ray = pytest.importorskip("ray", reason=NO_RAY)
 
 from flap_addon import cli, presets  # noqa: E402  (after the skip: the farm needs Ray)
 from flap_addon.errors import SettingError  # noqa: E402
