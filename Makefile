@@ -131,6 +131,6 @@ venv: $(STAMP)
 $(STAMP): requirements.txt requirements-farm.txt
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install -r requirements.txt
-	$(VENV)/bin/pip install -r requirements-farm.txt || echo "Ray could not be installed here: the farm's tests" \
-		"(tests/engine/test_farm*.py) will be skipped"
+	$(VENV)/bin/pip install -r requirements-farm.txt || echo "The farm extra (Ray, Node.js) could not be installed" \
+		"here: the farm's tests (tests/engine/test_farm*.py, tests/tools/test_flamenco_job.py) will be skipped"
 	touch $@

@@ -54,6 +54,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     sweep.add_argument("--ray", nargs="?", const="", metavar="ADDRESS", help="each seed a task on a Ray cluster, "
                        "as many at once as it has CPUs (address as evolve's); without it, one after another here")
     sweep.add_argument("--threads", type=int, default=0, help="without --ray: simulation threads (0: all CPUs)")
+    sweep.add_argument("--no-table", action="store_true", help="evolve the seeds' runs only, each started or "
+                       "resumed, writing no sweep.csv or best/ (a farm task a seed: a sweep of all seeds after "
+                       "them writes those)")
 
     replay = commands.add_parser("replay", help="re-fly a run's champion and write a trace")
     replay.add_argument("run", type=Path, help="run directory written by evolve")
@@ -152,8 +155,9 @@ def _sweep(args: argparse.Namespace) -> int:
         print(f"Sweeping {len(seeds)} seeds on Ray ({args.ray or 'a cluster on this machine'}), "
               f"{cpus} at a time", flush=True)
     results = sweep.sweep(args.out, spec, settings, seeds, args.generations, on_ray=args.ray is not None,
-                          threads=args.threads, report=lambda line: print(line, flush=True))
-    print(sweep.describe(results), flush=True)
+                          threads=args.threads, tabulate=not args.no_table, report=lambda line: print(line, flush=True))
+    if not args.no_table:
+        print(sweep.describe(results), flush=True)
     return 0
 
 

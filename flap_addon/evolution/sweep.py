@@ -107,9 +107,11 @@ def write_run(directory: Path, files: dict[str, bytes]) -> None:
 
 
 def sweep(out: Path, spec: CreatureSpec, settings: RunSettings, seeds: list[int], generations: int, *,
-          on_ray: bool = False, threads: int = 0, report: Callable[[str], None] = print) -> list[SeedResult]:
-    """Every seed's run in `out` up to `generations` (those that have them left alone), the
-    table written to out/sweep.csv and the best seed's run copied to out/best/; the results."""
+          on_ray: bool = False, threads: int = 0, tabulate: bool = True,
+          report: Callable[[str], None] = print) -> list[SeedResult]:
+    """Every seed's run in `out` up to `generations` (those that have them left alone) and,
+    with `tabulate`, the table written to out/sweep.csv and the best seed's run copied to
+    out/best/ (a farm's seed task leaves them to the task after all seeds); the results."""
     out.mkdir(parents=True, exist_ok=True)
     due = [seed for seed in seeds if generations_done(seed_directory(out, seed)) < generations]
     for seed in seeds:
@@ -122,6 +124,8 @@ def sweep(out: Path, spec: CreatureSpec, settings: RunSettings, seeds: list[int]
             evolve_to(seed_directory(out, seed), spec, settings, seed, generations, threads)
             report(_line(result_of(seed_directory(out, seed), seed)))
     results = [result_of(seed_directory(out, seed), seed) for seed in seeds]
+    if not tabulate:
+        return results
     write_table(out / "sweep.csv", results)
     best = max(results, key=lambda result: result.best)
     shutil.rmtree(out / BEST, ignore_errors=True)
