@@ -78,6 +78,32 @@ class RunRecord:
         return cls(len(history), generations, champion, history, files, ended)
 
     @classmethod
+    def read(cls, directory: Path | str) -> "RunRecord":
+        """The run an `evolve` or a `sweep` wrote in `directory` (a sweep's best/, a farm's
+        seed-S), checked whole as a stored record is: a SettingError names the directory and
+        what is wrong with it. Without its checkpoint (docs/runs keep none) it is a champion
+        and its history, to bake, not to resume."""
+        directory = Path(directory)
+        try:
+            missing = [name for name in ("champion.json", "creature.npz", "history.csv")
+                       if not (directory / name).is_file()]
+            if missing:
+                raise SettingError(f"'{directory}' is not a Flap run: it has no {' or '.join(missing)} (a run "
+                                   "directory holds what `evolve` and `sweep` write there)")
+            champion = json.loads((directory / "champion.json").read_text(encoding="utf-8"))
+            history = read_history(directory / "history.csv")
+            files = {name: _lines((directory / name).read_bytes()) for name in BINARY_FILES
+                     if (directory / name).is_file()}
+        except OSError as error:  # e.g. a name too long, a folder not to be read
+            raise SettingError(f"The run in '{directory}' cannot be read ({error.strerror or error})") from error
+        except (UnicodeDecodeError, json.JSONDecodeError, KeyError, ValueError) as error:
+            raise SettingError(f"The run in '{directory}' cannot be read ({type(error).__name__}: {error})") from error
+        where = f"the run in '{directory}'"
+        record = cls.loads(cls(len(history), len(history), champion, history, files).dumps(), where)
+        record.champion()  # its genome and settings checked now, not when baked
+        return record
+
+    @classmethod
     def from_champion(cls, champion: Champion, spec: CreatureSpec) -> "RunRecord":
         """A record holding only a champion (no history, no checkpoint): one to bake, not resume."""
         return cls(0, None, champion.document, [], {"creature.npz": _lines(spec.to_bytes())})

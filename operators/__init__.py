@@ -2,9 +2,9 @@
 
 import bpy
 
-from . import add_creature, bake, evolve, example_champion, export_mjcf, inspect, presets, target
+from . import add_creature, bake, evolve, example_champion, export_mjcf, inspect, load_run, presets, target
 
-MODULES = (add_creature, inspect, export_mjcf, target, presets, evolve, bake, example_champion)
+MODULES = (add_creature, inspect, export_mjcf, target, presets, evolve, bake, example_champion, load_run)
 CLASSES = tuple(cls for module in MODULES for cls in module.CLASSES)
 
 

@@ -189,7 +189,7 @@ def prepare(context, preview: bool) -> BakeJob:
     armature = find_armature(context)
     record = required_record(armature)
     spec = record.creature()
-    _require_bones(armature, spec)
+    require_bones(armature, spec)
     context.view_layer.update()  # matrix_world as the object's properties now say
     scene = context.scene
     fps = scene.render.fps / scene.render.fps_base
@@ -257,7 +257,7 @@ def _job_armature(job: BakeJob):
     armature = bpy.data.objects.get(job.armature_name)
     if armature is None or armature.type != "ARMATURE":
         raise RigError(f"Armature '{job.armature_name}' is gone since its bake started: nothing was keyed")
-    _require_bones(armature, job.record.creature())
+    require_bones(armature, job.record.creature())
     return armature
 
 
@@ -270,11 +270,13 @@ def _to_end(steps):
             return end.value
 
 
-def _require_bones(armature, spec) -> None:
+def require_bones(armature, spec, why: str = "the rig changed since its run (rename the bones back or evolve "
+                  "again)") -> None:
+    """A RigError unless the armature has every bone of the creature `spec`, saying `why` not."""
     missing = [bone for body in spec.bodies for bone in body.bones if bone not in armature.pose.bones]
     if missing:
         raise RigError(f"Armature '{armature.name}' has no bone {', '.join(repr(b) for b in missing)} of the "
-                       "evolved creature: the rig changed since its run (rename the bones back or evolve again)")
+                       f"evolved creature: {why}")
 
 
 CHUNK = 4000  # frames converted a step: some 0.1 s of the UI's time in a modal bake

@@ -255,7 +255,9 @@ class FLAP_PT_evolve(FlapPanel, bpy.types.Panel):
         column = layout.column(align=True)
         column.operator("flap.bake", text="Preview Champion", icon="HIDE_OFF").preview = True
         column.operator("flap.bake", text="Bake", icon="ACTION")
-        layout.operator("flap.load_example_champion", icon="IMPORT")
+        column = layout.column(align=True)
+        column.operator("flap.load_example_champion", icon="IMPORT")
+        column.operator("flap.load_run", icon="FILE_FOLDER")
 
 
 class FLAP_PT_results(FlapPanel, bpy.types.Panel):

@@ -6,8 +6,8 @@ of the wrong type, a property it does not have), executed (EXEC_DEFAULT) and inv
 (INVOKE_DEFAULT: in background Blender runs a dialog's or file browser's operator
 directly, so every invoke is meaningful here), in scenes a user or a script can make
 (`CONTEXTS`): empty, the creature, with a stored run, a damaged or tampered one, extreme
-or broken settings, Edit, Pose and Weight Paint Mode, a hidden collection, a cursor at no place. A call
-may finish, or be refused: a RuntimeError carrying the operator's own report, or bpy's
+or broken settings, Edit, Pose and Weight Paint Mode, a hidden collection, a cursor at no
+place, a Ray cluster that is not there. A call may finish, or be refused: a RuntimeError carrying the operator's own report, or bpy's
 TypeError for arguments it cannot take. Never a Python traceback from Flap's code (raised,
 or printed by an update, a draw or a poll), and a call that did not finish leaves the
 scene, its stored runs, Scene.flap and the files it names as they were. After every call
@@ -33,7 +33,7 @@ import pytest
 from tests.blender.test_settings_panel import Drawn, draw_all
 
 OPERATORS = ("add_creature", "add_target", "apply_preset", "bake", "cancel", "evolve", "export_mjcf", "inspect",
-             "load_example_champion", "save_preset")
+             "load_example_champion", "load_run", "save_preset")
 CLEAN_RESULTS = ({"FINISHED"}, {"CANCELLED"}, {"PASS_THROUGH"})
 TINY_RUN = {"preset": "quick", "population": 4, "generations": 1, "duration": 0.5}
 # Scene.flap at its ends (Blender clamps inf to the largest single float); population and
@@ -174,6 +174,8 @@ CONTEXTS = {
     "cursor not a number": lambda runs, places: _cursor_at((math.nan, 0.0, 0.0)),
     "creature far away": lambda runs, places: (_cursor_at((1e30, 0.0, 0.0)), _creature(runs["tiny"])),
     "a mesh as the armature": lambda runs, places: _mesh_as_armature(_creature(runs["tiny"])),
+    "a Ray cluster nothing answers at": lambda runs, places: (
+        _settings({"run_on": "RAY", "ray_address": "127.0.0.1:1"}), _creature(runs["tiny"])),
 }
 
 

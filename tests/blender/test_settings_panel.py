@@ -410,7 +410,7 @@ def test_evolve_panel_draws_the_run_bake_and_example_buttons():
     calls = draw_all()["FLAP_PT_evolve"]
     buttons = [(given.get("operator"), given.get("text")) for name, given in calls if name == "operator"]
     assert buttons == [("flap.evolve", "Evolve Flight"), ("flap.bake", "Preview Champion"), ("flap.bake", "Bake"),
-                       ("flap.load_example_champion", None)]
+                       ("flap.load_example_champion", None), ("flap.load_run", None)]
     assert [given["property"] for name, given in calls if name == "prop"] == ["run_on"]
     settings().run_on = "RAY"
     calls = draw_all()["FLAP_PT_evolve"]

@@ -69,6 +69,19 @@ def test_a_record_resumes_where_it_stopped(run, tmp_path):
     assert resumed[0].champion_document == records[-1].champion_document  # the unbroken run's champion
 
 
+def test_a_run_directory_is_read_as_the_record_of_its_files(run, tmp_path):
+    directory, records = run
+    read = RunRecord.read(directory)
+    assert read == RunRecord.pack(directory, 2) and read.resumable and read.where == f"the run in '{directory}'"
+    for name in ("creature.npz", "champion.json", "history.csv"):  # as docs/runs keep a run
+        (tmp_path / name).write_bytes((directory / name).read_bytes())
+    kept = RunRecord.read(tmp_path)
+    assert not kept.resumable and kept.champion_document == records[-1].champion_document
+    (tmp_path / "history.csv").unlink()
+    with pytest.raises(SettingError, match=rf"'{tmp_path}' is not a Flap run: it has no history.csv"):
+        RunRecord.read(tmp_path)
+
+
 def test_a_champion_only_record_bakes_but_does_not_resume(tmp_path):
     record = RunRecord.example()
     assert record.state == "champion" and not record.resumable and record.generations is None
