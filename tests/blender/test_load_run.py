@@ -11,6 +11,7 @@ import bpy
 import pytest
 
 from flap_addon import presets
+from flap_addon.evolution.child_run import child_environment
 from tests.blender.rig_factory import bird
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -19,8 +20,9 @@ SMALL = presets.settings("quick").replace("evolution", population=6).replace("fl
 
 
 def flap_command(*arguments: str) -> None:
+    """The command line, in this Python with its packages (Blender's: MuJoCo is the extension's)."""
     subprocess.run([sys.executable, "-m", "flap_addon", *arguments, "--threads", "1"], cwd=ROOT, check=True,
-                   capture_output=True, timeout=300)
+                   capture_output=True, timeout=300, env=child_environment())
 
 
 @pytest.fixture(scope="module")
