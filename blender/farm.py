@@ -25,10 +25,22 @@ class FlapPreferences(bpy.types.AddonPreferences):
     )
 
     def draw(self, _context):
+        import mujoco
+        import numpy
+
         layout = self.layout
         layout.prop(self, "ray_python")
-        layout.label(text="For Run On: Ray Cluster. Install there: pip install mujoco-core numpy ray "
-                     "(the versions Flap names if they differ)", icon="INFO")
+        layout.label(text=f"For Run On: Ray Cluster. It needs Ray and Flap's MuJoCo and numpy: pip install "
+                     f"mujoco-core=={mujoco.__version__} numpy=={numpy.__version__} ray", icon="INFO")
+
+
+NO_RAY_PYTHON = ("Run On: Ray Cluster needs a Python with Ray: set it in Flap's preferences (Edit ▸ Preferences ▸ "
+                 "Add-ons ▸ Flap ▸ Python with Ray)")
+
+
+def ray_python(context) -> str:
+    """The Python with Ray that Flap's preferences name ('' for none), as an absolute path."""
+    return bpy.path.abspath(context.preferences.addons[ADDON].preferences.ray_python)
 
 
 def ray_cluster(context):
@@ -37,10 +49,9 @@ def ray_cluster(context):
     settings = context.scene.flap
     if settings.run_on != "RAY":
         return None
-    python = bpy.path.abspath(context.preferences.addons[ADDON].preferences.ray_python)
+    python = ray_python(context)
     if not python:
-        raise SettingError("Run On: Ray Cluster needs a Python with Ray: set it in Flap's preferences "
-                           "(Edit ▸ Preferences ▸ Add-ons ▸ Flap ▸ Python with Ray)")
+        raise SettingError(NO_RAY_PYTHON)
     return checked_cluster(python, settings.ray_address.strip(), settings.ray_workers)
 
 

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import bpy
 
-from ..blender import live_run
+from ..blender import farm, live_run
 from ..blender.presets import preset_settings
 from ..blender.properties import ROLE_OVERRIDES
 from ..flap_addon.errors import FlapError
@@ -246,6 +246,8 @@ class FLAP_PT_evolve(FlapPanel, bpy.types.Panel):
         if settings.run_on == "RAY":
             column.prop(settings, "ray_address")
             column.prop(settings, "ray_workers")
+            if not farm.ray_python(context):
+                wrapped_label(layout.column(align=True), context, farm.NO_RAY_PYTHON, "ERROR")
         column = layout.column()
         column.scale_y = 1.4
         if live_run.current() is not None:

@@ -10,6 +10,8 @@ import math
 import uuid
 
 import bpy
+import mujoco
+import numpy as np
 import pytest
 
 from flap_addon import presets as engine_presets
@@ -406,15 +408,24 @@ def _operator_exists(idname: str) -> bool:
     return True
 
 
-def test_evolve_panel_draws_the_run_bake_and_example_buttons():
+def test_evolve_panel_draws_where_to_run_and_the_run_bake_and_example_buttons(extension_module):
     calls = draw_all()["FLAP_PT_evolve"]
     buttons = [(given.get("operator"), given.get("text")) for name, given in calls if name == "operator"]
     assert buttons == [("flap.evolve", "Evolve Flight"), ("flap.bake", "Preview Champion"), ("flap.bake", "Bake"),
                        ("flap.load_example_champion", None), ("flap.load_run", None)]
     assert [given["property"] for name, given in calls if name == "prop"] == ["run_on"]
     settings().run_on = "RAY"
-    calls = draw_all()["FLAP_PT_evolve"]
-    assert [given["property"] for name, given in calls if name == "prop"] == ["run_on", "ray_address", "ray_workers"]
+    preferences = bpy.context.preferences.addons[extension_module].preferences
+    before, preferences.ray_python = preferences.ray_python, ""
+    try:
+        calls = draw_all()["FLAP_PT_evolve"]
+        assert [given["property"] for name, given in calls if name == "prop"] == ["run_on", "ray_address",
+                                                                                 "ray_workers"]
+        assert _texts(calls)[0].startswith("Run On: Ray Cluster needs a Python with Ray")
+        preferences.ray_python = "/opt/ray/bin/python"
+        assert _texts(draw_all()["FLAP_PT_evolve"])[0] == "Evolve Flight"  # checked when Evolve is pressed
+    finally:
+        preferences.ray_python = before
 
 
 def test_a_bad_setting_is_shown_in_the_settings_panel():
@@ -584,3 +595,19 @@ def test_preset_menu_lists_flaps_presets_then_the_users(user_presets):
     removes = [given for call, given in menu.calls if call == "operator" and given.get("icon") == "REMOVE"]
     assert len(removes) == len(applied) - len(shipped)  # only the user's presets can be removed
     assert any(call == "operator" and given.get("icon") == "ADD" for call, given in menu.calls)
+
+
+def test_flaps_preferences_draw_the_python_with_ray_and_what_it_needs(extension_module):
+    preferences = bpy.context.preferences.addons[extension_module].preferences
+
+    class Drawing:  # the preferences, with a checked layout to draw into
+        layout = CheckedLayout([])
+
+        def __getattr__(self, name):
+            return getattr(preferences, name)
+
+    drawing = Drawing()
+    type(preferences).draw(drawing, bpy.context)
+    calls = drawing.layout._calls
+    assert [given["property"] for name, given in calls if name == "prop"] == ["ray_python"]
+    assert f"mujoco-core=={mujoco.__version__} numpy=={np.__version__} ray" in _texts(calls)[0]
