@@ -85,7 +85,11 @@ def check_ray_python(python: str) -> None:
         why = (probe.stderr.strip().splitlines() or [f"exit code {probe.returncode}"])[-1]
         raise SettingError(f"The Python with Ray, '{python}', cannot run Flap's engine ({why}); it needs Ray and "
                            f"the MuJoCo and numpy Flap has here: {install}")
-    there = json.loads(probe.stdout.strip().splitlines()[-1])
+    try:
+        there = json.loads(probe.stdout.strip().splitlines()[-1])
+    except (IndexError, json.JSONDecodeError) as error:
+        raise SettingError(f"The Python with Ray, '{python}', did not say its versions (it printed "
+                           f"{probe.stdout.strip()[-200:]!r}): is it a Python?") from error
     differ = [f"{name} {there.get(name)} (Flap here: {here[name]})" for name in here if there.get(name) != here[name]]
     if differ:
         raise SettingError(f"The Python with Ray, '{python}', has {', '.join(differ)}: a run flown there may not "

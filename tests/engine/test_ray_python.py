@@ -43,6 +43,11 @@ def test_an_interpreter_of_other_versions_is_refused_naming_them(tmp_path):
         check_ray_python(fake)
 
 
+def test_a_program_that_is_no_python_is_refused(tmp_path):
+    with pytest.raises(SettingError, match=r"'.*not-python', did not say its versions \(it printed 'hello'\)"):
+        check_ray_python(interpreter(tmp_path / "not-python", "echo hello"))
+
+
 def test_a_missing_interpreter_is_refused():
     with pytest.raises(SettingError, match="'/no/such/python', is not there"):
         check_ray_python("/no/such/python")
