@@ -237,12 +237,18 @@ def roll_chart(runs: list[Run], groups: list[str]) -> Chart:
     return chart
 
 
+TITLED_DIFFERENCES = 2  # settings a title names; more (two presets, say) would not fit its width
+
+
 def settings_difference(runs: list[Run], groups: list[str]) -> str:
-    """The settings in which the groups' first runs differ, as "name a / b"."""
+    """The settings in which the groups' first runs differ, as "name a / b"; when more differ
+    than a title can hold, the groups and how many."""
     firsts = [_flat(next(r for r in runs if r.group == group).settings) for group in groups]
     keys = sorted(key for key in set().union(*firsts) if len({repr(f.get(key)) for f in firsts}) > 1)
     if not keys:
         return "same settings"
+    if len(keys) > TITLED_DIFFERENCES:
+        return f"{' / '.join(groups)} ({len(keys)} settings differ)"
     return "; ".join(f"{key} " + " / ".join(f"{f.get(key)!r}" for f in firsts) for key in keys)
 
 

@@ -156,3 +156,15 @@ def test_equal_axes_keep_metres_per_pixel_alike():
     points = ET.fromstring(chart.svg()).find(f"{SVG}polyline").get("points").split()
     (x0, y0), (x1, y1) = (map(float, p.split(",")) for p in points)
     assert (x1 - x0) == pytest.approx(4 * (y0 - y1), rel=0.01)
+
+
+def test_a_roll_title_of_groups_differing_in_many_settings_names_the_groups():
+    from types import SimpleNamespace
+
+    from tools.reproduction import settings_difference
+
+    runs = [SimpleNamespace(group="natural", settings=presets.settings("natural").to_dict()),
+            SimpleNamespace(group="default", settings=presets.settings("default").to_dict())]
+    title = settings_difference(runs, ["natural", "default"])
+    assert title.startswith("natural / default (") and title.endswith(" settings differ)")
+    assert int(title.split("(")[1].split()[0]) > 2
