@@ -113,6 +113,18 @@ def current() -> LiveRun | None:
     return _live
 
 
+class WaitsForTheLiveRun:
+    """Poll for operators that would store a run on a creature while one is evolving: refused
+    until it ends (then the next poll in the operator's bases decides)."""
+
+    @classmethod
+    def poll(cls, context):
+        if current() is not None:
+            cls.poll_message_set("Flap is already evolving: cancel that run first (Esc)")
+            return False
+        return super().poll(context)
+
+
 def begin(child, armature, text, generations: int, done: int, preparing: str | None = None) -> LiveRun:
     """Follow `child`, storing into the Text `text` (None: a new Text at the first generation);
     `preparing` says what it does before that, shown until then."""

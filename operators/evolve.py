@@ -33,7 +33,7 @@ MODES = (
 )
 
 
-class FLAP_OT_evolve(ReadsCreature, bpy.types.Operator):
+class FLAP_OT_evolve(live_run.WaitsForTheLiveRun, ReadsCreature, bpy.types.Operator):
     """Evolve flapping flight for the creature with the panel's settings; Esc cancels, keeping the best so far"""
 
     bl_idname = "flap.evolve"
@@ -45,13 +45,6 @@ class FLAP_OT_evolve(ReadsCreature, bpy.types.Operator):
         "Generations, instead of starting a new one")
     mode: bpy.props.EnumProperty(name="Mode", items=MODES, default="AUTO", options={"SKIP_SAVE"},
                                  description="Where the evolution runs")
-
-    @classmethod
-    def poll(cls, context):
-        if live_run.current() is not None:
-            cls.poll_message_set("Flap is already evolving: cancel that run first (Esc)")
-            return False
-        return super().poll(context)
 
     def invoke(self, context, _event):
         return self._run(context, "CHILD_PROCESS" if self.mode == "AUTO" and not bpy.app.background

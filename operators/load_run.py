@@ -21,7 +21,7 @@ from ..flap_addon.run_record import RunRecord
 from .bake import bake, push_own_undo_step, require_bones
 
 
-class FLAP_OT_load_run(ReadsCreature, bpy.types.Operator):
+class FLAP_OT_load_run(live_run.WaitsForTheLiveRun, ReadsCreature, bpy.types.Operator):
     """Load a run directory that Flap's command line wrote (a sweep's best/, a farm's seed) onto the creature and
     bake its champion"""
 
@@ -33,13 +33,6 @@ class FLAP_OT_load_run(ReadsCreature, bpy.types.Operator):
         name="Run Directory", subtype="DIR_PATH", options=file_path_options(),
         description="A folder holding champion.json, creature.npz and history.csv (and checkpoint.npz to resume)")
     filter_folder: bpy.props.BoolProperty(default=True, options={"HIDDEN", "SKIP_SAVE"})
-
-    @classmethod
-    def poll(cls, context):
-        if live_run.current() is not None:
-            cls.poll_message_set("Flap is evolving: cancel that run first (Esc)")
-            return False
-        return super().poll(context)
 
     def invoke(self, context, _event):
         context.window_manager.fileselect_add(self)
