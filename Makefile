@@ -21,10 +21,10 @@ demo: $(STAMP) $(KERNEL)
 bench: $(STAMP) $(KERNEL)
 	$(VENV)/bin/python -m flap_addon bench
 
-# The compiled aerodynamic kernel for every shipped platform (zig cc, from requirements.txt),
+# The compiled kernel (drag and control step) for every shipped platform (zig cc, from requirements.txt),
 # into flap_addon/flight/kernel/ (tools/build_kernel.py; --check: twice, the same bytes).
 kernel: $(KERNEL)
-$(KERNEL) &: $(KERNEL_DIR)/aero_kernel.c tools/build_kernel.py $(STAMP)
+$(KERNEL) &: $(KERNEL_DIR)/aero_kernel.c $(KERNEL_DIR)/control_kernel.c tools/build_kernel.py $(STAMP)
 	$(VENV)/bin/python tools/build_kernel.py
 
 # docs/reproduction.md's figures and tables (docs/figures), from the runs kept in docs/runs

@@ -2,7 +2,8 @@
 
     python tools/build_kernel.py [--platforms linux-x64,windows-x64,macos-arm64] [--out DIR] [--check]
 
-One C file (flap_addon/flight/kernel/aero_kernel.c), cross-compiled by zig cc (the `ziglang`
+The C files of flap_addon/flight/kernel (SOURCES: the drag, aero_kernel.c, and the control
+step, control_kernel.c) into one library each, cross-compiled by zig cc (the `ziglang`
 package, pinned in requirements.txt, so no compiler need be installed) against the MuJoCo
 headers that the installed mujoco-core wheel carries; the libraries link against nothing of
 MuJoCo's, only the C library. Written to flap_addon/flight/kernel/flap_aero-PLATFORM.EXT
@@ -27,7 +28,7 @@ import mujoco  # noqa: E402  (the headers of the wheel that runs here)
 
 from flap_addon.flight.compiled_aero import KERNEL_FOLDER, SUFFIXES, library_path  # noqa: E402
 
-SOURCE = KERNEL_FOLDER / "aero_kernel.c"
+SOURCES = (KERNEL_FOLDER / "aero_kernel.c", KERNEL_FOLDER / "control_kernel.c")
 HEADERS = Path(mujoco.__file__).parent / "include"
 # zig's target triple per platform: glibc 2.17 as manylinux2014 (older than any Blender's),
 # macOS 11 as Blender 4.2's minimum.
@@ -50,10 +51,10 @@ class KernelBuildError(Exception):
 def build(platform: str, out: Path, work: Path) -> Path:
     """One platform's library into `out`, compiled in `work` (zig's cache is kept there)."""
     target = out / library_path(platform).name
-    source = work / SOURCE.name
-    shutil.copyfile(SOURCE, source)
+    for source in SOURCES:
+        shutil.copyfile(source, work / source.name)
     command = [sys.executable, "-m", "ziglang", "cc", *TARGETS[platform], *FLAGS, "-I", str(HEADERS),
-               source.name, "-o", target.name]
+               *(source.name for source in SOURCES), "-o", target.name]
     env = {"ZIG_GLOBAL_CACHE_DIR": str(ZIG_CACHE), "ZIG_LOCAL_CACHE_DIR": str(work / "zig-local"),
            "SOURCE_DATE_EPOCH": "0", "PATH": "/usr/bin:/bin"}
     result = subprocess.run(command, cwd=work, capture_output=True, text=True, env=env)

@@ -35,7 +35,8 @@ LANES = 4  # LANES
 KERNEL_FOLDER = Path(__file__).with_name("kernel")
 # Blender's platform names (the extension manifest's) and each one's library suffix
 SUFFIXES = {"linux-x64": ".so", "windows-x64": ".dll", "macos-arm64": ".dylib"}
-EXPORTS = ("flap_init", "flap_passive", "flap_wrenches", "flap_header_version", "flap_table_format")
+EXPORTS = ("flap_init", "flap_passive", "flap_wrenches", "flap_header_version", "flap_table_format",
+           "flap_control", "flap_score", "flap_control_format", "flap_sum")  # the last four: compiled_control.py
 _DOUBLES = ctypes.POINTER(ctypes.c_double)
 
 
@@ -78,21 +79,21 @@ class Kernel:
 
     def __init__(self, path: Path):
         try:
-            self._library = ctypes.CDLL(str(path))
+            self.library = ctypes.CDLL(str(path))
             for name in EXPORTS:
-                getattr(self._library, name)
+                getattr(self.library, name)
         except (OSError, AttributeError) as failure:
             raise KernelUnavailable(f"the compiled kernel {path.name} does not load ({failure})") from failure
-        built_for, running = self._library.flap_header_version(), mujoco.mj_version()
+        built_for, running = self.library.flap_header_version(), mujoco.mj_version()
         if built_for != running:
             raise KernelUnavailable(f"the compiled kernel {path.name} was built for MuJoCo {built_for}, "
                                     f"this is MuJoCo {running}")
-        if self._library.flap_table_format() != TABLE_FORMAT:
+        if self.library.flap_table_format() != TABLE_FORMAT:
             raise KernelUnavailable(f"the compiled kernel {path.name} reads another table format")
         self.path = path
-        self.vector_width = self._library.flap_init()  # doubles per vector instruction: 2 or 4 (AVX2)
-        self.passive = FlapPassive(("flap_passive", self._library))
-        self._wrenches = self._library.flap_wrenches
+        self.vector_width = self.library.flap_init()  # doubles per vector instruction: 2 or 4 (AVX2)
+        self.passive = FlapPassive(("flap_passive", self.library))
+        self._wrenches = self.library.flap_wrenches
         self._wrenches.argtypes = (_DOUBLES, ctypes.c_int, ctypes.c_int, _DOUBLES, _DOUBLES)
         self._wrenches.restype = ctypes.c_int
 

@@ -231,7 +231,7 @@ class ModulatedWings:
         self.latched = np.zeros((count, 10))  # modulated_parameters of that beat
         self.frequency = np.zeros(count)  # Hz, this step's
         self.offsets = np.full((count, 4), np.nan)  # steered flap R, L and feather R, L offsets; nan: none yet
-        self._steering = 1.0 - math.exp(-flight.control_step / STEERING_TIME)  # of the way each step
+        self.steering = 1.0 - math.exp(-flight.control_step / STEERING_TIME)  # of the way each step
         self._limits = np.array([flight.flap_amplitude] * 2 + [flight.feather_amplitude] * 2)
 
     def targets(self, rows: NDArray[np.intp], outputs: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -261,7 +261,7 @@ class ModulatedWings:
         wanted = np.column_stack([(self._flight.flap_amplitude - latched[:, 0:2]) * (2 * outputs[:, 3:5] - 1),
                                   (self._flight.feather_amplitude - latched[:, 4:6]) * (2 * outputs[:, 7:9] - 1)])
         now = self.offsets[rows]
-        steered: NDArray[np.float64] = np.where(np.isnan(now), wanted, now + self._steering * (wanted - now))
+        steered: NDArray[np.float64] = np.where(np.isnan(now), wanted, now + self.steering * (wanted - now))
         self.offsets[rows] = steered
         return steered
 

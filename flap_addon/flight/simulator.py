@@ -22,7 +22,7 @@ from ..creature.allometry import natural_wingbeat
 from ..creature.spec import CreatureSpec
 from ..errors import SettingError
 from ..evolution.ga import FAILED
-from . import controller, portable_math
+from . import compiled_control, controller, portable_math
 from .aero_batch import AeroBatch
 from .drag import DragModel, DragSurfaces, NumpyDrag
 from .objective import natural_factor, servo_power
@@ -83,7 +83,10 @@ class FlightSimulator:
     """Evaluates genomes on a creature, up to `capacity` at once."""
 
     def __init__(self, spec: CreatureSpec, flight: FlightSettings, capacity: int, threads: int = 0,
-                 drag_model: Callable[[DragSurfaces, int], DragModel] = NumpyDrag):
+                 drag_model: Callable[[DragSurfaces, int], DragModel] = NumpyDrag, control: str = "auto"):
+        """`control`: who runs the control step between MuJoCo's calls: "auto" the compiled
+        kernel where it runs and holds the flight (compiled_control.supports), else numpy;
+        "numpy" always numpy (the reference). Both fly the same bits."""
         missing = [joint for joint in WINGS.values() if joint not in {s.joint for s in spec.servos}]
         if missing:
             raise ValueError(f"Creature '{spec.name}' has no servo on {', '.join(missing)}")
@@ -112,6 +115,11 @@ class FlightSimulator:
         self.natural_wingbeat = natural_wingbeat(spec, flight.gravity, flight.air_density)  # Hz
         self._frequencies = self._wingbeat_frequencies()
         self._power_budget = spec.total_mass * flight.power_scale  # W
+        if control not in ("auto", "numpy"):
+            raise ValueError(f"control must be 'auto' or 'numpy', not {control!r}")
+        fits = compiled_control.supports(flight.hidden_units, controller.input_count(flight), flight.controller,
+                                         model.nbody, model.nu, model.nsensordata)
+        self.control = "compiled" if control == "auto" and fits and compiled_control.functions() else "numpy"
 
     def _wingbeat_frequencies(self) -> tuple[float, float] | None:
         """The modulated controller's range (Hz) from FlightSettings.wingbeat_range; None: its own."""
@@ -144,10 +152,10 @@ class FlightSimulator:
         network = controller.Network.from_genomes(genomes, flight.hidden_units, flight.controller,
                                                   controller.input_count(flight))
         wings = controller.wing_controller(flight, count, self._frequencies)
-        ids = np.arange(count)
+        ids = np.arange(count, dtype=np.int64)
         self.air.reset(ids, self._starts(count, starts))
         fitness = np.zeros(count)
-        failed, steps = np.zeros(count, bool), np.zeros(count, int)
+        failed, steps = np.zeros(count, bool), np.zeros(count, np.int64)
         exploded = np.zeros(count, bool)
         closest = np.full(count, np.inf)
         previous_flaps = self._qpos[:count][:, self._angle_columns[:2]].copy()
@@ -156,49 +164,64 @@ class FlightSimulator:
         total_steps = flight.control_steps
         records: dict[str, list[NDArray[np.float64]]] | None = {name: [] for name in TRACE_FIELDS} if trace else None
         recorder = _PoseRecorder(self.air, count, total_steps * flight.substeps + 1) if poses else None
+        functions = compiled_control.functions() if self.control == "compiled" and not (trace or poses) else None
+        loop = None if functions is None else compiled_control.CompiledLoop(
+            functions, self._compiled_settings(wings, early_stop), self._compiled_batch(),
+            {"genomes": np.ascontiguousarray(genomes, dtype=np.float64), **_wing_state(wings, count),
+             "previous_flaps": previous_flaps, "before": np.empty((count, self.air.model.nbody - 1, 3)),
+             "fitness": fitness, "closest": closest, "steps": steps, "failed": failed, "exploded": exploded,
+             "bad": np.zeros(count, bool), "flying": np.zeros(count, bool)})
         for step in range(total_steps):
             rows = alive
-            net = network.take(rows) if len(rows) < count else network
-            inputs, flaps = self._inputs(rows, previous_flaps[rows])
-            outputs = net.outputs(inputs)
-            targets = wings.targets(rows, outputs)
-            if flight.roll_reflex or flight.pitch_reflex:
-                self._add_reflexes(rows, targets)
-            previous_flaps[rows] = flaps
-            before = self._xipos[rows, self._bodies]
-            bad = ~np.isfinite(targets).all(axis=1)
-            self._ctrl[rows[:, None], self._servo_columns] = np.where(bad[:, None], 0.0, targets)
-            self.air.advance(rows, None if recorder is None else recorder.after_substep(rows))
-            now = self.air.warnings(rows)
-            bad |= now != warnings[rows]
-            warnings[rows] = now
-            head = self._xipos[rows, self._head]
-            bad |= ~np.isfinite(head).all(axis=1)
-            fast = self._too_fast(rows, before)
-            exploded[rows] |= fast
-            bad |= fast
-            to_target = self._target - head
-            distance = np.sqrt((to_target * to_target).sum(axis=1))
-            forward = self._xmat[rows, self._head][:, 0::3]
-            facing = (forward * to_target).sum(axis=1) / np.maximum(distance, 1e-12)
-            landed = head[:, 2] <= self._floor
-            if flight.tilt_limit > 0:  # tipped over: as good as on the floor
-                landed |= self._xmat[rows, self._torso][:, 8] < self._upright
-            flying = ~bad & ~(landed & early_stop)
-            gain = 900.0 / (1.0 + distance * distance) + np.sign(facing) * facing * facing
-            if flight.objective == "natural":
-                gain *= natural_factor(self._xmat[rows, self._torso][:, 8],
-                                       servo_power(self.air.actuator_force[rows], self.air.actuator_velocity[rows]),
-                                       self._power_budget, self.air.sensors[rows, 0:3],
-                                       self.air.sensors[rows, 3:6], flight.steady_rate)
-            fitness[rows] += np.where(flying, gain, 0.0)
-            steps[rows] += flying & ~landed
-            closest[rows] = np.where(flying, np.minimum(closest[rows], distance), closest[rows])
-            failed[rows] |= bad
-            if records is not None:
-                self._record(records, (step + 1) * flight.control_step, rows, count, fitness,
-                             {"target_angles": targets, "inputs": inputs, "outputs": outputs,
-                              "wingbeat": wings.wingbeat(rows, outputs), "phase": wings.phase[rows]})
+            if loop is not None:
+                loop.control(rows)
+                self.air.advance(rows)
+                now = self.air.warnings(rows)
+                flying = loop.score(rows, now != warnings[rows])
+                warnings[rows] = now
+            else:
+                net = network.take(rows) if len(rows) < count else network
+                inputs, flaps = self._inputs(rows, previous_flaps[rows])
+                outputs = net.outputs(inputs)
+                targets = wings.targets(rows, outputs)
+                if flight.roll_reflex or flight.pitch_reflex:
+                    self._add_reflexes(rows, targets)
+                previous_flaps[rows] = flaps
+                before = self._xipos[rows, self._bodies]
+                bad = ~np.isfinite(targets).all(axis=1)
+                self._ctrl[rows[:, None], self._servo_columns] = np.where(bad[:, None], 0.0, targets)
+                self.air.advance(rows, None if recorder is None else recorder.after_substep(rows))
+                now = self.air.warnings(rows)
+                bad |= now != warnings[rows]
+                warnings[rows] = now
+                head = self._xipos[rows, self._head]
+                bad |= ~np.isfinite(head).all(axis=1)
+                fast = self._too_fast(rows, before)
+                exploded[rows] |= fast
+                bad |= fast
+                to_target = self._target - head
+                distance = np.sqrt((to_target * to_target).sum(axis=1))
+                forward = self._xmat[rows, self._head][:, 0::3]
+                facing = (forward * to_target).sum(axis=1) / np.maximum(distance, 1e-12)
+                landed = head[:, 2] <= self._floor
+                if flight.tilt_limit > 0:  # tipped over: as good as on the floor
+                    landed |= self._xmat[rows, self._torso][:, 8] < self._upright
+                flying = ~bad & ~(landed & early_stop)
+                gain = 900.0 / (1.0 + distance * distance) + np.sign(facing) * facing * facing
+                if flight.objective == "natural":
+                    gain *= natural_factor(self._xmat[rows, self._torso][:, 8],
+                                           servo_power(self.air.actuator_force[rows],
+                                                       self.air.actuator_velocity[rows]),
+                                           self._power_budget, self.air.sensors[rows, 0:3],
+                                           self.air.sensors[rows, 3:6], flight.steady_rate)
+                fitness[rows] += np.where(flying, gain, 0.0)
+                steps[rows] += flying & ~landed
+                closest[rows] = np.where(flying, np.minimum(closest[rows], distance), closest[rows])
+                failed[rows] |= bad
+                if records is not None:
+                    self._record(records, (step + 1) * flight.control_step, rows, count, fitness,
+                                 {"target_angles": targets, "inputs": inputs, "outputs": outputs,
+                                  "wingbeat": wings.wingbeat(rows, outputs), "phase": wings.phase[rows]})
             alive = rows[flying]
             if not len(alive):
                 break
@@ -206,6 +229,39 @@ class FlightSimulator:
         traced = {name: np.array(values) for name, values in records.items()} if records is not None else None
         return Evaluation(fitness, failed, exploded, steps, closest, total_steps, traced,
                           None if recorder is None else recorder.poses(self.spec, flight.timestep))
+
+    def _compiled_settings(self, wings: "controller.PaperWings | controller.ModulatedWings",
+                           early_stop: bool) -> dict[str, object]:
+        """compiled_control.Flight's scalar fields for an evaluation flown by `wings`."""
+        flight, model = self.flight, self.air.model
+        low, high = self._frequencies or controller.FREQUENCY_RANGE
+        flap_share, feather_share = controller.STEERING_SHARES
+        return {
+            "inputs": controller.input_count(flight), "hidden": flight.hidden_units,
+            "outputs": controller.output_count(flight.controller), "genes": controller.genes(flight),
+            "controller": compiled_control.CONTROLLER_CODES[flight.controller],
+            "steering_offsets": int(flight.steering_offsets), "roll_input": int(flight.roll_input),
+            "rate_inputs": int(flight.rate_inputs), "natural": int(flight.objective == "natural"),
+            "early_stop": int(early_stop), "tilt_check": int(flight.tilt_limit > 0),
+            "reflexes": int(bool(flight.roll_reflex or flight.pitch_reflex)), "head": self._head,
+            "torso": self._torso, "bodies": model.nbody, "actuators": model.nu, "sensors": model.nsensordata,
+            "servo_columns": tuple(int(c) for c in self._servo_columns),
+            "angle_columns": tuple(int(c) for c in self._angle_columns[:2]),
+            "flap_amplitude": flight.flap_amplitude, "feather_amplitude": flight.feather_amplitude,
+            "control_step": flight.control_step, "frequency_low": low, "frequency_high": high,
+            "steering": wings.steering if isinstance(wings, controller.ModulatedWings) else 0.0,
+            "flap_share": flap_share, "feather_share": feather_share, "roll_reflex": flight.roll_reflex,
+            "pitch_reflex": flight.pitch_reflex, "reflex_lead": flight.reflex_lead,
+            "target": tuple(float(v) for v in self._target), "floor": self._floor, "upright": self._upright,
+            "start_distance": self._start_distance, "reach": self._reach,
+            "speed_squared": flight.speed_limit * flight.speed_limit, "power_budget": self._power_budget,
+            "steady_rate": flight.steady_rate}
+
+    def _compiled_batch(self) -> dict[str, NDArray[np.float64]]:
+        """The batch arrays the compiled control step reads and writes, by its names."""
+        air = self.air
+        return {"qpos": air.qpos, "ctrl": air.ctrl, "xipos": air.xipos, "xmat": air.xmat,
+                "sensordata": air.sensors, "force": air.actuator_force, "velocity": air.actuator_velocity}
 
     def _add_reflexes(self, rows: NDArray[np.intp], targets: NDArray[np.float64]) -> None:
         """FlightSettings.roll_reflex and pitch_reflex on the feather targets (TARGET_NAMES
@@ -302,6 +358,16 @@ class FlightSimulator:
         records["orientation"].append(self._xquat[:count, self._torso].copy())
         records["angles"].append(self._qpos[:count][:, self._angle_columns].copy())
         records["fitness"].append(fitness.copy())
+
+
+def _wing_state(wings: "controller.PaperWings | controller.ModulatedWings", count: int) -> dict[str, NDArray[np.float64]]:
+    """The wing controller's own arrays, which the compiled control step advances in place
+    (the paper controller has only a phase: the rest are scratch)."""
+    if isinstance(wings, controller.ModulatedWings):
+        return {"phase": wings.phase, "beats": wings.beats, "latched": wings.latched,
+                "frequency": wings.frequency, "offsets": wings.offsets}
+    return {"phase": wings.phase, "beats": np.zeros(count), "latched": np.zeros((count, 10)),
+            "frequency": np.zeros(count), "offsets": np.zeros((count, 4))}
 
 
 class _PoseRecorder:

@@ -1,0 +1,152 @@
+"""The control step in C (kernel/control_kernel.c): FlightSimulator's loop without numpy's calls.
+
+Between two calls of MuJoCo the numpy loop makes about a hundred small array operations per
+control step (senses, network, wing oscillator, reward), which cost as much as a fifth of a
+generation. The same arithmetic in C, in numpy's order, is two calls a step: `control` before
+the physics, `score` after it. It writes into the very arrays the numpy loop keeps (the wing
+controller's phase and latched beat, the evaluation's fitness, steps, ...), so the two loops
+are one flight, and a flight is the same to the bit either way (tests/engine/
+test_compiled_control.py): nothing is recorded of which one flew it.
+
+It lives in the library of the compiled drag (compiled_aero.load); where that cannot load the
+numpy loop flies. Traces and poses are numpy's only (FlightSimulator.evaluate).
+"""
+
+import ctypes
+import ctypes.util
+import math
+import sys
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import compiled_aero, controller
+
+FORMAT = 1  # control_kernel.c's FLAP_CONTROL_FORMAT
+CONTROLLER_CODES = {"paper": 0, "modulated": 1, "mirrored": 2}
+MAX_INPUTS, MAX_HIDDEN, MAX_OUTPUTS, MAX_PARTS = 16, 256, 16, 256  # control_kernel.c's
+_ATAN2 = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_double, ctypes.c_double)
+_DOUBLE, _INT64, _BYTE = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int64), ctypes.POINTER(ctypes.c_uint8)
+
+
+# control_kernel.c's flap_flight, field for field
+_FIELDS: list[tuple[str, Any]] = [(name, ctypes.c_int) for name in (
+    "format", "inputs", "hidden", "outputs", "genes", "controller", "steering_offsets", "roll_input",
+    "rate_inputs", "natural", "early_stop", "tilt_check", "reflexes", "head", "torso", "bodies",
+    "actuators", "sensors")] + [
+    ("servo_columns", ctypes.c_int * 4), ("angle_columns", ctypes.c_int * 2)] + [
+    (name, ctypes.c_double) for name in (
+        "flap_amplitude", "feather_amplitude", "control_step", "frequency_low", "frequency_high",
+        "steering", "flap_share", "feather_share", "roll_reflex", "pitch_reflex", "reflex_lead")] + [
+    ("target", ctypes.c_double * 3)] + [
+    (name, ctypes.c_double) for name in (
+        "floor", "upright", "start_distance", "reach", "speed_squared", "power_budget", "steady_rate")] + [
+    ("atan2", _ATAN2), ("genomes", _DOUBLE)] + [(name, _DOUBLE) for name in (
+        "qpos", "ctrl", "xipos", "xmat", "sensordata", "force", "velocity")] + [
+    (name, ctypes.c_int64) for name in (
+        "qpos_row", "ctrl_row", "xipos_row", "xmat_row", "sensor_row", "force_row", "velocity_row")] + [
+    (name, _DOUBLE) for name in (
+        "phase", "beats", "latched", "frequency", "offsets", "previous_flaps", "before", "fitness",
+        "closest")] + [
+    ("steps", _INT64)] + [(name, _BYTE) for name in ("failed", "exploded", "bad", "flying")]
+
+
+class Flight(ctypes.Structure):
+    """control_kernel.c's flap_flight."""
+
+    _fields_ = _FIELDS
+
+
+def _c_library_atan2() -> Any:
+    """The C library's atan2, the one CPython's math.atan2 calls (after its special cases,
+    which control_kernel.c makes too), so that both loops take the same bits."""
+    name = "ucrtbase" if sys.platform == "win32" else ctypes.util.find_library("m") or ctypes.util.find_library("c")
+    library = ctypes.CDLL(name)
+    function = _ATAN2(("atan2", library))
+    if function(1.0, 3.0) != math.atan2(1.0, 3.0):
+        raise compiled_aero.KernelUnavailable("the C library's atan2 is not the one Python's math module calls")
+    return function
+
+
+class Functions:
+    """The library's two control-step functions, typed."""
+
+    def __init__(self, library: ctypes.CDLL):
+        if library.flap_control_format() != FORMAT:
+            raise compiled_aero.KernelUnavailable("the compiled kernel lays out the control step otherwise")
+        self.control = library.flap_control
+        self.control.argtypes = (ctypes.POINTER(Flight), ctypes.c_int, _INT64)
+        self.control.restype = ctypes.c_int
+        self.score = library.flap_score
+        self.score.argtypes = (ctypes.POINTER(Flight), ctypes.c_int, _INT64, _BYTE)
+        self.score.restype = ctypes.c_int
+        self.atan2 = _c_library_atan2()
+        self.sum = library.flap_sum
+        self.sum.argtypes = (_DOUBLE, ctypes.c_int64)
+        self.sum.restype = ctypes.c_double
+
+
+_functions: Functions | None = None
+
+
+def functions() -> Functions | None:
+    """The control step's functions, or None where the compiled kernel cannot run."""
+    global _functions
+    if _functions is None and compiled_aero.unavailable() is None:
+        try:
+            _functions = Functions(compiled_aero.load().library)
+        except (compiled_aero.KernelUnavailable, OSError, AttributeError):
+            return None
+    return _functions
+
+
+def supports(hidden: int, inputs: int, variant: str, bodies: int, actuators: int, sensors: int) -> bool:
+    """Whether control_kernel.c's fixed buffers hold a flight of this size and controller."""
+    return (variant in CONTROLLER_CODES and 0 < inputs <= MAX_INPUTS and 0 < hidden <= MAX_HIDDEN
+            and controller.output_count(variant) <= MAX_OUTPUTS and 1 < bodies <= MAX_PARTS
+            and actuators <= MAX_PARTS and 6 <= sensors and sensors % 6 == 0 and sensors // 6 <= MAX_PARTS)
+
+
+def _pointer(array: NDArray[Any], kind: Any) -> Any:
+    return array.ctypes.data_as(kind)
+
+
+def _row(array: NDArray[np.float64]) -> int:
+    """A bound batch array's row stride in doubles (its rows are contiguous within)."""
+    return array.strides[0] // array.itemsize
+
+
+class CompiledLoop:
+    """One evaluation's control steps in C over the arrays `state` names (kept alive here).
+
+    `settings`: Flight's scalar fields; `batch`: the bound batch arrays (qpos, ctrl, xipos,
+    xmat, sensordata, force, velocity); `state`: the evaluation's own (count, ...) arrays.
+    """
+
+    def __init__(self, functions: Functions, settings: dict[str, Any], batch: dict[str, NDArray[np.float64]],
+                 state: dict[str, NDArray[Any]]):
+        self._functions, self._keep = functions, (batch, state)
+        flight = Flight(format=FORMAT, atan2=functions.atan2, **settings)
+        for name, array in batch.items():
+            setattr(flight, name, _pointer(array, _DOUBLE))
+            setattr(flight, {"sensordata": "sensor"}.get(name, name) + "_row", _row(array))
+        for name, array in state.items():
+            kind = _INT64 if array.dtype == np.int64 else _BYTE if array.itemsize == 1 else _DOUBLE
+            setattr(flight, name, _pointer(array, kind))
+        self._flight = ctypes.pointer(flight)
+        self.flying = state["flying"]
+
+    def control(self, rows: NDArray[np.int64]) -> None:
+        """The servo targets of creatures `rows` into the batch's ctrl."""
+        if self._functions.control(self._flight, len(rows), _pointer(rows, _INT64)) != 0:
+            raise RuntimeError("the compiled control step refused its flight")
+
+    def score(self, rows: NDArray[np.int64], warned: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """The step just flown judged for creatures `rows` (warned: MuJoCo's warnings rose);
+        which of them fly on."""
+        warned = np.ascontiguousarray(warned, dtype=np.uint8)
+        if self._functions.score(self._flight, len(rows), _pointer(rows, _INT64), _pointer(warned, _BYTE)) < 0:
+            raise RuntimeError("the compiled control step refused its flight")
+        flying: NDArray[np.bool_] = self.flying[rows].view(np.bool_)
+        return flying
