@@ -59,13 +59,15 @@ class TrialsEvaluation:
 class Trials:
     """Scores up to `capacity` genomes at a time as the run's settings say."""
 
-    def __init__(self, spec: CreatureSpec, settings: RunSettings, seed: int, capacity: int, threads: int = 0):
+    def __init__(self, spec: CreatureSpec, settings: RunSettings, seed: int, capacity: int, threads: int = 0,
+                 control: str = "auto"):
         evolution = settings.evolution
         self.starts = trial_starts(evolution, seed)
         self.drags = evolution.trial_drags or (settings.flight.drag,)
         self.rule = evolution.trial_fitness
         self.simulators = [FlightSimulator(spec, settings.flight.with_drag(drag), capacity * len(self.starts),
-                                           threads) for drag in self.drags]
+                                           threads, control=control)  # control: FlightSimulator's
+                           for drag in self.drags]
 
     def evaluate(self, genomes: NDArray[np.float64], early_stop: bool = True) -> TrialsEvaluation:
         """Every genome's trials; `early_stop` False flies each the whole duration (for timing)."""

@@ -34,7 +34,7 @@ _DOUBLE, _INT64, _BYTE = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.
 _FIELDS: list[tuple[str, Any]] = [(name, ctypes.c_int) for name in (
     "format", "inputs", "hidden", "outputs", "genes", "controller", "steering_offsets", "roll_input",
     "rate_inputs", "natural", "early_stop", "tilt_check", "reflexes", "head", "torso", "bodies",
-    "actuators", "sensors")] + [
+    "actuators", "sensors", "warning_kinds")] + [
     ("servo_columns", ctypes.c_int * 4), ("angle_columns", ctypes.c_int * 2)] + [
     (name, ctypes.c_double) for name in (
         "flap_amplitude", "feather_amplitude", "control_step", "frequency_low", "frequency_high",
@@ -44,12 +44,14 @@ _FIELDS: list[tuple[str, Any]] = [(name, ctypes.c_int) for name in (
         "floor", "upright", "start_distance", "reach", "speed_squared", "power_budget", "steady_rate")] + [
     ("atan2", _ATAN2), ("genomes", _DOUBLE)] + [(name, _DOUBLE) for name in (
         "qpos", "ctrl", "xipos", "xmat", "sensordata", "force", "velocity")] + [
+    ("warning", ctypes.POINTER(ctypes.c_int32))] + [
     (name, ctypes.c_int64) for name in (
-        "qpos_row", "ctrl_row", "xipos_row", "xmat_row", "sensor_row", "force_row", "velocity_row")] + [
+        "qpos_row", "ctrl_row", "xipos_row", "xmat_row", "sensor_row", "force_row", "velocity_row",
+        "warning_row")] + [
     (name, _DOUBLE) for name in (
         "phase", "beats", "latched", "frequency", "offsets", "previous_flaps", "before", "fitness",
         "closest")] + [
-    ("steps", _INT64)] + [(name, _BYTE) for name in ("failed", "exploded", "bad", "flying")]
+    ("steps", _INT64), ("warnings", _INT64)] + [(name, _BYTE) for name in ("failed", "exploded", "bad", "flying")]
 
 
 class Flight(ctypes.Structure):
@@ -79,7 +81,7 @@ class Functions:
         self.control.argtypes = (ctypes.POINTER(Flight), ctypes.c_int, _INT64)
         self.control.restype = ctypes.c_int
         self.score = library.flap_score
-        self.score.argtypes = (ctypes.POINTER(Flight), ctypes.c_int, _INT64, _BYTE)
+        self.score.argtypes = (ctypes.POINTER(Flight), ctypes.c_int, _INT64)
         self.score.restype = ctypes.c_int
         self.atan2 = _c_library_atan2()
         self.sum = library.flap_sum
@@ -112,8 +114,14 @@ def _pointer(array: NDArray[Any], kind: Any) -> Any:
     return array.ctypes.data_as(kind)
 
 
-def _row(array: NDArray[np.float64]) -> int:
-    """A bound batch array's row stride in doubles (its rows are contiguous within)."""
+# numpy's dtype.str -> the pointer the C side takes it as
+_KINDS = {"<f8": _DOUBLE, "<i8": _INT64, "|b1": _BYTE, "<i4": ctypes.POINTER(ctypes.c_int32)}
+
+
+def _row(array: NDArray[Any]) -> int:
+    """A bound batch array's row stride in its items; each row must be contiguous."""
+    if array[0].size > 1 and not array[0].flags.c_contiguous:
+        raise ValueError("a batch array's rows must each be contiguous for the control step")
     return array.strides[0] // array.itemsize
 
 
@@ -121,19 +129,21 @@ class CompiledLoop:
     """One evaluation's control steps in C over the arrays `state` names (kept alive here).
 
     `settings`: Flight's scalar fields; `batch`: the bound batch arrays (qpos, ctrl, xipos,
-    xmat, sensordata, force, velocity); `state`: the evaluation's own (count, ...) arrays.
+    xmat, sensordata, force, velocity) and its warning counters; `state`: the evaluation's
+    own (count, ...) arrays.
     """
 
     def __init__(self, functions: Functions, settings: dict[str, Any], batch: dict[str, NDArray[np.float64]],
                  state: dict[str, NDArray[Any]]):
         self._functions, self._keep = functions, (batch, state)
         flight = Flight(format=FORMAT, atan2=functions.atan2, **settings)
+        for name, array in {**batch, **state}.items():
+            setattr(flight, name, _pointer(array, _KINDS[array.dtype.str]))
         for name, array in batch.items():
-            setattr(flight, name, _pointer(array, _DOUBLE))
             setattr(flight, {"sensordata": "sensor"}.get(name, name) + "_row", _row(array))
         for name, array in state.items():
-            kind = _INT64 if array.dtype == np.int64 else _BYTE if array.itemsize == 1 else _DOUBLE
-            setattr(flight, name, _pointer(array, kind))
+            if not array.flags.c_contiguous:
+                raise ValueError(f"the control step's {name} array must be contiguous")
         self._flight = ctypes.pointer(flight)
         self.flying = state["flying"]
 
@@ -142,11 +152,9 @@ class CompiledLoop:
         if self._functions.control(self._flight, len(rows), _pointer(rows, _INT64)) != 0:
             raise RuntimeError("the compiled control step refused its flight")
 
-    def score(self, rows: NDArray[np.int64], warned: NDArray[np.bool_]) -> NDArray[np.bool_]:
-        """The step just flown judged for creatures `rows` (warned: MuJoCo's warnings rose);
-        which of them fly on."""
-        warned = np.ascontiguousarray(warned, dtype=np.uint8)
-        if self._functions.score(self._flight, len(rows), _pointer(rows, _INT64), _pointer(warned, _BYTE)) < 0:
+    def score(self, rows: NDArray[np.int64]) -> NDArray[np.bool_]:
+        """The step just flown judged for creatures `rows`; which of them fly on."""
+        if self._functions.score(self._flight, len(rows), _pointer(rows, _INT64)) < 0:
             raise RuntimeError("the compiled control step refused its flight")
         flying: NDArray[np.bool_] = self.flying[rows].view(np.bool_)
         return flying

@@ -159,7 +159,7 @@ class FlightSimulator:
         exploded = np.zeros(count, bool)
         closest = np.full(count, np.inf)
         previous_flaps = self._qpos[:count][:, self._angle_columns[:2]].copy()
-        warnings = self.air.warnings(ids)
+        warnings = self.air.warnings(ids).astype(np.int64)
         alive = ids
         total_steps = flight.control_steps
         records: dict[str, list[NDArray[np.float64]]] | None = {name: [] for name in TRACE_FIELDS} if trace else None
@@ -170,15 +170,13 @@ class FlightSimulator:
             {"genomes": np.ascontiguousarray(genomes, dtype=np.float64), **_wing_state(wings, count),
              "previous_flaps": previous_flaps, "before": np.empty((count, self.air.model.nbody - 1, 3)),
              "fitness": fitness, "closest": closest, "steps": steps, "failed": failed, "exploded": exploded,
-             "bad": np.zeros(count, bool), "flying": np.zeros(count, bool)})
+             "warnings": warnings, "bad": np.zeros(count, bool), "flying": np.zeros(count, bool)})
         for step in range(total_steps):
             rows = alive
             if loop is not None:
                 loop.control(rows)
                 self.air.advance(rows)
-                now = self.air.warnings(rows)
-                flying = loop.score(rows, now != warnings[rows])
-                warnings[rows] = now
+                flying = loop.score(rows)
             else:
                 net = network.take(rows) if len(rows) < count else network
                 inputs, flaps = self._inputs(rows, previous_flaps[rows])
@@ -245,6 +243,7 @@ class FlightSimulator:
             "early_stop": int(early_stop), "tilt_check": int(flight.tilt_limit > 0),
             "reflexes": int(bool(flight.roll_reflex or flight.pitch_reflex)), "head": self._head,
             "torso": self._torso, "bodies": model.nbody, "actuators": model.nu, "sensors": model.nsensordata,
+            "warning_kinds": self.air.batch.warning.shape[1],
             "servo_columns": tuple(int(c) for c in self._servo_columns),
             "angle_columns": tuple(int(c) for c in self._angle_columns[:2]),
             "flap_amplitude": flight.flap_amplitude, "feather_amplitude": flight.feather_amplitude,
@@ -261,7 +260,8 @@ class FlightSimulator:
         """The batch arrays the compiled control step reads and writes, by its names."""
         air = self.air
         return {"qpos": air.qpos, "ctrl": air.ctrl, "xipos": air.xipos, "xmat": air.xmat,
-                "sensordata": air.sensors, "force": air.actuator_force, "velocity": air.actuator_velocity}
+                "sensordata": air.sensors, "force": air.actuator_force, "velocity": air.actuator_velocity,
+                "warning": air.batch.warning}
 
     def _add_reflexes(self, rows: NDArray[np.intp], targets: NDArray[np.float64]) -> None:
         """FlightSettings.roll_reflex and pitch_reflex on the feather targets (TARGET_NAMES

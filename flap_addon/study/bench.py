@@ -35,7 +35,7 @@ from ..creature.paper_creature import paper_rig
 from ..creature.spec import BodySpec, CreatureSpec, DragSurface
 from ..evolution.gaits import grid_gaits, search_gaits
 from ..evolution.trials import Trials
-from ..flight import compiled_aero, controller
+from ..flight import compiled_aero, compiled_control, controller
 from ..flight.aero_batch import VELOCITY_STAGE
 from ..flight.drag import DragSurfaces, NumpyDrag
 from ..flight.drag_merge import merged_surfaces
@@ -47,34 +47,43 @@ MERGE_ANGLE = 5.0  # degrees, the merged variant of the triangle scaling
 SEED = 0
 ACCURACY_GENOMES, ACCURACY_SPREAD = 20, 1.0  # the accuracy table's flights: genes U(±1), flapping hard
 BARE = "one step() call"  # bare stepping, constant controls: what the generations are divided by
-# The paper preset's generation as each drag computation flies it: its flight settings' changes.
-# "compiled": compiled_aero's kernel, the drag inside MuJoCo's step at every RK4 stage.
-VARIANTS: dict[str, dict[str, str]] = {"held": {"drag": "held", "kernel": "numpy"},
-                                       "substep": {"drag": "substep", "kernel": "numpy"},
-                                       "compiled": {"drag": "substep", "kernel": "compiled"}}
-# A generation of each preset on its own paper creature: (preset, its flight settings' changes).
-# natural ships on the compiled kernel; on numpy's (per substep) it flies as it did before
-# issue 15, and still does where the library cannot run.
-COMPARED_PRESETS: dict[str, tuple[str, dict[str, str]]] = {
-    "default": ("default", {}), "natural numpy": ("natural", {"kernel": "numpy"}),
-    "natural compiled": ("natural", {"kernel": "compiled"})}
+# The paper preset's generation as each drag computation flies it: (its flight settings'
+# changes, FlightSimulator's control). "compiled": compiled_aero's kernel, the drag inside
+# MuJoCo's step at every RK4 stage. Control "auto" is the control step in C
+# (compiled_control.py), as every preset ships; each "… numpy loop" flies the same flights
+# with numpy's control step, as before it (and wherever the library cannot run).
+DRAGS: dict[str, dict[str, str]] = {"held": {"drag": "held", "kernel": "numpy"},
+                                    "substep": {"drag": "substep", "kernel": "numpy"},
+                                    "compiled": {"drag": "substep", "kernel": "compiled"}}
+NUMPY_LOOP = " numpy loop"
+VARIANTS: dict[str, tuple[dict[str, str], str]] = {
+    name + suffix: (changes, control) for name, changes in DRAGS.items()
+    for suffix, control in (("", "auto"), (NUMPY_LOOP, "numpy"))}
+# A generation of each preset on its own paper creature: (preset, its flight settings' changes,
+# FlightSimulator's control). natural ships on the compiled kernel; on numpy's (per substep,
+# the numpy loop) it flies as it did before issue 15, and still does where the library cannot run.
+COMPARED_PRESETS: dict[str, tuple[str, dict[str, str], str]] = {
+    "default": ("default", {}, "auto"), "default numpy loop": ("default", {}, "numpy"),
+    "natural numpy": ("natural", {"kernel": "numpy"}, "numpy"),
+    "natural compiled": ("natural", {"kernel": "compiled"}, "auto")}
 # The JSON's "ratios": key -> (case, the case it is divided by), both timed in the same rounds;
 # each is the median over rounds of that round's ratio. "replayed": the same flights stepped bare.
+# Without a suffix: as Flap ships (the control step in C); "_numpy_loop": numpy's control step.
 RATIOS: dict[str, tuple[str, str]] = {
-    "held_same_flights": ("held", "held replayed"),
-    "substep_same_flights": ("substep", "substep replayed"),
-    "compiled_same_flights": ("compiled", "compiled replayed"),
-    "held_constant_controls": ("held", BARE),
-    "substep_constant_controls": ("substep", BARE),
-    "compiled_constant_controls": ("compiled", BARE),
+    **{f"{name}_same_flights{suffix}": (f"{name}{loop}", f"{name} replayed") for name in DRAGS
+       for suffix, loop in (("", ""), ("_numpy_loop", NUMPY_LOOP))},
+    **{f"{name}_constant_controls{suffix}": (f"{name}{loop}", BARE) for name in DRAGS
+       for suffix, loop in (("", ""), ("_numpy_loop", NUMPY_LOOP))},
+    **{f"{name}_vs_numpy_loop": (name, f"{name}{NUMPY_LOOP}") for name in DRAGS},  # what the C loop saves
     "compiled_vs_substep": ("compiled", "substep"),  # the compiled kernel against numpy per substep
     "per_control_step_constant_controls": ("per control step", BARE),  # MuJoCo's call overhead
     "per_substep_constant_controls": ("per substep", BARE),
     "held_replayed_constant_controls": ("held replayed", BARE),  # flapping flights' dearer physics
     "substep_replayed_constant_controls": ("substep replayed", BARE),
     "compiled_replayed_constant_controls": ("compiled replayed", BARE),
-    "natural_vs_default": ("natural numpy", "default"),  # natural on numpy's kernel, as before issue 15
-    "natural_compiled_vs_default": ("natural compiled", "default"),  # natural as it ships
+    "natural_vs_default": ("natural numpy", "default numpy loop"),  # both as before issue 15
+    "natural_compiled_vs_default": ("natural compiled", "default"),  # both as they ship
+    "natural_compiled_vs_default_numpy_loop": ("natural compiled", "default numpy loop"),  # …and default before
     "natural_compiled_vs_numpy": ("natural compiled", "natural numpy"),
 }
 # Targets, printed as verdicts and written in the JSON, never asserted: the numpy loop's
@@ -168,15 +177,16 @@ def run_bench(size: BenchSize = FULL, json_path: Path | None = None) -> dict[str
     """Time and print the bench; write what it measured to `json_path` as JSON (and return it)."""
     started, load_at_start = datetime.datetime.now(datetime.timezone.utc), os.getloadavg()[0]
     population, refusal = size.population, compiled_aero.unavailable()
-    variants = {name: changes for name, changes in VARIANTS.items()
+    variants = {name: (changes, control) for name, (changes, control) in VARIANTS.items()
                 if refusal is None or changes["kernel"] != "compiled"}  # without the library: numpy's only
     settings = _shortened(presets.settings("paper"), size)
     flight = settings.flight
     spec = build_creature(paper_rig(), settings.creature)
     substeps = flight.control_steps * flight.substeps
     genomes = _genomes(settings, population)
-    simulators = {name: FlightSimulator(spec, settings.replace("flight", **changes).flight, population)
-                  for name, changes in variants.items()}
+    simulators = {name: FlightSimulator(spec, settings.replace("flight", **changes).flight, population,
+                                        control=control)
+                  for name, (changes, control) in variants.items()}
     model = simulators["substep"].air.model  # the creature's model without a drag table: MuJoCo alone
     threads = simulators["substep"].air.batch.nthread
     print(f"Flap bench: paper creature ({spec.triangle_count} triangles), population {population}, "
@@ -191,9 +201,15 @@ def run_bench(size: BenchSize = FULL, json_path: Path | None = None) -> dict[str
     failures: dict[str, int] = {}
     identical: dict[str, bool] = {}
     twists: dict[str, NDArray[np.float64]] = {}
+    recorded: dict[str, list[_StepCall]] = {}
     for name, simulator in simulators.items():
         calls, twists[name], failures[name] = _record(simulator, genomes)  # also a warm-up
         cases[name] = functools.partial(simulator.evaluate, genomes, early_stop=False)
+        drag = _drag_of(name)
+        if drag != name:  # the flights of its drag's C loop (which came first): one replay serves both
+            identical[name] = _same_calls(calls, recorded[drag])
+            continue
+        recorded[name] = calls
         replay, identical[name] = _replay_case(simulator, calls, simulator.air.model)
         if simulator.air.compiled:  # its flights stepped bare: on the model without the drag table
             replay = _replay_case(simulator, calls, model)[0]
@@ -211,12 +227,17 @@ def run_bench(size: BenchSize = FULL, json_path: Path | None = None) -> dict[str
           "compiled kernel: drag 'substep', kernel 'compiled' (the drag inside MuJoCo's step at every RK4 stage, "
           "one step() call a control step), replayed: its ctrl on the model without its drag table (MuJoCo alone):")
     for name, simulator in simulators.items():
-        replayed = f"{name} replayed"
-        label = "compiled kernel" if simulator.air.compiled else f"drag {name}"
-        print(f"  {label:<15} {median[name]:7.3f} s  {_per_substep(median[name], population, substeps)}  "
+        drag = _drag_of(name)
+        replayed = f"{drag} replayed"
+        label = ("compiled kernel" if simulator.air.compiled else f"drag {drag}") + \
+            (", control step in C" if simulator.control == "compiled" else ", numpy loop")
+        print(f"  {label:<36} {median[name]:7.3f} s  {_per_substep(median[name], population, substeps)}  "
               f"÷ bare {_judged(times, name, BARE)}  ÷ its flights stepped bare {_judged(times, name, replayed)}"
               f"  failed creatures {failures[name]}")
         same = "yes" if identical[name] else "NO"
+        if drag != name:
+            print(f"    the same flights as the control step in C's: {same}")
+            continue
         note = f"no drag; with the table: bit-identical {same}" if simulator.air.compiled else f"bit-identical: {same}"
         print(f"    replayed {median[replayed]:7.3f} s  {_per_substep(median[replayed], population, substeps)}  "
               f"÷ bare {_ratio(times, replayed, BARE):4.2f}  ({note})")
@@ -226,8 +247,9 @@ def run_bench(size: BenchSize = FULL, json_path: Path | None = None) -> dict[str
         print(f"  no compiled kernel: {refusal}")
 
     if size.details:
-        bare_calls = {name: median["per substep" if name == "substep" else "per control step"] for name in simulators}
-        replays = {name: median[f"{name} replayed"] for name in simulators}
+        bare_calls = {name: median["per substep" if _drag_of(name) == "substep" else "per control step"]
+                      for name in simulators}
+        replays = {name: median[f"{_drag_of(name)} replayed"] for name in simulators}
         _profile(simulators, genomes, median[BARE], bare_calls, replays)
         _triangle_scaling(spec, settings, model, twists["substep"], size.quick)
     generation = list(times)
@@ -304,13 +326,13 @@ def _preset_costs(size: BenchSize, compiled: bool, times: dict[str, list[float]]
     `times`, and their names are returned."""
     cases: dict[str, Callable[[], object]] = {}
     compared: dict[str, tuple[presets.RunSettings, CreatureSpec]] = {}
-    for name, (preset, changes) in COMPARED_PRESETS.items():
+    for name, (preset, changes, control) in COMPARED_PRESETS.items():
         if changes.get("kernel") == "compiled" and not compiled:
             continue
         settings = _shortened(presets.settings(preset), size).replace("flight", **changes)
         creature = build_creature(paper_rig(), settings.creature)
         compared[name] = settings, creature
-        trials = Trials(creature, settings, SEED, size.population)
+        trials = Trials(creature, settings, SEED, size.population, control=control)
         cases[name] = functools.partial(trials.evaluate, _genomes(settings, size.population), early_stop=False)
         cases[name]()  # a warm-up
     measured = _interleaved(cases, size.rounds)
@@ -402,6 +424,18 @@ def _record(simulator: FlightSimulator, genomes: NDArray[np.float64],
     return calls, twists, int(failed.sum())
 
 
+def _drag_of(variant: str) -> str:
+    """The DRAGS name of a VARIANTS name."""
+    return variant.removesuffix(NUMPY_LOOP)
+
+
+def _same_calls(calls: list[_StepCall], others: list[_StepCall]) -> bool:
+    """Whether two generations made the same step() calls with the same ctrl and xfrc_applied."""
+    return len(calls) == len(others) and all(
+        np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1], equal_nan=True)
+        and np.array_equal(a[2], b[2], equal_nan=True) and a[3] == b[3] for a, b in zip(calls, others))
+
+
 def _replay_case(simulator: FlightSimulator, calls: list[_StepCall],
                  model: mujoco.MjModel) -> tuple[Callable[[], None], bool]:
     """The recorded flights on a bare batch of `model`, and whether they end where the
@@ -472,15 +506,19 @@ def _profile_rows(simulator: FlightSimulator, genomes: NDArray[np.float64], phys
     air.apply_drag = timers.wrap("apply_drag", air.apply_drag)
     air.warnings = timers.wrap("warnings", air.warnings)
     simulator._inputs = timers.wrap("inputs", simulator._inputs)
-    outputs = controller.Network.outputs
-    controller.Network.outputs = timers.wrap("network", outputs)
+    wrapped = {(controller.Network, "outputs"): "network", (compiled_control.CompiledLoop, "control"): "c",
+               (compiled_control.CompiledLoop, "score"): "c"}
+    originals = {place: getattr(*place) for place in wrapped}
+    for (owner, attribute), timer in wrapped.items():
+        setattr(owner, attribute, timers.wrap(timer, originals[owner, attribute]))
     try:
         total = _timed(functools.partial(simulator.evaluate, genomes, early_stop=False))
     finally:
-        controller.Network.outputs = outputs
+        for (owner, attribute), original in originals.items():
+            setattr(owner, attribute, original)
         del air.batch.step, air.drag.wrenches, air.apply_drag, air.warnings, simulator._inputs
     seconds = timers.seconds
-    timed = ("step", "apply_drag", "network", "inputs", "warnings")
+    timed = ("step", "apply_drag", "network", "inputs", "warnings", "c")
     return [("bare physics (constant ctrl, one step() call)", physics),
             ("step() call overhead (bare in the generation's calls, minus the above)", bare_calls - physics),
             ("flapping flights' dearer physics (replayed, minus the above)", replay - bare_calls),
@@ -491,6 +529,7 @@ def _profile_rows(simulator: FlightSimulator, genomes: NDArray[np.float64], phys
             ("network (Network.outputs)", seconds["network"]),
             ("network inputs (FlightSimulator._inputs)", seconds["inputs"]),
             ("warning counters", seconds["warnings"]),
+            ("control step in C (CompiledLoop.control and .score)", seconds["c"]),
             ("fitness, targets, ctrl writes, loop (rest of evaluate)", total - sum(seconds[n] for n in timed)),
             ("total", total)]
 

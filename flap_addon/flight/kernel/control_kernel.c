@@ -40,7 +40,7 @@ typedef struct {
   int format;
   int inputs, hidden, outputs, genes, controller;
   int steering_offsets, roll_input, rate_inputs, natural, early_stop, tilt_check, reflexes;
-  int head, torso, bodies, actuators, sensors;
+  int head, torso, bodies, actuators, sensors, warning_kinds;
   int servo_columns[4], angle_columns[2];
   double flap_amplitude, feather_amplitude, control_step, frequency_low, frequency_high, steering;
   double flap_share, feather_share; /* controller.STEERING_SHARES */
@@ -51,10 +51,11 @@ typedef struct {
   const double* genomes;
   double *qpos, *ctrl;
   const double *xipos, *xmat, *sensordata, *force, *velocity;
-  int64_t qpos_row, ctrl_row, xipos_row, xmat_row, sensor_row, force_row, velocity_row;
+  const int32_t* warning; /* the batch's (rows, warning_kinds, 2) counters: [.., 1] how often */
+  int64_t qpos_row, ctrl_row, xipos_row, xmat_row, sensor_row, force_row, velocity_row, warning_row;
   double *phase, *beats, *latched, *frequency, *offsets, *previous_flaps, *before;
   double *fitness, *closest;
-  int64_t* steps;
+  int64_t *steps, *warnings; /* warnings: each row's counters' sum when last looked at */
   uint8_t *failed, *exploded, *bad, *flying;
 } flap_flight;
 
@@ -376,10 +377,17 @@ static double natural_factor(const flap_flight* f, int64_t row) {
   return factor;
 }
 
+/* AeroBatch.warnings: how often MuJoCo found the row's state bad (and reset it). */
+static int64_t warnings_of(const flap_flight* f, int64_t row) {
+  int64_t total = 0;
+  for (int k = 0; k < f->warning_kinds; k++) total += f->warning[row * f->warning_row + 2 * k + 1];
+  return total;
+}
+
 /* After the physics: each row's step judged and scored, as FlightSimulator.evaluate's loop
- * does; `warned[n]` says whether MuJoCo's warnings rose for rows[n]. flying[row] says whether
- * it flies on. Returns how many do, or -1 for a flight this library does not read. */
-FLAP_EXPORT int flap_score(const flap_flight* f, int count, const int64_t* rows, const uint8_t* warned) {
+ * does (a rise in MuJoCo's warnings is a failure). flying[row] says whether it flies on.
+ * Returns how many do, or -1 for a flight this library does not read. */
+FLAP_EXPORT int flap_score(const flap_flight* f, int count, const int64_t* rows) {
   if (!valid(f)) return -1;
   int flying_count = 0;
   for (int n = 0; n < count; n++) {
@@ -387,7 +395,9 @@ FLAP_EXPORT int flap_score(const flap_flight* f, int count, const int64_t* rows,
     const double* head = f->xipos + row * f->xipos_row + 3 * f->head;
     const double* head_axes = f->xmat + row * f->xmat_row + 9 * f->head;
     const double* torso = f->xmat + row * f->xmat_row + 9 * f->torso;
-    int bad = f->bad[row] | (warned[n] != 0);
+    int64_t warnings = warnings_of(f, row);
+    int bad = f->bad[row] | (warnings != f->warnings[row]);
+    f->warnings[row] = warnings;
     bad |= !(isfinite(head[0]) && isfinite(head[1]) && isfinite(head[2]));
     int fast = too_fast(f, row);
     f->exploded[row] |= (uint8_t)fast;
