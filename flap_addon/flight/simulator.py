@@ -149,28 +149,20 @@ class FlightSimulator:
         count = len(genomes)
         if count > self.capacity:
             raise ValueError(f"{count} genomes for a batch of {self.capacity}")
-        network = controller.Network.from_genomes(genomes, flight.hidden_units, flight.controller,
-                                                  controller.input_count(flight))
-        wings = controller.wing_controller(flight, count, self._frequencies)
         ids = np.arange(count, dtype=np.int64)
         self.air.reset(ids, self._starts(count, starts))
-        fitness = np.zeros(count)
-        failed, steps = np.zeros(count, bool), np.zeros(count, np.int64)
-        exploded = np.zeros(count, bool)
-        closest = np.full(count, np.inf)
-        previous_flaps = self._qpos[:count][:, self._angle_columns[:2]].copy()
-        warnings = self.air.warnings(ids).astype(np.int64)
-        alive = ids
         total_steps = flight.control_steps
-        records: dict[str, list[NDArray[np.float64]]] | None = {name: [] for name in TRACE_FIELDS} if trace else None
-        recorder = _PoseRecorder(self.air, count, total_steps * flight.substeps + 1) if poses else None
+        state = _Flight(
+            controller.Network.from_genomes(genomes, flight.hidden_units, flight.controller,
+                                            controller.input_count(flight)),
+            controller.wing_controller(flight, count, self._frequencies), early_stop, np.zeros(count),
+            np.zeros(count, bool), np.zeros(count, bool), np.zeros(count, np.int64), np.full(count, np.inf),
+            self._qpos[:count][:, self._angle_columns[:2]].copy(), self.air.warnings(ids).astype(np.int64),
+            {name: [] for name in TRACE_FIELDS} if trace else None,
+            _PoseRecorder(self.air, count, total_steps * flight.substeps + 1) if poses else None)
         functions = compiled_control.functions() if self.control == "compiled" and not (trace or poses) else None
-        loop = None if functions is None else compiled_control.CompiledLoop(
-            functions, self._compiled_settings(wings, early_stop), self._compiled_batch(),
-            {"genomes": np.ascontiguousarray(genomes, dtype=np.float64), **_wing_state(wings, count),
-             "previous_flaps": previous_flaps, "before": np.empty((count, self.air.model.nbody - 1, 3)),
-             "fitness": fitness, "closest": closest, "steps": steps, "failed": failed, "exploded": exploded,
-             "warnings": warnings, "bad": np.zeros(count, bool), "flying": np.zeros(count, bool)})
+        loop = None if functions is None else self._compiled_loop(functions, state, genomes)
+        alive = ids
         for step in range(total_steps):
             rows = alive
             if loop is not None:
@@ -178,55 +170,75 @@ class FlightSimulator:
                 self.air.advance(rows)
                 flying = loop.score(rows)
             else:
-                net = network.take(rows) if len(rows) < count else network
-                inputs, flaps = self._inputs(rows, previous_flaps[rows])
-                outputs = net.outputs(inputs)
-                targets = wings.targets(rows, outputs)
-                if flight.roll_reflex or flight.pitch_reflex:
-                    self._add_reflexes(rows, targets)
-                previous_flaps[rows] = flaps
-                before = self._xipos[rows, self._bodies]
-                bad = ~np.isfinite(targets).all(axis=1)
-                self._ctrl[rows[:, None], self._servo_columns] = np.where(bad[:, None], 0.0, targets)
-                self.air.advance(rows, None if recorder is None else recorder.after_substep(rows))
-                now = self.air.warnings(rows)
-                bad |= now != warnings[rows]
-                warnings[rows] = now
-                head = self._xipos[rows, self._head]
-                bad |= ~np.isfinite(head).all(axis=1)
-                fast = self._too_fast(rows, before)
-                exploded[rows] |= fast
-                bad |= fast
-                to_target = self._target - head
-                distance = np.sqrt((to_target * to_target).sum(axis=1))
-                forward = self._xmat[rows, self._head][:, 0::3]
-                facing = (forward * to_target).sum(axis=1) / np.maximum(distance, 1e-12)
-                landed = head[:, 2] <= self._floor
-                if flight.tilt_limit > 0:  # tipped over: as good as on the floor
-                    landed |= self._xmat[rows, self._torso][:, 8] < self._upright
-                flying = ~bad & ~(landed & early_stop)
-                gain = 900.0 / (1.0 + distance * distance) + np.sign(facing) * facing * facing
-                if flight.objective == "natural":
-                    gain *= natural_factor(self._xmat[rows, self._torso][:, 8],
-                                           servo_power(self.air.actuator_force[rows],
-                                                       self.air.actuator_velocity[rows]),
-                                           self._power_budget, self.air.sensors[rows, 0:3],
-                                           self.air.sensors[rows, 3:6], flight.steady_rate)
-                fitness[rows] += np.where(flying, gain, 0.0)
-                steps[rows] += flying & ~landed
-                closest[rows] = np.where(flying, np.minimum(closest[rows], distance), closest[rows])
-                failed[rows] |= bad
-                if records is not None:
-                    self._record(records, (step + 1) * flight.control_step, rows, count, fitness,
-                                 {"target_angles": targets, "inputs": inputs, "outputs": outputs,
-                                  "wingbeat": wings.wingbeat(rows, outputs), "phase": wings.phase[rows]})
+                flying = self._numpy_step(state, step, rows)
             alive = rows[flying]
             if not len(alive):
                 break
-        fitness[failed] = FAILED
-        traced = {name: np.array(values) for name, values in records.items()} if records is not None else None
-        return Evaluation(fitness, failed, exploded, steps, closest, total_steps, traced,
-                          None if recorder is None else recorder.poses(self.spec, flight.timestep))
+        state.fitness[state.failed] = FAILED
+        traced = {name: np.array(values) for name, values in state.records.items()} \
+            if state.records is not None else None
+        poses_flown = None if state.recorder is None else state.recorder.poses(self.spec, flight.timestep)
+        return Evaluation(state.fitness, state.failed, state.exploded, state.steps, state.closest, total_steps,
+                          traced, poses_flown)
+
+    def _numpy_step(self, state: "_Flight", step: int, rows: NDArray[np.int64]) -> NDArray[np.bool_]:
+        """One control step of creatures `rows` in numpy (the reference): their servo targets,
+        the physics, the step judged and scored into `state`; which of them fly on."""
+        flight, recorder = self.flight, state.recorder
+        net = state.network.take(rows) if len(rows) < len(state.fitness) else state.network
+        inputs, flaps = self._inputs(rows, state.previous_flaps[rows])
+        outputs = net.outputs(inputs)
+        targets = state.wings.targets(rows, outputs)
+        if flight.roll_reflex or flight.pitch_reflex:
+            self._add_reflexes(rows, targets)
+        state.previous_flaps[rows] = flaps
+        before = self._xipos[rows, self._bodies]
+        bad = ~np.isfinite(targets).all(axis=1)
+        self._ctrl[rows[:, None], self._servo_columns] = np.where(bad[:, None], 0.0, targets)
+        self.air.advance(rows, None if recorder is None else recorder.after_substep(rows))
+        now = self.air.warnings(rows)
+        bad |= now != state.warnings[rows]
+        state.warnings[rows] = now
+        head = self._xipos[rows, self._head]
+        bad |= ~np.isfinite(head).all(axis=1)
+        fast = self._too_fast(rows, before)
+        state.exploded[rows] |= fast
+        bad |= fast
+        to_target = self._target - head
+        distance = np.sqrt((to_target * to_target).sum(axis=1))
+        forward = self._xmat[rows, self._head][:, 0::3]
+        facing = (forward * to_target).sum(axis=1) / np.maximum(distance, 1e-12)
+        landed = head[:, 2] <= self._floor
+        if flight.tilt_limit > 0:  # tipped over: as good as on the floor
+            landed |= self._xmat[rows, self._torso][:, 8] < self._upright
+        flying: NDArray[np.bool_] = ~bad & ~(landed & state.early_stop)
+        gain = 900.0 / (1.0 + distance * distance) + np.sign(facing) * facing * facing
+        if flight.objective == "natural":
+            gain *= natural_factor(self._xmat[rows, self._torso][:, 8],
+                                   servo_power(self.air.actuator_force[rows], self.air.actuator_velocity[rows]),
+                                   self._power_budget, self.air.sensors[rows, 0:3], self.air.sensors[rows, 3:6],
+                                   flight.steady_rate)
+        state.fitness[rows] += np.where(flying, gain, 0.0)
+        state.steps[rows] += flying & ~landed
+        state.closest[rows] = np.where(flying, np.minimum(state.closest[rows], distance), state.closest[rows])
+        state.failed[rows] |= bad
+        if state.records is not None:
+            self._record(state.records, (step + 1) * flight.control_step, rows, len(state.fitness), state.fitness,
+                         {"target_angles": targets, "inputs": inputs, "outputs": outputs,
+                          "wingbeat": state.wings.wingbeat(rows, outputs), "phase": state.wings.phase[rows]})
+        return flying
+
+    def _compiled_loop(self, functions: compiled_control.Functions, state: "_Flight",
+                       genomes: NDArray[np.float64]) -> compiled_control.CompiledLoop:
+        """The control step in C over `state`'s arrays (and scratch of its own)."""
+        count = len(genomes)
+        arrays = {"genomes": np.ascontiguousarray(genomes, dtype=np.float64), **_wing_state(state.wings, count),
+                  "previous_flaps": state.previous_flaps, "before": np.empty((count, self.air.model.nbody - 1, 3)),
+                  "fitness": state.fitness, "closest": state.closest, "steps": state.steps,
+                  "failed": state.failed, "exploded": state.exploded, "warnings": state.warnings,
+                  "bad": np.zeros(count, bool), "flying": np.zeros(count, bool)}
+        return compiled_control.CompiledLoop(functions, self._compiled_settings(state.wings, state.early_stop),
+                                             self._compiled_batch(), arrays)
 
     def _compiled_settings(self, wings: "controller.PaperWings | controller.ModulatedWings",
                            early_stop: bool) -> dict[str, object]:
@@ -358,6 +370,25 @@ class FlightSimulator:
         records["orientation"].append(self._xquat[:count, self._torso].copy())
         records["angles"].append(self._qpos[:count][:, self._angle_columns].copy())
         records["fitness"].append(fitness.copy())
+
+
+@dataclass
+class _Flight:
+    """One evaluation's state as its control steps go, (count, ...) arrays; the compiled control
+    step writes the same arrays."""
+
+    network: controller.Network
+    wings: "controller.PaperWings | controller.ModulatedWings"
+    early_stop: bool
+    fitness: NDArray[np.float64]
+    failed: NDArray[np.bool_]
+    exploded: NDArray[np.bool_]
+    steps: NDArray[np.int64]
+    closest: NDArray[np.float64]  # m, the nearest to the target so far
+    previous_flaps: NDArray[np.float64]  # (count, 2): the flap angles at the last control step
+    warnings: NDArray[np.int64]  # MuJoCo's warning counters' sums when last looked at
+    records: dict[str, list[NDArray[np.float64]]] | None  # the trace, when asked for
+    recorder: "_PoseRecorder | None"  # the poses, when asked for
 
 
 def _wing_state(wings: "controller.PaperWings | controller.ModulatedWings", count: int) -> dict[str, NDArray[np.float64]]:
