@@ -5,7 +5,8 @@ centre of mass comes from a velocimeter and a gyro on a site there (body axes);
 the drag wrenches go into `xfrc_applied` (world axes, at the centre of mass)
 every physics substep ("substep") or once per control step ("held"). Under the compiled
 kernel (FlightSettings.kernel) the model carries its drag surfaces instead, and MuJoCo's
-passive callback applies them at every RK4 stage of every substep (compiled_aero.py).
+passive callback applies them at every RK4 stage of every substep (compiled_aero.py); its
+model is then marked for the control step inside MuJoCo's step too (compiled_control.py).
 """
 
 from collections import deque
@@ -17,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..creature.spec import CreatureSpec
-from . import compiled_aero
+from . import compiled_aero, compiled_control
 from .drag import DragModel, DragSurfaces, NumpyDrag
 from .drag_merge import merged_surfaces
 from .mujoco_model import build_mjspec, compiled
@@ -68,10 +69,15 @@ class AeroBatch:
         self.compiled = compiled_aero.kernel_for(flight) == "compiled"  # else numpy, said once
         model_spec = build_mjspec(spec, position=position, timestep=flight.timestep,
                                   gravity=flight.gravity, integrator=flight.integrator)
+        self.control_id: float | None = None  # compiled_control.MODEL_FIELD's id, under the compiled kernel
         if self.compiled:
             bodies = np.arange(1, len(spec.bodies) + 1)  # the model's, checked below
             model_spec.add_numeric(name=compiled_aero.TABLE_NAME,
                                    data=compiled_aero.table(self.surfaces, bodies).tolist())
+            self.control_id = compiled_control.model_id()
+            model_spec.add_numeric(name=compiled_control.MODEL_FIELD, data=[compiled_control.MODEL_MAGIC,
+                                                                             self.control_id])
+            model_spec.nuserdata = 1  # each simulation's row + 1, for the control callback
         self.model = compiled(model_spec, spec)
         self.batch = mujoco.batch.Batch(self.model, capacity, threads, persistent=True)
         self.drag = drag_model(self.surfaces, capacity)
@@ -84,6 +90,7 @@ class AeroBatch:
         self.sensors, self.xipos, self.xmat = bind("sensordata"), bind("xipos"), bind("xmat")
         self.subtree_com, self.xquat, self.xpos = bind("subtree_com"), bind("xquat"), bind("xpos")
         self.actuator_force, self.actuator_velocity = bind("actuator_force"), bind("actuator_velocity")
+        self._userdata = bind("userdata") if self.compiled else None
         # (physics steps per call, calls) for one control step
         self._schedule = (1, flight.substeps) if flight.drag == "substep" and not self.compiled \
             else (flight.substeps, 1)
@@ -102,6 +109,8 @@ class AeroBatch:
             self.qvel[rows, :3] = starts[:, 3:]
             self.batch.forward(rows, stage=VELOCITY_STAGE)
         self.xfrc[rows] = 0.0
+        if self._userdata is not None:  # the reset cleared the simulations' rows
+            self._userdata[rows, 0] = rows + 1.0
 
     def advance(self, rows: NDArray[np.intp], after_substep: Callable[[], None] | None = None) -> None:
         """One control step of physics for these simulations, drag as the settings say.
@@ -120,6 +129,14 @@ class AeroBatch:
                 self.batch.step(rows, nstep=nstep, stage=VELOCITY_STAGE)
                 if after_substep is not None:
                     after_substep()
+
+    def advance_steps(self, rows: NDArray[np.intp], steps: int) -> None:
+        """`steps` control steps of physics in one call, under the compiled kernel only (no drag
+        between the substeps): the control step inside MuJoCo's (compiled_control.py) sets
+        the controls as they go."""
+        if not self.compiled:
+            raise ValueError("control steps flown in one call need the compiled kernel")
+        self.batch.step(rows, nstep=steps * self.flight.substeps, stage=VELOCITY_STAGE)
 
     def apply_drag(self, rows: NDArray[np.intp]) -> None:
         """Drag wrenches from the current state into xfrc_applied."""

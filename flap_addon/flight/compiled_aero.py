@@ -36,7 +36,8 @@ KERNEL_FOLDER = Path(__file__).with_name("kernel")
 # Blender's platform names (the extension manifest's) and each one's library suffix
 SUFFIXES = {"linux-x64": ".so", "windows-x64": ".dll", "macos-arm64": ".dylib"}
 EXPORTS = ("flap_init", "flap_passive", "flap_wrenches", "flap_header_version", "flap_table_format",
-           "flap_control", "flap_score", "flap_control_format", "flap_sum")  # the last four: compiled_control.py
+           "flap_control", "flap_score", "flap_control_format", "flap_sum", "flap_settle", "flap_attach",
+           "flap_control_callback")  # from flap_control on: compiled_control.py
 _DOUBLES = ctypes.POINTER(ctypes.c_double)
 
 
@@ -50,8 +51,16 @@ class FlapPassive(CFuncPtr):
     _flags_ = FUNCFLAG_CDECL
 
 
+class FlapControl(CFuncPtr):
+    """mjcb_control's C type, named as FlapPassive is: compiled_control.py's callback."""
+
+    _argtypes_ = (ctypes.c_void_p, ctypes.c_void_p)
+    _restype_ = None
+    _flags_ = FUNCFLAG_CDECL
+
+
 def _is_flaps(callback: object) -> bool:
-    return bool(type(callback).__name__ == FlapPassive.__name__)
+    return type(callback).__name__ in (FlapPassive.__name__, FlapControl.__name__)
 
 
 class KernelUnavailable(RuntimeError):
@@ -93,20 +102,29 @@ class Kernel:
         self.path = path
         self.vector_width = self.library.flap_init()  # doubles per vector instruction: 2 or 4 (AVX2)
         self.passive = FlapPassive(("flap_passive", self.library))
+        self.control = FlapControl(("flap_control_callback", self.library))
         self._wrenches = self.library.flap_wrenches
         self._wrenches.argtypes = (_DOUBLES, ctypes.c_int, ctypes.c_int, _DOUBLES, _DOUBLES)
         self._wrenches.restype = ctypes.c_int
 
     def install(self) -> None:
         """Make flap_passive MuJoCo's passive callback, unless someone else's holds the place
-        (another copy of Flap's, as an earlier load of the add-on left it, gives it up)."""
+        (another copy of Flap's, as an earlier load of the add-on left it, gives it up); and
+        flap_control_callback its control callback where that place is free or Flap's
+        (else the control step runs between MuJoCo's calls: control_installed)."""
         current = mujoco.get_mjcb_passive()
-        if current is self.passive:
-            return
-        if current is not None and not _is_flaps(current):
-            raise KernelUnavailable("another passive callback is installed in MuJoCo (an add-on of "
-                                    "someone else's?), and MuJoCo has room for one")
-        mujoco.set_mjcb_passive(self.passive)
+        if current is not self.passive:
+            if current is not None and not _is_flaps(current):
+                raise KernelUnavailable("another passive callback is installed in MuJoCo (an add-on of "
+                                        "someone else's?), and MuJoCo has room for one")
+            mujoco.set_mjcb_passive(self.passive)
+        current = mujoco.get_mjcb_control()
+        if current is not self.control and (current is None or _is_flaps(current)):
+            mujoco.set_mjcb_control(self.control)
+
+    def control_installed(self) -> bool:
+        """Whether flap_control_callback is MuJoCo's control callback now."""
+        return mujoco.get_mjcb_control() is self.control
 
     def wrenches(self, table_values: NDArray[np.float64], twists: NDArray[np.float64]) -> NDArray[np.float64]:
         """(n, bodies, 6) body-frame wrenches from twists, as flap_passive computes them."""
@@ -121,9 +139,11 @@ class Kernel:
 
 
 def uninstall() -> None:
-    """Take flap_passive out of MuJoCo (the add-on's unregister), leaving anyone else's be."""
+    """Take Flap's callbacks out of MuJoCo (the add-on's unregister), leaving anyone else's be."""
     if _is_flaps(mujoco.get_mjcb_passive()):
         mujoco.set_mjcb_passive(None)
+    if _is_flaps(mujoco.get_mjcb_control()):
+        mujoco.set_mjcb_control(None)
 
 
 _loaded: Kernel | None = None

@@ -2,11 +2,20 @@
 
 Between two calls of MuJoCo the numpy loop makes about a hundred small array operations per
 control step (senses, network, wing oscillator, reward), which cost as much as a fifth of a
-generation. The same arithmetic in C, in numpy's order, is two calls a step: `control` before
-the physics, `score` after it. It writes into the very arrays the numpy loop keeps (the wing
-controller's phase and latched beat, the evaluation's fitness, steps, ...), so the two loops
-are one flight, and a flight is the same to the bit either way (tests/engine/
-test_compiled_control.py): nothing is recorded of which one flew it.
+generation. The same arithmetic in C, in numpy's order, runs one of two ways:
+
+- between MuJoCo's calls, two calls a control step: `control` before the physics, `score`
+  after it (flights whose drag numpy computes between the substeps);
+- inside MuJoCo's step (under the compiled drag, which needs no Python between substeps): as
+  MuJoCo's control callback, at each control step's start, so that one call of the batch flies
+  INSIDE_CHUNK control steps on its threads, and `settle` scores the last after the call.
+  A call costs MuJoCo's thread pool a synchronisation, which a control step's few
+  milliseconds of physics could not hide (docs/performance.md).
+
+Both write into the very arrays the numpy loop keeps (the wing controller's phase and latched
+beat, the evaluation's fitness, steps, ...), so the loops are one flight, and a flight is the
+same to the bit every way (tests/engine/test_compiled_control.py): nothing is recorded of
+which one flew it.
 
 It lives in the library of the compiled drag (compiled_aero.load); where that cannot load the
 numpy loop flies. Traces and poses are numpy's only (FlightSimulator.evaluate).
@@ -14,8 +23,11 @@ numpy loop flies. Traces and poses are numpy's only (FlightSimulator.evaluate).
 
 import ctypes
 import ctypes.util
+import itertools
 import math
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -24,6 +36,12 @@ from numpy.typing import NDArray
 from . import compiled_aero, controller
 
 FORMAT = 1  # control_kernel.c's FLAP_CONTROL_FORMAT
+# A model whose control step runs inside MuJoCo's carries [MODEL_MAGIC, its id] as this
+# numeric field (control_kernel.c's FLAP_CONTROL_NAME, FLAP_CONTROL_MAGIC), and its row + 1 in
+# each simulation's userdata[0].
+MODEL_FIELD, MODEL_MAGIC = "flap_control", 1179402563.0
+INSIDE_CHUNK = 15  # control steps a call (0.25 s): a creature that falls flies on at most that long unseen
+_model_ids = itertools.count(1)
 CONTROLLER_CODES = {"paper": 0, "modulated": 1, "mirrored": 2}
 MAX_INPUTS, MAX_HIDDEN, MAX_OUTPUTS, MAX_PARTS = 16, 256, 16, 256  # control_kernel.c's
 _ATAN2 = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_double, ctypes.c_double)
@@ -34,7 +52,7 @@ _DOUBLE, _INT64, _BYTE = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.
 _FIELDS: list[tuple[str, Any]] = [(name, ctypes.c_int) for name in (
     "format", "inputs", "hidden", "outputs", "genes", "controller", "steering_offsets", "roll_input",
     "rate_inputs", "natural", "early_stop", "tilt_check", "reflexes", "head", "torso", "bodies",
-    "actuators", "sensors", "warning_kinds")] + [
+    "actuators", "sensors", "warning_kinds", "substeps", "callbacks_per_substep", "control_steps", "count")] + [
     ("servo_columns", ctypes.c_int * 4), ("angle_columns", ctypes.c_int * 2)] + [
     (name, ctypes.c_double) for name in (
         "flap_amplitude", "feather_amplitude", "control_step", "frequency_low", "frequency_high",
@@ -51,7 +69,8 @@ _FIELDS: list[tuple[str, Any]] = [(name, ctypes.c_int) for name in (
     (name, _DOUBLE) for name in (
         "phase", "beats", "latched", "frequency", "offsets", "previous_flaps", "before", "fitness",
         "closest")] + [
-    ("steps", _INT64), ("warnings", _INT64)] + [(name, _BYTE) for name in ("failed", "exploded", "bad", "flying")]
+    ("steps", _INT64), ("warnings", _INT64), ("calls", _INT64), ("scored", _INT64), ("datas", ctypes.c_void_p)] + [
+    (name, _BYTE) for name in ("failed", "exploded", "bad", "flying")]
 
 
 class Flight(ctypes.Structure):
@@ -84,6 +103,12 @@ class Functions:
         self.score.argtypes = (ctypes.POINTER(Flight), ctypes.c_int, _INT64)
         self.score.restype = ctypes.c_int
         self.atan2 = _c_library_atan2()
+        self.settle = library.flap_settle
+        self.settle.argtypes = (ctypes.POINTER(Flight), ctypes.c_int, _INT64, ctypes.c_int64)
+        self.settle.restype = ctypes.c_int
+        self.attach = library.flap_attach
+        self.attach.argtypes = (ctypes.c_double, ctypes.POINTER(Flight))
+        self.attach.restype = ctypes.c_int
         self.sum = library.flap_sum
         self.sum.argtypes = (_DOUBLE, ctypes.c_int64)
         self.sum.restype = ctypes.c_double
@@ -103,6 +128,16 @@ def functions() -> Functions | None:
     return _functions
 
 
+def model_id() -> float:
+    """A new id for a model's MODEL_FIELD, unique in this process."""
+    return float(next(_model_ids))
+
+
+def inside_mujoco() -> bool:
+    """Whether Flap's control callback is MuJoCo's (someone else's may hold the place)."""
+    return functions() is not None and compiled_aero.load().control_installed()
+
+
 def supports(hidden: int, inputs: int, variant: str, bodies: int, actuators: int, sensors: int) -> bool:
     """Whether control_kernel.c's fixed buffers hold a flight of this size and controller."""
     return (variant in CONTROLLER_CODES and 0 < inputs <= MAX_INPUTS and 0 < hidden <= MAX_HIDDEN
@@ -115,7 +150,8 @@ def _pointer(array: NDArray[Any], kind: Any) -> Any:
 
 
 # numpy's dtype.str -> the pointer the C side takes it as
-_KINDS = {"<f8": _DOUBLE, "<i8": _INT64, "|b1": _BYTE, "<i4": ctypes.POINTER(ctypes.c_int32)}
+_KINDS = {"<f8": _DOUBLE, "<i8": _INT64, "|b1": _BYTE, "<i4": ctypes.POINTER(ctypes.c_int32),
+          "<u8": ctypes.c_void_p}
 
 
 def _row(array: NDArray[Any]) -> int:
@@ -133,7 +169,7 @@ class CompiledLoop:
     own (count, ...) arrays.
     """
 
-    def __init__(self, functions: Functions, settings: dict[str, Any], batch: dict[str, NDArray[np.float64]],
+    def __init__(self, functions: Functions, settings: dict[str, Any], batch: dict[str, NDArray[Any]],
                  state: dict[str, NDArray[Any]]):
         self._functions, self._keep = functions, (batch, state)
         flight = Flight(format=FORMAT, atan2=functions.atan2, **settings)
@@ -155,6 +191,24 @@ class CompiledLoop:
     def score(self, rows: NDArray[np.int64]) -> NDArray[np.bool_]:
         """The step just flown judged for creatures `rows`; which of them fly on."""
         if self._functions.score(self._flight, len(rows), _pointer(rows, _INT64)) < 0:
+            raise RuntimeError("the compiled control step refused its flight")
+        flying: NDArray[np.bool_] = self.flying[rows].view(np.bool_)
+        return flying
+
+    @contextmanager
+    def inside(self, model: float) -> Iterator[None]:
+        """The flight attached to the model of id `model`: MuJoCo's control callback flies it."""
+        if self._functions.attach(model, self._flight) != 0:
+            raise RuntimeError("too many flights fly inside MuJoCo's step at once")
+        try:
+            yield
+        finally:
+            self._functions.attach(model, None)
+
+    def settle(self, rows: NDArray[np.int64], steps: int) -> NDArray[np.bool_]:
+        """After a call that flew the flight to `steps` control steps: the last one scored for
+        creatures `rows`; which of them fly on."""
+        if self._functions.settle(self._flight, len(rows), _pointer(rows, _INT64), steps) < 0:
             raise RuntimeError("the compiled control step refused its flight")
         flying: NDArray[np.bool_] = self.flying[rows].view(np.bool_)
         return flying

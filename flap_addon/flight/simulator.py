@@ -162,18 +162,27 @@ class FlightSimulator:
             _PoseRecorder(self.air, count, total_steps * flight.substeps + 1) if poses else None)
         functions = compiled_control.functions() if self.control == "compiled" and not (trace or poses) else None
         loop = None if functions is None else self._compiled_loop(functions, state, genomes)
-        alive = ids
-        for step in range(total_steps):
-            rows = alive
-            if loop is not None:
-                loop.control(rows)
-                self.air.advance(rows)
-                flying = loop.score(rows)
-            else:
-                flying = self._numpy_step(state, step, rows)
-            alive = rows[flying]
-            if not len(alive):
-                break
+        if loop is not None and self.air.control_id is not None and compiled_control.inside_mujoco():
+            with loop.inside(self.air.control_id):
+                step, alive = 0, ids
+                while len(alive) and step < total_steps:
+                    chunk = min(compiled_control.INSIDE_CHUNK, total_steps - step)
+                    self.air.advance_steps(alive, chunk)
+                    step += chunk
+                    alive = alive[loop.settle(alive, step)]
+        else:
+            alive = ids
+            for step in range(total_steps):
+                rows = alive
+                if loop is not None:
+                    loop.control(rows)
+                    self.air.advance(rows)
+                    flying = loop.score(rows)
+                else:
+                    flying = self._numpy_step(state, step, rows)
+                alive = rows[flying]
+                if not len(alive):
+                    break
         state.fitness[state.failed] = FAILED
         traced = {name: np.array(values) for name, values in state.records.items()} \
             if state.records is not None else None
@@ -236,14 +245,14 @@ class FlightSimulator:
                   "previous_flaps": state.previous_flaps, "before": np.empty((count, self.air.model.nbody - 1, 3)),
                   "fitness": state.fitness, "closest": state.closest, "steps": state.steps,
                   "failed": state.failed, "exploded": state.exploded, "warnings": state.warnings,
-                  "bad": np.zeros(count, bool), "flying": np.zeros(count, bool)}
-        return compiled_control.CompiledLoop(functions, self._compiled_settings(state.wings, state.early_stop),
+                  "bad": np.zeros(count, bool), "flying": np.ones(count, bool), "calls": np.zeros(count, np.int64),
+                  "scored": np.zeros(count, np.int64), "datas": np.zeros(count, np.uint64)}
+        return compiled_control.CompiledLoop(functions, self._compiled_settings(state, state.early_stop),
                                              self._compiled_batch(), arrays)
 
-    def _compiled_settings(self, wings: "controller.PaperWings | controller.ModulatedWings",
-                           early_stop: bool) -> dict[str, object]:
-        """compiled_control.Flight's scalar fields for an evaluation flown by `wings`."""
-        flight, model = self.flight, self.air.model
+    def _compiled_settings(self, state: "_Flight", early_stop: bool) -> dict[str, object]:
+        """compiled_control.Flight's scalar fields for an evaluation."""
+        flight, model, wings = self.flight, self.air.model, state.wings
         low, high = self._frequencies or controller.FREQUENCY_RANGE
         flap_share, feather_share = controller.STEERING_SHARES
         return {
@@ -255,7 +264,9 @@ class FlightSimulator:
             "early_stop": int(early_stop), "tilt_check": int(flight.tilt_limit > 0),
             "reflexes": int(bool(flight.roll_reflex or flight.pitch_reflex)), "head": self._head,
             "torso": self._torso, "bodies": model.nbody, "actuators": model.nu, "sensors": model.nsensordata,
-            "warning_kinds": self.air.batch.warning.shape[1],
+            "warning_kinds": self.air.batch.warning.shape[1], "substeps": flight.substeps,
+            "callbacks_per_substep": 4 if flight.integrator == "rk4" else 1,  # mj_step's control callbacks
+            "control_steps": flight.control_steps, "count": len(state.fitness),
             "servo_columns": tuple(int(c) for c in self._servo_columns),
             "angle_columns": tuple(int(c) for c in self._angle_columns[:2]),
             "flap_amplitude": flight.flap_amplitude, "feather_amplitude": flight.feather_amplitude,

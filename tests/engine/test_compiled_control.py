@@ -1,14 +1,18 @@
 """The control step in C (flight/compiled_control.py, kernel/control_kernel.c) against numpy's.
 
-Both loops must fly the same bits, or champions evolved under one would not replay under the
-other: every controller and option, deaths, explosions and non-finite controls, a rig, batch
-subsets; numpy's sum order; and numpy flying where the library cannot run or the flight does
-not fit the C loop's buffers. Built by `make kernel` before the tests.
+Every loop must fly the same bits, or champions evolved under one would not replay under
+another: between MuJoCo's calls (numpy's drag) and inside MuJoCo's step (the compiled drag),
+every controller and option, integrators, deaths, explosions and non-finite controls, a rig,
+batch subsets; numpy's sum order; one batch call per INSIDE_CHUNK control steps; and the
+slower ways where someone else's control callback holds MuJoCo's place, the library cannot
+run or the flight does not fit the C loop's buffers. Built by `make kernel` before the tests.
 """
 
+import ctypes
 import dataclasses
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -35,7 +39,10 @@ def flights():
     paper = preset_settings("paper").flight
     return {
         "paper": paper,
+        "paper-compiled": dataclasses.replace(paper, drag="substep", kernel="compiled"),
         "natural": natural,
+        "natural-implicitfast": dataclasses.replace(natural, integrator="implicitfast"),
+        "natural-held-numpy": dataclasses.replace(natural, drag="held", kernel="numpy"),
         "natural-steady-no-early-stop": dataclasses.replace(natural, steady_rate=2.0),
         "modulated": dataclasses.replace(paper, controller="modulated"),
         "modulated-steered-range": dataclasses.replace(natural, controller="modulated", wingbeat_range=(0.5, 2.0)),
@@ -55,27 +62,40 @@ def genomes_for(flight, rng, count=24):
 
 
 def fly_both(spec, flight, genomes, **evaluate):
-    """The Evaluation and the batch's final qpos under each loop."""
+    """The Evaluation, the batch's final qpos and its step() calls under each loop."""
     results = {}
     for control in ("numpy", "auto"):
         simulator = FlightSimulator(spec, flight, len(genomes), threads=1, control=control)
-        results[simulator.control] = simulator.evaluate(genomes, **evaluate), simulator.air.qpos[:len(genomes)].copy()
+        calls = counting_steps(simulator)
+        results[simulator.control] = (simulator.evaluate(genomes, **evaluate),
+                                      simulator.air.qpos[:len(genomes)].copy(), calls)
     return results["numpy"], results["compiled"]
 
 
-def assert_same_flights(numpy_side, compiled_side):
-    (expected, expected_qpos), (got, got_qpos) = numpy_side, compiled_side
+def counting_steps(simulator):
+    """A list that gets every step() call's nstep, as the simulator's batch makes them."""
+    calls, step = [], simulator.air.batch.step
+    simulator.air.batch.step = lambda *args, **kwargs: (calls.append(kwargs["nstep"]), step(*args, **kwargs))[1]
+    return calls
+
+
+def assert_same_flights(numpy_side, compiled_side, early_stop=True):
+    """Every result equal, and the end state of each creature that flew to the end (one that
+    stopped flies on unseen to the end of its call inside MuJoCo's step)."""
+    (expected, expected_qpos, _), (got, got_qpos, _) = numpy_side, compiled_side
     for field in ("fitness", "failed", "exploded", "steps", "closest"):
         np.testing.assert_array_equal(getattr(got, field), getattr(expected, field), err_msg=field)
-    np.testing.assert_array_equal(got_qpos, expected_qpos)
+    whole = ~expected.failed & (expected.airborne if early_stop else True)
+    np.testing.assert_array_equal(got_qpos[whole], expected_qpos[whole])
 
 
 @pytest.mark.parametrize("name", list(flights()))
 def test_the_compiled_step_flies_numpy_s_bits(paper, name):
     flight = dataclasses.replace(flights()[name], duration=DURATION)
     genomes = genomes_for(flight, np.random.default_rng(5))
-    numpy_side, compiled_side = fly_both(paper, flight, genomes, early_stop="no-early-stop" not in name)
-    assert_same_flights(numpy_side, compiled_side)
+    early_stop = "no-early-stop" not in name
+    numpy_side, compiled_side = fly_both(paper, flight, genomes, early_stop=early_stop)
+    assert_same_flights(numpy_side, compiled_side, early_stop)
     evaluation = numpy_side[0]
     assert evaluation.failed[-1] and np.isfinite(evaluation.fitness[:-1]).any()  # the NaN genome failed, others flew
     assert len(set(evaluation.steps)) > 2  # creatures stopped at different steps: the rows thinned
@@ -88,6 +108,40 @@ def test_explosions_and_perturbed_starts_are_numpy_s(paper):
     numpy_side, compiled_side = fly_both(paper, flight, genomes, starts=starts)
     assert_same_flights(numpy_side, compiled_side)
     assert numpy_side[0].exploded.any()
+
+
+def test_inside_mujoco_a_call_flies_a_chunk_of_control_steps(paper):
+    """Under the compiled drag: a call per INSIDE_CHUNK control steps (after the reset's),
+    not one a control step, and fewer as creatures stop."""
+    flight = dataclasses.replace(preset_settings("natural").flight, duration=DURATION)
+    genomes = genomes_for(flight, np.random.default_rng(2), count=8)
+    (_, _, numpy_calls), (evaluation, _, compiled_calls) = fly_both(paper, flight, genomes, early_stop=False)
+    steps = flight.control_steps
+    chunk = compiled_control.INSIDE_CHUNK * flight.substeps
+    assert numpy_calls == [flight.substeps] * steps
+    assert compiled_calls == [chunk] * (steps // compiled_control.INSIDE_CHUNK) + \
+        ([steps % compiled_control.INSIDE_CHUNK * flight.substeps] if steps % compiled_control.INSIDE_CHUNK else [])
+    assert evaluation.airborne.any()
+
+
+def test_someone_else_s_control_callback_leaves_flap_between_calls(paper, unloaded, monkeypatch):  # noqa: F811
+    """With another control callback in MuJoCo's one place, Flap's control step runs between
+    its calls, the same flights; the other callback keeps its place."""
+    kernel = compiled_aero.load()
+    foreign = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)(("flap_control_callback", kernel.library))
+    mujoco.set_mjcb_control(foreign)  # acts on attached flights only: none, between calls
+    try:
+        compiled_aero.load()
+        assert mujoco.get_mjcb_control() is foreign and not compiled_control.inside_mujoco()
+        flight = dataclasses.replace(preset_settings("natural").flight, duration=DURATION)
+        genomes = genomes_for(flight, np.random.default_rng(7), count=8)
+        numpy_side, compiled_side = fly_both(paper, flight, genomes)
+        assert_same_flights(numpy_side, compiled_side)
+        assert len(compiled_side[2]) == len(numpy_side[2])  # a call a control step: between calls
+    finally:
+        mujoco.set_mjcb_control(None)
+        compiled_aero.load()  # Flap's back in its place
+    assert compiled_control.inside_mujoco()
 
 
 def test_a_rig_under_natural_is_numpy_s():

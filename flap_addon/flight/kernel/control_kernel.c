@@ -16,6 +16,9 @@
 #include <stdint.h>
 #include <string.h>
 
+#include <mujoco/mjdata.h>
+#include <mujoco/mjmodel.h>
+
 #if defined(_WIN32)
 #define FLAP_EXPORT __declspec(dllexport)
 #else
@@ -41,6 +44,7 @@ typedef struct {
   int inputs, hidden, outputs, genes, controller;
   int steering_offsets, roll_input, rate_inputs, natural, early_stop, tilt_check, reflexes;
   int head, torso, bodies, actuators, sensors, warning_kinds;
+  int substeps, callbacks_per_substep, control_steps, count; /* for the control step inside MuJoCo's */
   int servo_columns[4], angle_columns[2];
   double flap_amplitude, feather_amplitude, control_step, frequency_low, frequency_high, steering;
   double flap_share, feather_share; /* controller.STEERING_SHARES */
@@ -56,6 +60,8 @@ typedef struct {
   double *phase, *beats, *latched, *frequency, *offsets, *previous_flaps, *before;
   double *fitness, *closest;
   int64_t *steps, *warnings; /* warnings: each row's counters' sum when last looked at */
+  int64_t *calls, *scored; /* inside MuJoCo's step: callbacks so far, control steps scored */
+  const mjData** datas;    /* inside MuJoCo's step: each row's mjData, once met */
   uint8_t *failed, *exploded, *bad, *flying;
 } flap_flight;
 
@@ -166,6 +172,30 @@ static double np_max(const double* a, int count) {
 
 /* ---- the control step ------------------------------------------------------------------- */
 
+/* One creature's MuJoCo state, wherever the control step finds it: the batch's bound arrays
+ * (between calls) or its mjData (inside MuJoCo's step); the same numbers either way. */
+typedef struct {
+  double *qpos, *ctrl;
+  const double *xipos, *xmat, *sensordata, *force, *velocity;
+  int64_t warnings; /* how often MuJoCo found its state bad (and reset it) */
+} creature;
+
+/* Row `row` of the batch's bound arrays (AeroBatch.warnings for its warnings). */
+static creature in_batch(const flap_flight* f, int64_t row) {
+  creature c = {f->qpos + row * f->qpos_row, f->ctrl + row * f->ctrl_row, f->xipos + row * f->xipos_row,
+                f->xmat + row * f->xmat_row, f->sensordata + row * f->sensor_row, f->force + row * f->force_row,
+                f->velocity + row * f->velocity_row, 0};
+  for (int k = 0; k < f->warning_kinds; k++) c.warnings += f->warning[row * f->warning_row + 2 * k + 1];
+  return c;
+}
+
+/* The creature a simulation's mjData holds. */
+static creature in_data(mjData* d) {
+  creature c = {d->qpos, d->ctrl, d->xipos, d->xmat, d->sensordata, d->actuator_force, d->actuator_velocity, 0};
+  for (int k = 0; k < mjNWARNING; k++) c.warnings += d->warning[k].number;
+  return c;
+}
+
 static double torso_pitch(const flap_flight* f, const double* torso) {
   return python_atan2(f, torso[6], sqrt(torso[0] * torso[0] + torso[3] * torso[3]));
 }
@@ -173,12 +203,12 @@ static double torso_pitch(const flap_flight* f, const double* torso) {
 static double torso_roll(const flap_flight* f, const double* torso) { return python_atan2(f, torso[7], torso[8]); }
 
 /* FlightSimulator._inputs; `flaps` gets the flap angles now. */
-static void senses(const flap_flight* f, int64_t row, double* inputs, double flaps[2]) {
-  const double* head_axes = f->xmat + row * f->xmat_row + 9 * f->head;
-  const double* torso = f->xmat + row * f->xmat_row + 9 * f->torso;
-  const double* head = f->xipos + row * f->xipos_row + 3 * f->head;
-  const double* qpos = f->qpos + row * f->qpos_row;
-  const double* spin = f->sensordata + row * f->sensor_row + 3;
+static void senses(const flap_flight* f, int64_t row, const creature* c, double* inputs, double flaps[2]) {
+  const double* head_axes = c->xmat + 9 * f->head;
+  const double* torso = c->xmat + 9 * f->torso;
+  const double* head = c->xipos + 3 * f->head;
+  const double* qpos = c->qpos;
+  const double* spin = c->sensordata + 3;
   double to_target[3], local[3];
   for (int i = 0; i < 3; i++) to_target[i] = f->target[i] - head[i];
   for (int j = 0; j < 3; j++)
@@ -284,9 +314,9 @@ static void modulated_wings(const flap_flight* f, int64_t row, const double* o, 
 }
 
 /* FlightSimulator._add_reflexes */
-static void reflexes(const flap_flight* f, int64_t row, double targets[4]) {
-  const double* torso = f->xmat + row * f->xmat_row + 9 * f->torso;
-  const double* spin = f->sensordata + row * f->sensor_row + 3;
+static void reflexes(const flap_flight* f, const creature* c, double targets[4]) {
+  const double* torso = c->xmat + 9 * f->torso;
+  const double* spin = c->sensordata + 3;
   double roll = torso_roll(f, torso) + f->reflex_lead * spin[0];
   double pitch = torso_pitch(f, torso) - f->reflex_lead * spin[1];
   double ailerons = f->roll_reflex * roll, both = f->pitch_reflex * pitch, limit = f->feather_amplitude;
@@ -301,49 +331,41 @@ static int valid(const flap_flight* f) {
          f->sensors >= 6 && f->sensors / 6 <= MAX_PARTS && f->actuators >= 0 && f->actuators <= MAX_PARTS;
 }
 
-/* Before the physics: each row's servo targets into ctrl (0 where not finite, and the row
- * marked bad), its flap angles kept for the next step's change, its bodies' positions kept
- * for flap_score. Returns -1 if `f` is not a flight this library reads. */
-FLAP_EXPORT int flap_control(const flap_flight* f, int count, const int64_t* rows) {
-  if (!valid(f)) return -1;
-  const int moving = f->bodies - 1;
-  for (int n = 0; n < count; n++) {
-    const int64_t row = rows[n];
-    double inputs[MAX_INPUTS], outputs[MAX_OUTPUTS], modulated[11], flaps[2], targets[4];
-    senses(f, row, inputs, flaps);
-    network(f, row, inputs, outputs);
-    if (f->controller == PAPER) {
-      paper_wings(f, row, outputs, targets);
-    } else if (f->controller == MODULATED) {
-      modulated_wings(f, row, outputs, targets);
-    } else {
-      mirrored_outputs(f, outputs, modulated);
-      modulated_wings(f, row, modulated, targets);
-    }
-    if (f->reflexes) reflexes(f, row, targets);
-    f->previous_flaps[2 * row] = flaps[0];
-    f->previous_flaps[2 * row + 1] = flaps[1];
-    memcpy(f->before + 3 * moving * row, f->xipos + row * f->xipos_row + 3, 3 * moving * sizeof(double));
-    int bad = 0;
-    for (int k = 0; k < 4; k++) bad |= !isfinite(targets[k]);
-    f->bad[row] = (uint8_t)bad;
-    double* ctrl = f->ctrl + row * f->ctrl_row;
-    for (int k = 0; k < 4; k++) ctrl[f->servo_columns[k]] = bad ? 0.0 : targets[k];
+/* One creature's servo targets into its ctrl (0 where not finite, and the row marked bad),
+ * its flap angles kept for the next step's change, its bodies' positions for score_row. */
+static void control_row(const flap_flight* f, int64_t row, const creature* c) {
+  double inputs[MAX_INPUTS], outputs[MAX_OUTPUTS], modulated[11], flaps[2], targets[4];
+  senses(f, row, c, inputs, flaps);
+  network(f, row, inputs, outputs);
+  if (f->controller == PAPER) {
+    paper_wings(f, row, outputs, targets);
+  } else if (f->controller == MODULATED) {
+    modulated_wings(f, row, outputs, targets);
+  } else {
+    mirrored_outputs(f, outputs, modulated);
+    modulated_wings(f, row, modulated, targets);
   }
-  return 0;
+  if (f->reflexes) reflexes(f, c, targets);
+  f->previous_flaps[2 * row] = flaps[0];
+  f->previous_flaps[2 * row + 1] = flaps[1];
+  const int moving = f->bodies - 1;
+  memcpy(f->before + 3 * moving * row, c->xipos + 3, 3 * moving * sizeof(double));
+  int bad = 0;
+  for (int k = 0; k < 4; k++) bad |= !isfinite(targets[k]);
+  f->bad[row] = (uint8_t)bad;
+  for (int k = 0; k < 4; k++) c->ctrl[f->servo_columns[k]] = bad ? 0.0 : targets[k];
 }
 
 /* FlightSimulator._too_fast and AeroBatch.too_fast */
-static int too_fast(const flap_flight* f, int64_t row) {
+static int too_fast(const flap_flight* f, int64_t row, const creature* c) {
   const int moving = f->bodies - 1, groups = f->sensors / 6;
   double values[MAX_PARTS];
-  const double* sensed = f->sensordata + row * f->sensor_row;
   for (int b = 0; b < groups; b++) {
-    const double* v = sensed + 6 * b;
+    const double* v = c->sensordata + 6 * b;
     values[b] = (v[0] * v[0] + v[1] * v[1]) + v[2] * v[2];
   }
   int fast = np_max(values, groups) > f->speed_squared;
-  const double* now = f->xipos + row * f->xipos_row + 3;
+  const double* now = c->xipos + 3;
   const double* before = f->before + 3 * moving * row;
   for (int b = 0; b < moving; b++) {
     double d[3];
@@ -357,14 +379,12 @@ static int too_fast(const flap_flight* f, int64_t row) {
 }
 
 /* objective.natural_factor and servo_power */
-static double natural_factor(const flap_flight* f, int64_t row) {
-  const double* torso = f->xmat + row * f->xmat_row + 9 * f->torso;
-  const double* velocity = f->sensordata + row * f->sensor_row;
+static double natural_factor(const flap_flight* f, const creature* c) {
+  const double* torso = c->xmat + 9 * f->torso;
+  const double* velocity = c->sensordata;
   const double* spin = velocity + 3;
-  const double* force = f->force + row * f->force_row;
-  const double* speed_of = f->velocity + row * f->velocity_row;
   double power_terms[MAX_PARTS];
-  for (int k = 0; k < f->actuators; k++) power_terms[k] = fabs(force[k] * speed_of[k]);
+  for (int k = 0; k < f->actuators; k++) power_terms[k] = fabs(c->force[k] * c->velocity[k]);
   double power = np_sum(power_terms, f->actuators);
   double upright = np_maximum(torso[8], 0.0);
   double speed = sqrt(((0.0 + velocity[0] * velocity[0]) + velocity[1] * velocity[1]) + velocity[2] * velocity[2]);
@@ -377,48 +397,156 @@ static double natural_factor(const flap_flight* f, int64_t row) {
   return factor;
 }
 
-/* AeroBatch.warnings: how often MuJoCo found the row's state bad (and reset it). */
-static int64_t warnings_of(const flap_flight* f, int64_t row) {
-  int64_t total = 0;
-  for (int k = 0; k < f->warning_kinds; k++) total += f->warning[row * f->warning_row + 2 * k + 1];
-  return total;
+/* The control step just flown by one creature judged and scored, as FlightSimulator's loop
+ * does (a rise in MuJoCo's warnings is a failure); flying[row] says whether it flies on. */
+static void score_row(const flap_flight* f, int64_t row, const creature* c) {
+  const double* head = c->xipos + 3 * f->head;
+  const double* head_axes = c->xmat + 9 * f->head;
+  const double* torso = c->xmat + 9 * f->torso;
+  int bad = f->bad[row] | (c->warnings != f->warnings[row]);
+  f->warnings[row] = c->warnings;
+  bad |= !(isfinite(head[0]) && isfinite(head[1]) && isfinite(head[2]));
+  int fast = too_fast(f, row, c);
+  f->exploded[row] |= (uint8_t)fast;
+  bad |= fast;
+  double to_target[3];
+  for (int k = 0; k < 3; k++) to_target[k] = f->target[k] - head[k];
+  double distance =
+      sqrt(((0.0 + to_target[0] * to_target[0]) + to_target[1] * to_target[1]) + to_target[2] * to_target[2]);
+  double facing = (((0.0 + head_axes[0] * to_target[0]) + head_axes[3] * to_target[1]) + head_axes[6] * to_target[2]) /
+                  np_maximum(distance, 1e-12);
+  int landed = head[2] <= f->floor;
+  if (f->tilt_check) landed |= torso[8] < f->upright;
+  int flying = !bad && !(landed && f->early_stop);
+  double gain = 900.0 / (1.0 + distance * distance) + np_sign(facing) * facing * facing;
+  if (f->natural) gain *= natural_factor(f, c);
+  f->fitness[row] += flying ? gain : 0.0;
+  f->steps[row] += flying && !landed;
+  if (flying) f->closest[row] = np_minimum(f->closest[row], distance);
+  f->failed[row] |= (uint8_t)bad;
+  f->flying[row] = (uint8_t)flying;
 }
 
-/* After the physics: each row's step judged and scored, as FlightSimulator.evaluate's loop
- * does (a rise in MuJoCo's warnings is a failure). flying[row] says whether it flies on.
- * Returns how many do, or -1 for a flight this library does not read. */
+/* Between MuJoCo's calls, before the physics: each row's servo targets into the batch's ctrl.
+ * Returns -1 if `f` is not a flight this library reads. */
+FLAP_EXPORT int flap_control(const flap_flight* f, int count, const int64_t* rows) {
+  if (!valid(f)) return -1;
+  for (int n = 0; n < count; n++) {
+    creature c = in_batch(f, rows[n]);
+    control_row(f, rows[n], &c);
+  }
+  return 0;
+}
+
+/* Between MuJoCo's calls, after the physics: each row's control step scored. Returns how
+ * many fly on, or -1 for a flight this library does not read. */
 FLAP_EXPORT int flap_score(const flap_flight* f, int count, const int64_t* rows) {
   if (!valid(f)) return -1;
-  int flying_count = 0;
+  int flying = 0;
+  for (int n = 0; n < count; n++) {
+    creature c = in_batch(f, rows[n]);
+    score_row(f, rows[n], &c);
+    flying += f->flying[rows[n]];
+  }
+  return flying;
+}
+
+/* ---- the control step inside MuJoCo's step ---------------------------------------------- */
+/* Installed as mjcb_control, flap_control_callback runs the control step at each control
+ * step's first callback (the first of its first substep's mj_step: before the actuation, at the
+ * state the numpy loop would read between calls): it scores the step just flown, then sets
+ * the next one's targets. So a batch flies many control steps in one call, on its threads,
+ * without the GIL; flap_settle scores the last one after the call. The callback is
+ * process-global: a model is Flap's if it carries the numeric field FLAP_CONTROL_NAME,
+ * [magic, id], and an evaluation attaches its flight to that id for its duration
+ * (flap_attach); a simulation's row is its userdata[0] - 1, or, once MuJoCo has reset it
+ * (which clears its userdata), the row its mjData was met on. */
+
+#define FLAP_CONTROL_NAME "flap_control"
+#define FLAP_CONTROL_MAGIC 1179402563.0 /* "FLAC" */
+#define SLOTS 64
+
+static struct {
+  volatile double id;
+  flap_flight* volatile flight;
+} attached[SLOTS];
+
+/* Attach `f` to models of `id` (f NULL: detach); returns 0, or -1 when every slot is taken. */
+FLAP_EXPORT int flap_attach(double id, flap_flight* f) {
+  for (int i = 0; i < SLOTS; i++) {
+    if (attached[i].id == id) {
+      attached[i].flight = f;
+      if (!f) attached[i].id = 0.0;
+      return 0;
+    }
+  }
+  if (!f) return 0;
+  for (int i = 0; i < SLOTS; i++) {
+    if (attached[i].id == 0.0) {
+      attached[i].flight = f;
+      attached[i].id = id;
+      return 0;
+    }
+  }
+  return -1;
+}
+
+static flap_flight* flight_of(const mjModel* m) {
+  for (int i = 0; i < m->nnumeric; i++) {
+    if (strcmp(m->names + m->name_numericadr[i], FLAP_CONTROL_NAME) != 0) continue;
+    const mjtNum* field = m->numeric_data + m->numeric_adr[i];
+    if (m->numeric_size[i] != 2 || field[0] != FLAP_CONTROL_MAGIC) return NULL;
+    for (int k = 0; k < SLOTS; k++)
+      if (attached[k].id == field[1]) return attached[k].flight;
+    return NULL;
+  }
+  return NULL;
+}
+
+static int64_t row_of(const flap_flight* f, const mjModel* m, const mjData* d, int64_t count) {
+  if (m->nuserdata >= 1) {
+    double tag = d->userdata[0];
+    if (tag >= 1.0 && tag <= (double)count) {
+      int64_t row = (int64_t)tag - 1;
+      if (!f->datas[row]) f->datas[row] = d;
+      if (f->datas[row] == d) return row;
+    }
+  }
+  for (int64_t row = 0; row < count; row++)
+    if (f->datas[row] == d) return row;
+  return -1;
+}
+
+FLAP_EXPORT void flap_control_callback(const mjModel* m, mjData* d) {
+  flap_flight* f = flight_of(m);
+  if (!f || !valid(f)) return;
+  int64_t row = row_of(f, m, d, f->count);
+  if (row < 0 || !f->flying[row]) return;
+  int64_t call = f->calls[row]++, per_step = (int64_t)f->callbacks_per_substep * f->substeps;
+  if (call % per_step) return;
+  int64_t step = call / per_step;
+  creature c = in_data(d);
+  if (step > f->scored[row]) {
+    score_row(f, row, &c);
+    f->scored[row] = step;
+    if (!f->flying[row]) return;
+  }
+  if (step < f->control_steps) control_row(f, row, &c);
+}
+
+/* After a call of `steps` control steps in all: each row still flying scored for the last
+ * one, from the batch's arrays. Returns how many fly on, or -1 as flap_score. */
+FLAP_EXPORT int flap_settle(const flap_flight* f, int count, const int64_t* rows, int64_t steps) {
+  if (!valid(f)) return -1;
+  int flying = 0;
   for (int n = 0; n < count; n++) {
     const int64_t row = rows[n];
-    const double* head = f->xipos + row * f->xipos_row + 3 * f->head;
-    const double* head_axes = f->xmat + row * f->xmat_row + 9 * f->head;
-    const double* torso = f->xmat + row * f->xmat_row + 9 * f->torso;
-    int64_t warnings = warnings_of(f, row);
-    int bad = f->bad[row] | (warnings != f->warnings[row]);
-    f->warnings[row] = warnings;
-    bad |= !(isfinite(head[0]) && isfinite(head[1]) && isfinite(head[2]));
-    int fast = too_fast(f, row);
-    f->exploded[row] |= (uint8_t)fast;
-    bad |= fast;
-    double to_target[3];
-    for (int k = 0; k < 3; k++) to_target[k] = f->target[k] - head[k];
-    double distance =
-        sqrt(((0.0 + to_target[0] * to_target[0]) + to_target[1] * to_target[1]) + to_target[2] * to_target[2]);
-    double facing = (((0.0 + head_axes[0] * to_target[0]) + head_axes[3] * to_target[1]) + head_axes[6] * to_target[2]) /
-                    np_maximum(distance, 1e-12);
-    int landed = head[2] <= f->floor;
-    if (f->tilt_check) landed |= torso[8] < f->upright;
-    int flying = !bad && !(landed && f->early_stop);
-    double gain = 900.0 / (1.0 + distance * distance) + np_sign(facing) * facing * facing;
-    if (f->natural) gain *= natural_factor(f, row);
-    f->fitness[row] += flying ? gain : 0.0;
-    f->steps[row] += flying && !landed;
-    if (flying) f->closest[row] = np_minimum(f->closest[row], distance);
-    f->failed[row] |= (uint8_t)bad;
-    f->flying[row] = (uint8_t)flying;
-    flying_count += flying;
+    if (f->flying[row] && f->scored[row] < steps) {
+      creature c = in_batch(f, row);
+      score_row(f, row, &c);
+      f->scored[row] = steps;
+    }
+    flying += f->flying[row];
   }
-  return flying_count;
+  return flying;
 }
