@@ -39,7 +39,7 @@ from ..flight import compiled_aero, compiled_control, controller
 from ..flight.aero_batch import VELOCITY_STAGE
 from ..flight.drag import DragSurfaces, NumpyDrag
 from ..flight.drag_merge import merged_surfaces
-from ..flight.simulator import FlightSimulator
+from ..flight.simulator import Evaluation, FlightSimulator
 from . import drag_accuracy
 
 POPULATION = 40
@@ -201,19 +201,23 @@ def run_bench(size: BenchSize = FULL, json_path: Path | None = None) -> dict[str
     failures: dict[str, int] = {}
     identical: dict[str, bool] = {}
     twists: dict[str, NDArray[np.float64]] = {}
-    recorded: dict[str, list[_StepCall]] = {}
+    flown: dict[str, Evaluation] = {}
     for name, simulator in simulators.items():
-        calls, twists[name], failures[name] = _record(simulator, genomes)  # also a warm-up
         cases[name] = functools.partial(simulator.evaluate, genomes, early_stop=False)
         drag = _drag_of(name)
-        if drag != name:  # the flights of its drag's C loop (which came first): one replay serves both
-            identical[name] = _same_calls(calls, recorded[drag])
+        if drag == name:  # the control step in C, perhaps inside MuJoCo's calls: not replayable
+            flown[name] = simulator.evaluate(genomes, early_stop=False)  # also a warm-up
+            failures[name] = int(flown[name].failed.sum())
             continue
-        recorded[name] = calls
+        # numpy's loop, a call a control step (after its drag's C loop): the replay of both
+        calls, twists[drag], evaluation = _record(simulator, genomes)  # also a warm-up
+        failures[name] = int(evaluation.failed.sum())
+        identical[drag] = all(np.array_equal(getattr(evaluation, field), getattr(flown[drag], field))
+                              for field in ("fitness", "failed", "steps", "closest"))
         replay, identical[name] = _replay_case(simulator, calls, simulator.air.model)
         if simulator.air.compiled:  # its flights stepped bare: on the model without the drag table
             replay = _replay_case(simulator, calls, model)[0]
-        cases[f"{name} replayed"] = replay
+        cases[f"{drag} replayed"] = replay
     times = _interleaved(cases, size.rounds)
     median = {name: statistics.median(values) for name, values in times.items()}
 
@@ -235,8 +239,8 @@ def run_bench(size: BenchSize = FULL, json_path: Path | None = None) -> dict[str
               f"÷ bare {_judged(times, name, BARE)}  ÷ its flights stepped bare {_judged(times, name, replayed)}"
               f"  failed creatures {failures[name]}")
         same = "yes" if identical[name] else "NO"
-        if drag != name:
-            print(f"    the same flights as the control step in C's: {same}")
+        if drag == name:
+            print(f"    the same flights as numpy's loop: {same}")
             continue
         note = f"no drag; with the table: bit-identical {same}" if simulator.air.compiled else f"bit-identical: {same}"
         print(f"    replayed {median[replayed]:7.3f} s  {_per_substep(median[replayed], population, substeps)}  "
@@ -399,10 +403,10 @@ def _bare_case(model: mujoco.MjModel, substeps: int, chunk: int,
 
 
 def _record(simulator: FlightSimulator, genomes: NDArray[np.float64],
-            every: int = 100) -> tuple[list[_StepCall], NDArray[np.float64], int]:
+            every: int = 100) -> tuple[list[_StepCall], NDArray[np.float64], Evaluation]:
     """One generation's step() calls with the ctrl and xfrc_applied each started from, body
     twists met in flight by creatures that did not fail (every `every`-th call, for the panel
-    errors: a state blowing up would swamp them) and how many failed."""
+    errors: a state blowing up would swamp them) and the generation's Evaluation."""
     air = simulator.air
     calls: list[_StepCall] = []
     samples: list[tuple[NDArray[np.intp], NDArray[np.float64]]] = []
@@ -416,24 +420,17 @@ def _record(simulator: FlightSimulator, genomes: NDArray[np.float64],
 
     air.batch.step = recording
     try:
-        failed = simulator.evaluate(genomes, early_stop=False).failed
+        evaluation = simulator.evaluate(genomes, early_stop=False)
     finally:
         del air.batch.step
-    twists = np.concatenate([twist[~failed[ids]] for ids, twist in samples]) if samples \
+    twists = np.concatenate([twist[~evaluation.failed[ids]] for ids, twist in samples]) if samples \
         else np.empty((0, len(air.bodies), 6))  # a flight shorter than `every` calls
-    return calls, twists, int(failed.sum())
+    return calls, twists, evaluation
 
 
 def _drag_of(variant: str) -> str:
     """The DRAGS name of a VARIANTS name."""
     return variant.removesuffix(NUMPY_LOOP)
-
-
-def _same_calls(calls: list[_StepCall], others: list[_StepCall]) -> bool:
-    """Whether two generations made the same step() calls with the same ctrl and xfrc_applied."""
-    return len(calls) == len(others) and all(
-        np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1], equal_nan=True)
-        and np.array_equal(a[2], b[2], equal_nan=True) and a[3] == b[3] for a, b in zip(calls, others))
 
 
 def _replay_case(simulator: FlightSimulator, calls: list[_StepCall],
@@ -507,7 +504,7 @@ def _profile_rows(simulator: FlightSimulator, genomes: NDArray[np.float64], phys
     air.warnings = timers.wrap("warnings", air.warnings)
     simulator._inputs = timers.wrap("inputs", simulator._inputs)
     wrapped = {(controller.Network, "outputs"): "network", (compiled_control.CompiledLoop, "control"): "c",
-               (compiled_control.CompiledLoop, "score"): "c"}
+               (compiled_control.CompiledLoop, "score"): "c", (compiled_control.CompiledLoop, "settle"): "c"}
     originals = {place: getattr(*place) for place in wrapped}
     for (owner, attribute), timer in wrapped.items():
         setattr(owner, attribute, timers.wrap(timer, originals[owner, attribute]))
@@ -529,7 +526,8 @@ def _profile_rows(simulator: FlightSimulator, genomes: NDArray[np.float64], phys
             ("network (Network.outputs)", seconds["network"]),
             ("network inputs (FlightSimulator._inputs)", seconds["inputs"]),
             ("warning counters", seconds["warnings"]),
-            ("control step in C (CompiledLoop.control and .score)", seconds["c"]),
+            ("control step in C between calls (CompiledLoop.control, .score, .settle; inside: in step())",
+             seconds["c"]),
             ("fitness, targets, ctrl writes, loop (rest of evaluate)", total - sum(seconds[n] for n in timed)),
             ("total", total)]
 

@@ -92,8 +92,9 @@ def blender_state():
             (keymap.name, item.idname) for keymap in keyconfig.keymaps for item in keymap.keymap_items
         ],
         "flap operators": dir(bpy.ops.flap),
-        # process-global: Flap's compiled drag kernel installs itself there (compiled_aero.py)
+        # process-global: Flap's compiled kernel installs itself there (compiled_aero.py)
         "MuJoCo's passive callback": mujoco.get_mjcb_passive(),
+        "MuJoCo's control callback": mujoco.get_mjcb_control(),
     }
 
 

@@ -57,9 +57,9 @@ def test_disable_leaves_nothing_behind(blender_state, state_before_enable, flap_
         with _recording_timers() as timers:
             enable_extension()
             assert hasattr(bpy.types.Scene, "flap")
-            # a flight under the compiled kernel installs MuJoCo's passive callback
+            # a flight under the compiled kernel installs MuJoCo's passive and control callbacks
             kernel = importlib.import_module(f"{extension_module}.flap_addon.flight.compiled_aero").load()
-            assert mujoco.get_mjcb_passive() is kernel.passive
+            assert mujoco.get_mjcb_passive() is kernel.passive and mujoco.get_mjcb_control() is kernel.control
             disable_extension()
         _assert_nothing_left(state_before_enable, blender_state())
         assert [timer for timer in timers if bpy.app.timers.is_registered(timer)] == []

@@ -162,7 +162,7 @@ def test_the_same_flights_on_one_or_two_threads_and_in_any_subset(paper):
 
 
 def test_a_model_without_the_table_is_stepped_untouched(paper, kernel):
-    """The callback is process-global: a numpy flight with it installed is the flight without it."""
+    """The callbacks are process-global: a numpy flight with them installed is the flight without them."""
     flight = FlightSettings()
     genomes = np.random.default_rng(16).uniform(-1, 1, (3, controller.genes(flight)))
 
@@ -170,9 +170,10 @@ def test_a_model_without_the_table_is_stepped_untouched(paper, kernel):
         return FlightSimulator(paper, dataclasses.replace(flight, duration=1.0), 3, threads=1) \
             .evaluate(genomes, trace=True).trace["com"]
 
-    assert mujoco.get_mjcb_passive() is kernel.passive
+    assert mujoco.get_mjcb_passive() is kernel.passive and mujoco.get_mjcb_control() is kernel.control
     with_callback = fly()
     mujoco.set_mjcb_passive(None)
+    mujoco.set_mjcb_control(None)
     try:
         without = fly()
     finally:
@@ -239,10 +240,10 @@ def test_a_reloaded_add_on_takes_its_own_callback_back_and_unregistering_removes
     takes the place of the first one's callback; uninstall leaves MuJoCo with none."""
     again = compiled_aero.Kernel(kernel.path)
     again.install()
-    assert mujoco.get_mjcb_passive() is again.passive
+    assert mujoco.get_mjcb_passive() is again.passive and mujoco.get_mjcb_control() is again.control
     compiled_aero.uninstall()
     try:
-        assert mujoco.get_mjcb_passive() is None
+        assert mujoco.get_mjcb_passive() is None and mujoco.get_mjcb_control() is None
     finally:
         kernel.install()
 

@@ -127,9 +127,9 @@ def test_inside_mujoco_a_call_flies_a_chunk_of_control_steps(paper):
 def test_someone_else_s_control_callback_leaves_flap_between_calls(paper, unloaded, monkeypatch):  # noqa: F811
     """With another control callback in MuJoCo's one place, Flap's control step runs between
     its calls, the same flights; the other callback keeps its place."""
-    kernel = compiled_aero.load()
-    foreign = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)(("flap_control_callback", kernel.library))
-    mujoco.set_mjcb_control(foreign)  # acts on attached flights only: none, between calls
+    compiled_aero.load()
+    foreign = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)(lambda model, data: None)
+    mujoco.set_mjcb_control(foreign)
     try:
         compiled_aero.load()
         assert mujoco.get_mjcb_control() is foreign and not compiled_control.inside_mujoco()
