@@ -192,7 +192,8 @@ def kernel_for(flight: FlightSettings) -> str:
     if reason is None:
         return "compiled"
     if not _said:
-        print(f"Flap: {reason}; numpy computes the drag instead (per substep, slower)", file=sys.stderr)
+        print(f"Flap: {reason}; numpy computes the drag (per substep) and the control step instead, slower",
+              file=sys.stderr)
         _said.append(reason)
     return "numpy"
 
@@ -201,13 +202,16 @@ _said: list[str] = []
 
 
 def description() -> str:
-    """One line for the creature's inspection: which kernel flights under "compiled" get."""
+    """One line for the creature's inspection: which kernel flights under "compiled" get, and
+    where their control step runs."""
     reason = unavailable()
     if reason is not None:
-        return f"Drag kernel: numpy only ({reason})"
+        return f"Drag kernel: numpy only ({reason}), and numpy's control step"
     assert _loaded is not None
+    where = "inside MuJoCo's step" if _loaded.control_installed() else \
+        "between MuJoCo's calls (another control callback holds MuJoCo's place)"
     return (f"Drag kernel: compiled ({_loaded.path.name}, {_loaded.vector_width} doubles a vector), "
-            "at every RK4 stage")
+            f"at every RK4 stage; the control step in C, {where}")
 
 
 def table(surfaces: DragSurfaces, body_ids: NDArray[np.intp]) -> NDArray[np.float64]:

@@ -22,7 +22,6 @@ numpy loop flies. Traces and poses are numpy's only (FlightSimulator.evaluate).
 """
 
 import ctypes
-import ctypes.util
 import itertools
 import math
 import sys
@@ -82,8 +81,7 @@ class Flight(ctypes.Structure):
 def _c_library_atan2() -> Any:
     """The C library's atan2, the one CPython's math.atan2 calls (after its special cases,
     which control_kernel.c makes too), so that both loops take the same bits."""
-    name = "ucrtbase" if sys.platform == "win32" else ctypes.util.find_library("m") or ctypes.util.find_library("c")
-    library = ctypes.CDLL(name)
+    library = ctypes.CDLL("ucrtbase" if sys.platform == "win32" else None)  # None: the process's own symbols
     function = _ATAN2(("atan2", library))
     if function(1.0, 3.0) != math.atan2(1.0, 3.0):
         raise compiled_aero.KernelUnavailable("the C library's atan2 is not the one Python's math module calls")

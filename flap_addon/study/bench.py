@@ -87,10 +87,11 @@ RATIOS: dict[str, tuple[str, str]] = {
     "natural_compiled_vs_numpy": ("natural compiled", "natural numpy"),
 }
 # Targets, printed as verdicts and written in the JSON, never asserted: the numpy loop's
-# (generation ÷ bare physics), issue 15's for the compiled kernel and for natural's generation.
+# (generation ÷ bare physics), issue 15's for the compiled kernel and for natural's generation
+# (against default as it ships, and as it was when the issue was written: on numpy's loop).
 TARGETS = {"held_constant_controls": 2.0, "held_same_flights": 2.0, "substep_constant_controls": 3.0,
            "substep_same_flights": 3.0, "compiled_constant_controls": 1.6, "compiled_same_flights": 1.15,
-           "natural_compiled_vs_default": 1.0}
+           "natural_compiled_vs_default": 1.0, "natural_compiled_vs_default_numpy_loop": 1.0}
 # One step() call of a generation: the rows stepped, their ctrl and xfrc_applied, nstep.
 _StepCall = tuple[NDArray[np.intp], NDArray[np.float64], NDArray[np.float64], int]
 _Parameters = ParamSpec("_Parameters")

@@ -222,7 +222,7 @@ def test_without_the_library_numpy_flies_and_says_so_once(paper, no_kernel, caps
     air = AeroBatch(paper, COMPILED, 2)
     assert not air.compiled
     errors = capsys.readouterr().err
-    assert errors.count("is not installed") == 1 and "numpy computes the drag instead" in errors
+    assert errors.count("is not installed") == 1 and "numpy computes the drag (per substep) and the control step instead" in errors
     assert summary_lines(paper)[-1].startswith("Drag kernel: numpy only (the compiled kernel")
     settings = preset_settings("default").replace("flight", kernel="compiled", duration=0.5)
     run = EvolutionRun.start(tmp_path / "run", paper, settings.replace("evolution", population=4), seed=1)

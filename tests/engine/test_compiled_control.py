@@ -133,6 +133,7 @@ def test_someone_else_s_control_callback_leaves_flap_between_calls(paper, unload
     try:
         compiled_aero.load()
         assert mujoco.get_mjcb_control() is foreign and not compiled_control.inside_mujoco()
+        assert "another control callback" in compiled_aero.description()
         flight = dataclasses.replace(preset_settings("natural").flight, duration=DURATION)
         genomes = genomes_for(flight, np.random.default_rng(7), count=8)
         numpy_side, compiled_side = fly_both(paper, flight, genomes)
