@@ -74,7 +74,7 @@ class AeroBatch:
             bodies = np.arange(1, len(spec.bodies) + 1)  # the model's, checked below
             model_spec.add_numeric(name=compiled_aero.TABLE_NAME,
                                    data=compiled_aero.table(self.surfaces, bodies).tolist())
-            self.control_id = compiled_control.model_id()
+            self.control_id = float(id(self))  # unique among the living, whichever copy of Flap made it
             model_spec.add_numeric(name=compiled_control.MODEL_FIELD, data=[compiled_control.MODEL_MAGIC,
                                                                              self.control_id])
             model_spec.nuserdata = 1  # each simulation's row + 1, for the control callback

@@ -22,9 +22,9 @@ numpy loop flies. Traces and poses are numpy's only (FlightSimulator.evaluate).
 """
 
 import ctypes
-import itertools
 import math
 import sys
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -40,7 +40,7 @@ FORMAT = 1  # control_kernel.c's FLAP_CONTROL_FORMAT
 # each simulation's userdata[0].
 MODEL_FIELD, MODEL_MAGIC = "flap_control", 1179402563.0
 INSIDE_CHUNK = 15  # control steps a call (0.25 s): a creature that falls flies on at most that long unseen
-_model_ids = itertools.count(1)
+_ATTACHING = threading.Lock()  # flap_attach's table is one for the process (ctypes calls drop the GIL)
 CONTROLLER_CODES = {"paper": 0, "modulated": 1, "mirrored": 2}
 MAX_INPUTS, MAX_HIDDEN, MAX_OUTPUTS, MAX_PARTS = 16, 256, 16, 256  # control_kernel.c's
 _ATAN2 = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_double, ctypes.c_double)
@@ -126,11 +126,6 @@ def functions() -> Functions | None:
     return _functions
 
 
-def model_id() -> float:
-    """A new id for a model's MODEL_FIELD, unique in this process."""
-    return float(next(_model_ids))
-
-
 def inside_mujoco() -> bool:
     """Whether Flap's control callback is MuJoCo's (someone else's may hold the place)."""
     return functions() is not None and compiled_aero.load().control_installed()
@@ -190,23 +185,25 @@ class CompiledLoop:
         """The step just flown judged for creatures `rows`; which of them fly on."""
         if self._functions.score(self._flight, len(rows), _pointer(rows, _INT64)) < 0:
             raise RuntimeError("the compiled control step refused its flight")
-        flying: NDArray[np.bool_] = self.flying[rows].view(np.bool_)
+        flying: NDArray[np.bool_] = self.flying[rows]
         return flying
 
     @contextmanager
     def inside(self, model: float) -> Iterator[None]:
         """The flight attached to the model of id `model`: MuJoCo's control callback flies it."""
-        if self._functions.attach(model, self._flight) != 0:
-            raise RuntimeError("too many flights fly inside MuJoCo's step at once")
+        with _ATTACHING:
+            if self._functions.attach(model, self._flight) != 0:
+                raise RuntimeError("too many flights fly inside MuJoCo's step at once")
         try:
             yield
         finally:
-            self._functions.attach(model, None)
+            with _ATTACHING:
+                self._functions.attach(model, None)
 
     def settle(self, rows: NDArray[np.int64], steps: int) -> NDArray[np.bool_]:
         """After a call that flew the flight to `steps` control steps: the last one scored for
         creatures `rows`; which of them fly on."""
         if self._functions.settle(self._flight, len(rows), _pointer(rows, _INT64), steps) < 0:
             raise RuntimeError("the compiled control step refused its flight")
-        flying: NDArray[np.bool_] = self.flying[rows].view(np.bool_)
+        flying: NDArray[np.bool_] = self.flying[rows]
         return flying

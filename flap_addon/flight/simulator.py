@@ -84,9 +84,10 @@ class FlightSimulator:
 
     def __init__(self, spec: CreatureSpec, flight: FlightSettings, capacity: int, threads: int = 0,
                  drag_model: Callable[[DragSurfaces, int], DragModel] = NumpyDrag, control: str = "auto"):
-        """`control`: who runs the control step between MuJoCo's calls: "auto" the compiled
-        kernel where it runs and holds the flight (compiled_control.supports), else numpy;
-        "numpy" always numpy (the reference). Both fly the same bits."""
+        """`control`: who runs the control step: "auto" the compiled kernel where it runs and
+        holds the flight (compiled_control.supports; `self.control` "compiled"), inside
+        MuJoCo's step under the compiled drag, else between its calls; "numpy" always numpy's
+        loop (the reference). All fly the same bits."""
         missing = [joint for joint in WINGS.values() if joint not in {s.joint for s in spec.servos}]
         if missing:
             raise ValueError(f"Creature '{spec.name}' has no servo on {', '.join(missing)}")
@@ -141,8 +142,10 @@ class FlightSimulator:
         """Fly each genome once from the start, for at most the duration.
 
         `trace` records every control step, `poses` every body's pose after every physics
-        substep; neither changes the flight by a bit. `starts` (n, 6) perturbs each
-        creature's start: position offset (m) and velocity (m/s), see AeroBatch.reset.
+        substep; neither changes the flight by a bit (both fly numpy's loop). `starts` (n, 6)
+        perturbs each creature's start: position offset (m) and velocity (m/s), see
+        AeroBatch.reset. The batch's state afterwards is not part of the result: inside
+        MuJoCo's step a creature that stopped flies on to the end of its call.
         """
         flight = self.flight
         genomes = np.atleast_2d(genomes)
