@@ -1,14 +1,16 @@
 /* Flap's control step in C (flap_addon/flight/compiled_control.py): what FlightSimulator's numpy
- * loop does between two calls of MuJoCo, one C call before the physics and one after.
+ * loop does between two calls of MuJoCo.
  *
- * flap_control reads each flying creature's senses, runs its network and wing oscillator and
- * writes its servo targets; flap_score judges the step just flown: failures, explosions, the
- * floor, eq. (10)'s reward (and the natural objective's factors). The numpy loop
+ * control_row reads a flying creature's senses, runs its network and wing oscillator and
+ * writes its servo targets; score_row judges the control step just flown: failures,
+ * explosions, the floor, eq. (10)'s reward (and the natural objective's factors). They run
+ * between MuJoCo's calls (flap_control before the physics, flap_score after it) or inside
+ * MuJoCo's step, as its control callback (flap_control_callback, below). The numpy loop
  * (simulator.py, controller.py, objective.py, portable_math.py) is the reference, and this is
  * it operation for operation, in numpy's order: sums over an axis shorter than 8 one term
  * after the other from 0, longer ones as numpy's pairwise sum; exp and sin portable_math's
  * polynomials; atan2 the C library's through the pointer Python gives (the one its math
- * module calls, with CPython's own special cases). So a flight's every bit is the same either
+ * module calls, with CPython's own special cases). So a flight's every bit is the same every
  * way (tests/engine/test_compiled_control.py), and every run replays as it was evolved.
  * Build without FMA contraction and -ffast-math (tools/build_kernel.py).
  */
