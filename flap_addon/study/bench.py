@@ -230,7 +230,9 @@ def run_bench(size: BenchSize = FULL, json_path: Path | None = None) -> dict[str
           f"U(±{settings.evolution.initial_range:g}), seed {SEED}; 'replayed': the same flights' ctrl and "
           "xfrc_applied fed to a bare batch in the same step() calls (bit-identical physics, no Python);\n"
           "compiled kernel: drag 'substep', kernel 'compiled' (the drag inside MuJoCo's step at every RK4 stage, "
-          "one step() call a control step), replayed: its ctrl on the model without its drag table (MuJoCo alone):")
+          "with the control step in C inside MuJoCo's step, one step() call per "
+          f"{compiled_control.INSIDE_CHUNK} control steps), replayed: its ctrl on the model without its drag table "
+          "(MuJoCo alone); 'numpy loop': numpy's control step, between MuJoCo's calls, whose calls are replayed:")
     for name, simulator in simulators.items():
         drag = _drag_of(name)
         replayed = f"{drag} replayed"
