@@ -50,6 +50,8 @@ def flights():
         "reflexes-tilt-roll": dataclasses.replace(paper, roll_reflex=0.6, pitch_reflex=-0.4, reflex_lead=0.05,
                                                   tilt_limit=90.0, roll_input=True),
         "rates-no-roll": dataclasses.replace(paper, rate_inputs=True, hidden_units=7),
+        "reflexes-tilt-rates-compiled": dataclasses.replace(paper, drag="substep", kernel="compiled", roll_reflex=0.6,
+                                                            pitch_reflex=-0.4, tilt_limit=90.0, rate_inputs=True),
     }
 
 
