@@ -178,13 +178,11 @@ class CompiledLoop:
 
     def control(self, rows: NDArray[np.int64]) -> None:
         """The servo targets of creatures `rows` into the batch's ctrl."""
-        if self._functions.control(self._flight, len(rows), _pointer(rows, _INT64)) != 0:
-            raise RuntimeError("the compiled control step refused its flight")
+        _accepted(self._functions.control(self._flight, len(rows), _pointer(rows, _INT64)))
 
     def score(self, rows: NDArray[np.int64]) -> NDArray[np.bool_]:
         """The step just flown judged for creatures `rows`; which of them fly on."""
-        if self._functions.score(self._flight, len(rows), _pointer(rows, _INT64)) < 0:
-            raise RuntimeError("the compiled control step refused its flight")
+        _accepted(self._functions.score(self._flight, len(rows), _pointer(rows, _INT64)))
         flying: NDArray[np.bool_] = self.flying[rows]
         return flying
 
@@ -192,8 +190,10 @@ class CompiledLoop:
     def inside(self, model: float) -> Iterator[None]:
         """The flight attached to the model of id `model`: MuJoCo's control callback flies it."""
         with _ATTACHING:
-            if self._functions.attach(model, self._flight) != 0:
-                raise RuntimeError("too many flights fly inside MuJoCo's step at once")
+            status = self._functions.attach(model, self._flight)
+        if status == -1:
+            raise RuntimeError("too many flights fly inside MuJoCo's step at once")
+        _accepted(status)
         try:
             yield
         finally:
@@ -203,7 +203,12 @@ class CompiledLoop:
     def settle(self, rows: NDArray[np.int64], steps: int) -> NDArray[np.bool_]:
         """After a call that flew the flight to `steps` control steps: the last one scored for
         creatures `rows`; which of them fly on."""
-        if self._functions.settle(self._flight, len(rows), _pointer(rows, _INT64), steps) < 0:
-            raise RuntimeError("the compiled control step refused its flight")
+        _accepted(self._functions.settle(self._flight, len(rows), _pointer(rows, _INT64), steps))
         flying: NDArray[np.bool_] = self.flying[rows]
         return flying
+
+
+def _accepted(status: int) -> None:
+    """A control-step function's status: below 0, it did not read the flight it was given."""
+    if status < 0:
+        raise RuntimeError("the compiled control step refused its flight")

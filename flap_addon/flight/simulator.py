@@ -250,10 +250,10 @@ class FlightSimulator:
                   "failed": state.failed, "exploded": state.exploded, "warnings": state.warnings,
                   "bad": np.zeros(count, bool), "flying": np.ones(count, bool), "calls": np.zeros(count, np.int64),
                   "scored": np.zeros(count, np.int64), "datas": np.zeros(count, np.uint64)}
-        return compiled_control.CompiledLoop(functions, self._compiled_settings(state, state.early_stop),
-                                             self._compiled_batch(), arrays)
+        return compiled_control.CompiledLoop(functions, self._compiled_settings(state), self._compiled_batch(),
+                                             arrays)
 
-    def _compiled_settings(self, state: "_Flight", early_stop: bool) -> dict[str, object]:
+    def _compiled_settings(self, state: "_Flight") -> dict[str, object]:
         """compiled_control.Flight's scalar fields for an evaluation."""
         flight, model, wings = self.flight, self.air.model, state.wings
         low, high = self._frequencies or controller.FREQUENCY_RANGE
@@ -264,7 +264,7 @@ class FlightSimulator:
             "controller": compiled_control.CONTROLLER_CODES[flight.controller],
             "steering_offsets": int(flight.steering_offsets), "roll_input": int(flight.roll_input),
             "rate_inputs": int(flight.rate_inputs), "natural": int(flight.objective == "natural"),
-            "early_stop": int(early_stop), "tilt_check": int(flight.tilt_limit > 0),
+            "early_stop": int(state.early_stop), "tilt_check": int(flight.tilt_limit > 0),
             "reflexes": int(bool(flight.roll_reflex or flight.pitch_reflex)), "head": self._head,
             "torso": self._torso, "bodies": model.nbody, "actuators": model.nu, "sensors": model.nsensordata,
             "warning_kinds": self.air.batch.warning.shape[1], "substeps": flight.substeps,

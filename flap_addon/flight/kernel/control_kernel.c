@@ -473,8 +473,10 @@ static struct {
   flap_flight* volatile flight;
 } attached[SLOTS];
 
-/* Attach `f` to models of `id` (f NULL: detach); returns 0, or -1 when every slot is taken. */
+/* Attach `f` to models of `id` (f NULL: detach); returns 0, -1 when every slot is taken, -2
+ * for a flight this library does not read (checked here once, not at every callback). */
 FLAP_EXPORT int flap_attach(double id, flap_flight* f) {
+  if (f && !valid(f)) return -2;
   for (int i = 0; i < SLOTS; i++) {
     if (attached[i].id == id) {
       attached[i].flight = f;
@@ -520,8 +522,8 @@ static int64_t row_of(const flap_flight* f, const mjModel* m, const mjData* d, i
 }
 
 FLAP_EXPORT void flap_control_callback(const mjModel* m, mjData* d) {
-  flap_flight* f = flight_of(m);
-  if (!f || !valid(f)) return;
+  flap_flight* f = flight_of(m); /* attached, so valid */
+  if (!f) return;
   int64_t row = row_of(f, m, d, f->count);
   if (row < 0 || !f->flying[row]) return;
   int64_t call = f->calls[row]++, per_step = (int64_t)f->callbacks_per_substep * f->substeps;
