@@ -25,6 +25,7 @@ PANEL_SETTINGS = (
     ("drag_coefficient", "flight", "drag_coefficient"),
     ("forward_axis", "creature", "forward_axis"),
     ("physical_span", "creature", "physical_span"),
+    ("wing_sweep", "creature", "wing_sweep"),
     ("mass_model", "creature", "mass_model"),
     ("total_mass", "creature", "total_mass"),
     ("density", "creature", "density"),
@@ -44,6 +45,13 @@ MASS_MODEL_ITEMS = (
     ("animal", "Animal", "A bird's mass for the wings' area (S = 0.16 m²·M^0.72, Rayner 1988)"),
     ("total", "Total Mass", "The total mass below, shared as the density shares it"),
     ("density", "Density", "Every body at the density below (the study: balsa, 100 kg/m³)"),
+)
+WING_SWEEP_ITEMS = (
+    ("balance", "Balance", "Turn each wing forward (or back) at its shoulder until the wings' force passes through "
+     "the creature's weight, as a bird holds them; the bake shows them there. A creature already balanced is left "
+     "alone"),
+    ("rest", "As Modelled", "Fly the wings where the rig has them at rest; wings far behind the weight pitch the "
+     "creature nose down"),
 )
 
 RUN_ON_ITEMS = (
@@ -128,6 +136,10 @@ class FlapSettings(bpy.types.PropertyGroup):
         name="Physical Span", default=CREATURE.physical_span, min=0.0, soft_max=20.0, unit="LENGTH", precision=3,
         description="Tip-to-tip span to fly the creature at, e.g. 0.65 m to flap a game rig like a pigeon; 0 flies "
         "it at the rig's own size. The scene is its scale model (the target too); the bake comes back at the rig's size",
+    )
+    wing_sweep: bpy.props.EnumProperty(
+        name="Wing Sweep", items=WING_SWEEP_ITEMS, default=CREATURE.wing_sweep,
+        description="Where the wings are held fore and aft (the inspection says how far they were turned)",
     )
     mass_model: bpy.props.EnumProperty(
         name="Mass", items=MASS_MODEL_ITEMS, default=CREATURE.mass_model,

@@ -168,6 +168,7 @@ class FLAP_PT_body_settings(FlapCreatureSubPanel, bpy.types.Panel):
         layout.use_property_split = True
         settings = context.scene.flap
         layout.prop(settings, "physical_span")
+        layout.prop(settings, "wing_sweep")
         layout.prop(settings, "mass_model")
         if settings.mass_model == "total":
             layout.prop(settings, "total_mass")

@@ -17,42 +17,26 @@ Flap builds (the point may lie outside the torso, where no mass of it can be).
 """
 
 import argparse
+import math
 import dataclasses
 import sys
 from pathlib import Path
 
-import numpy as np
-from numpy.typing import NDArray
-
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from flap_addon import presets  # noqa: E402  (needs the root on sys.path)
+from flap_addon.creature import wing_sweep  # noqa: E402
 from flap_addon.creature.spec import CreatureSpec  # noqa: E402
 from flap_addon.evolution import gaits  # noqa: E402
 from flap_addon.flight.task import FlightSettings  # noqa: E402
 
-TORSO, WINGS = "body", ("wing_left", "wing_right")
-
-
-def centre_of_mass(spec: CreatureSpec) -> NDArray[np.float64]:
-    """The whole creature's, in the creature frame at rest."""
-    moments = sum(body.mass * spec.in_creature_frame(body, body.com) for body in spec.bodies)
-    return np.asarray(moments) / spec.total_mass
-
-
-def wings_centre_of_area(spec: CreatureSpec) -> NDArray[np.float64]:
-    """Of both wings' triangles, in the creature frame at rest."""
-    surfaces = [(spec.in_creature_frame(spec.body(name), spec.body(name).surface.centroids),
-                 spec.body(name).surface.areas) for name in WINGS]
-    centroids = np.concatenate([c for c, _ in surfaces])
-    areas = np.concatenate([a for _, a in surfaces])
-    return np.asarray(areas @ centroids / areas.sum())
+TORSO = "body"
 
 
 def balanced(spec: CreatureSpec, fraction: float) -> CreatureSpec:
     """`spec` with its torso's centre of mass moved forward or back (creature x) so that the
     creature's comes `fraction` of the way to over its wings' centre of area."""
-    shortfall = wings_centre_of_area(spec)[0] - centre_of_mass(spec)[0]
+    shortfall, _above = wing_sweep.centre_offset(spec.bodies)
     torso = spec.body(TORSO)
     com = torso.com.copy()
     com[0] += fraction * shortfall * spec.total_mass / torso.mass
@@ -81,12 +65,13 @@ def main(argv: list[str] | None = None) -> int:
     flight = presets.settings(args.preset).flight
     for path in args.creatures:
         spec = CreatureSpec.load(path)
-        offset = wings_centre_of_area(spec)[0] - centre_of_mass(spec)[0]
+        offset, above = wing_sweep.centre_offset(spec.bodies)
         if args.balance:
             spec = balanced(spec, args.balance)
         where = f"{offset:.2f} m ahead of" if offset >= 0 else f"{-offset:.2f} m behind"
-        print(f"{path.name}: wings' centre of area {where} the centre of mass"
-              + (f", moved {args.balance:g} of the way over it" if args.balance else ""))
+        print(f"{path.name}: wings' centre of area {where} the centre of mass and {above:.2f} m above it"
+              + (f" (swept {math.degrees(spec.wing_sweep):.1f}° forward)" if spec.wing_sweep else "")
+              + (f", the mass moved {args.balance:g} of the way under it" if args.balance else ""))
         for multiple, airborne, flown, best in census(spec, flight):
             print(f"  {multiple:g}× natural: airborne {airborne}/{flown}, best fitness {best:,.0f}")
     return 0

@@ -32,6 +32,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..creature import wing_sweep
 from ..creature.spec import CreatureSpec
 from ..errors import FlapError
 from ..flight.simulator import Evaluation, FlightSimulator, Poses
@@ -182,6 +183,8 @@ def rig_motion(spec: CreatureSpec, positions: NDArray[np.float64], orientations:
         # armature -> bone rest frame, after creature -> armature
         to_bone = multiply(conjugate(matrix_quaternion(rest_rotation)), creature_in_armature)
         relative = multiply(relative_torso, orientations[:, names.index(body)])  # in the torso's frame
+        if spec.wing_sweep and body in wing_sweep.WINGS:  # the bone lies as modelled, the body as swept
+            relative = multiply(relative, matrix_quaternion(wing_sweep.rest_turn(body, spec.wing_sweep)))
         bones[bone] = continuous(normalized(multiply(multiply(to_bone, relative), conjugate(to_bone))))
     _require_finite("The baked motion", armature, *bones.values())
     return armature, bones

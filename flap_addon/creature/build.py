@@ -11,7 +11,7 @@ where that frame is pitched off it (a standing character). docs/creature.md has 
 
 import math
 from dataclasses import asdict, dataclass, replace
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from ..errors import MeshError, RigError, SettingError
 from ..rig import ROLE_LABELS, ROLES, Rig, SkinnedMesh
 from ..schema import NON_NEGATIVE, POSITIVE, Kind, Number, Text, check_settings
-from . import mass_model, mass_properties
+from . import mass_model, mass_properties, wing_sweep
 from .mass_model import MASS_MODELS
 from .portable_linalg import dot, matmul, norm, quadratic_form, symmetric_eigen
 from .roles import RoleAssignment, detect_roles
@@ -48,6 +48,7 @@ _DEGENERATE_HEIGHT = 1e-14
 
 
 FORWARD_AXES = ("auto", "+x", "-x", "+y", "-y", "+z", "-z")
+WING_SWEEPS = ("rest", "balance")
 
 
 @dataclass(frozen=True)
@@ -85,6 +86,10 @@ class CreatureSettings:
     # m tip to tip to fly the creature at (0: the rig's own): a 4 m game rig flown as a pigeon
     # flaps like one. The scene is then its scale model, and the flight is baked back to it.
     physical_span: float = 0.0
+    # "rest": the wings as modelled; "balance": each turned forward (or back) at its shoulder until
+    # the wings' centre of area lies over the centre of mass (creature/wing_sweep.py), as a bird
+    # holds them: game rigs model them swept back, and then their lift pitches the creature down.
+    wing_sweep: str = "rest"
 
     FIELDS: ClassVar[dict[str, Kind]] = {
         **dict.fromkeys(("density", "shell_thickness", "servo_frequency", "elastic_frequency", "elastic_range",
@@ -93,7 +98,7 @@ class CreatureSettings:
                         NON_NEGATIVE),
         "dense_mesh_triangles": Number(0, whole=True),
         "mass_model": Text(MASS_MODELS), "total_mass": NON_NEGATIVE, "forward_axis": Text(FORWARD_AXES),
-        "physical_span": NON_NEGATIVE,
+        "physical_span": NON_NEGATIVE, "wing_sweep": Text(WING_SWEEPS),
     }
 
     def validate(self) -> None:
@@ -175,7 +180,11 @@ def _build(rig: Rig, settings: CreatureSettings, overrides: dict[str, str] | Non
 
     bodies = tuple(_body(role, roles, pieces[role], properties[role], anchors, origin, rotation)
                    for role in present)
-    joints, servos = _joints(bodies, settings)
+    sweep = None
+    if settings.wing_sweep == "balance":
+        bodies, sweep, swept = _balanced(bodies)
+        roles = replace(roles, decisions=roles.decisions + (swept,))
+    joints, servos = _joints(bodies, settings, sweep or 0.0)
     loading_warning = mass_model.wing_loading_warning(mass_model.wing_loading(bodies)[0])
     if loading_warning:
         warnings.append(loading_warning)
@@ -185,14 +194,41 @@ def _build(rig: Rig, settings: CreatureSettings, overrides: dict[str, str] | Non
                         "the drag resolution")
     to_world = np.eye(4)
     to_world[:3, :3], to_world[:3, 3] = rotation, origin
-    source = {"armature": rig.name, "meshes": [m.name for m in rig.meshes],
-              "roles": {r: list(b) for r, b in roles.bones.items()}, "roots": roles.roots,
-              "found_by": roles.found_by, "forward_from": forward_from}
+    source: dict[str, Any] = {"armature": rig.name, "meshes": [m.name for m in rig.meshes],
+                              "roles": {r: list(b) for r, b in roles.bones.items()}, "roots": roles.roots,
+                              "found_by": roles.found_by, "forward_from": forward_from}
+    if sweep is not None:
+        source["wing_sweep"] = sweep
     if roles.decisions:
         source["decisions"] = list(roles.decisions)
     return CreatureSpec(name=rig.name, bodies=bodies, joints=joints, servos=servos,
                         creature_to_world=to_world, settings=asdict(settings), source=source,
                         dropped={"degenerate triangles": degenerate}, warnings=tuple(warnings))
+
+
+def _balanced(bodies: tuple[BodySpec, ...]) -> tuple[tuple[BodySpec, ...], float, str]:
+    """The bodies with the wings swept to trim, the sweep (radians forward), and the decision."""
+    ahead, above = wing_sweep.centre_offset(bodies)
+    modelled = (f"their centre of area {abs(ahead):.2f} m {'ahead of' if ahead >= 0 else 'behind'} the centre "
+                f"of mass and {abs(above):.2f} m {'above' if above >= 0 else 'below'} it")
+    sweep = wing_sweep.balancing_sweep(bodies, _span(bodies))
+    if sweep == 0.0:
+        return bodies, sweep, f"Wings left as modelled, {modelled}: their force passes near enough through the weight"
+    bodies = wing_sweep.swept(bodies, sweep)
+    turned = f"{math.degrees(abs(sweep)):.1f}° {'forward' if sweep > 0 else 'back'}"
+    line = f"{math.degrees(math.atan(wing_sweep.LEAN)):.0f}°"
+    if abs(sweep) < wing_sweep.SWEEP_LIMIT:
+        return bodies, sweep, (f"Wings swept {turned} at the shoulders, so that their force, leaning back {line}, "
+                               f"passes through the centre of mass (as modelled {modelled})")
+    short = wing_sweep.trim_offset(bodies)
+    return bodies, sweep, (f"Wings swept {turned} at the shoulders, as far as Flap sweeps them: their force, leaning "
+                           f"back {line}, still passes {abs(short):.2f} m {'ahead of' if short >= 0 else 'behind'} "
+                           f"the centre of mass (as modelled {modelled}), and the creature will pitch")
+
+
+def _span(bodies: tuple[BodySpec, ...]) -> float:
+    """Tip to tip at rest, as CreatureSpec.span measures it."""
+    return CreatureSpec(name="", bodies=bodies, joints=(), servos=(), creature_to_world=np.eye(4)).span
 
 
 def _wing_area(pieces: dict[str, list[_Piece]], up: NDArray[np.float64]) -> float:
@@ -551,8 +587,10 @@ def _moment_about_point(body: BodySpec, joint_to_origin: NDArray[np.float64], ax
     return quadratic_form(about, axis)
 
 
-def _joints(bodies: tuple[BodySpec, ...],
-            settings: CreatureSettings) -> tuple[tuple[JointSpec, ...], tuple[ServoSpec, ...]]:
+def _joints(bodies: tuple[BodySpec, ...], settings: CreatureSettings,
+            sweep: float = 0.0) -> tuple[tuple[JointSpec, ...], tuple[ServoSpec, ...]]:
+    """The joints and their servos; a swept wing's hinges are turned with it (wing_sweep.rest_turn),
+    as if the sweep were a joint at the shoulder before them."""
     joints, servos = [], []
     right = np.array([0.0, -1.0, 0.0])
     for body in bodies:
@@ -567,8 +605,12 @@ def _joints(bodies: tuple[BodySpec, ...],
         elif body.name.startswith("wing"):
             forward: NDArray[np.float64] = np.array([1.0, 0.0, 0.0])
             flap_axis = forward * (1 if body.name == "wing_left" else -1)
-            span = body.com - flap_axis * dot(body.com, flap_axis)
+            turn = wing_sweep.rest_turn(body.name, sweep)
+            modelled_com = matmul(body.com, turn) if sweep else body.com  # turnᵀ · com: as the rig models it
+            span = modelled_com - flap_axis * dot(modelled_com, flap_axis)
             feather_axis: NDArray[np.float64] = _unit(span) * np.sign(dot(span, right)) if norm(span) > 1e-9 else right
+            if sweep:
+                flap_axis, feather_axis = matmul(turn, flap_axis), matmul(turn, feather_axis)
             omega = 2 * math.pi * settings.servo_frequency
             for kind, axis, limit in (("flap", flap_axis, settings.flap_range),
                                       ("feather", feather_axis, settings.feather_range)):

@@ -28,6 +28,7 @@ from .portable_linalg import norm
 
 SPEC_VERSION = 1
 SPEC_FORMAT = "flap-creature"
+MAX_WING_SWEEP = 1.5708  # radians, a quarter turn: past it a wing would point along the torso
 
 
 @dataclass(frozen=True)
@@ -130,6 +131,12 @@ class CreatureSpec:
         lateral = [self.in_creature_frame(b, b.vertices)[:, 1] for b in self.bodies if len(b.vertices)]
         lateral = np.concatenate(lateral)
         return float(lateral.max() - lateral.min())
+
+    @property
+    def wing_sweep(self) -> float:
+        """Radians the wings were turned forward at their shoulders when built (CreatureSettings.wing_sweep
+        "balance", creature/wing_sweep.py; negative: back): the bake turns their bones by it. 0: as modelled."""
+        return float(self.source.get("wing_sweep", 0.0))
 
     def root_bones(self) -> dict[str, str]:
         """Body -> the root bone of its chain (its joint is that bone's head), the torso aside."""
@@ -262,6 +269,9 @@ def _check_links(spec: CreatureSpec, where: str) -> None:
     for joint in spec.joints:
         if joint.body not in bodies:
             raise SpecError(f"{where}: joint '{joint.name}' moves body '{joint.body}', which it does not have")
+    sweep = spec.source.get("wing_sweep", 0.0)
+    if isinstance(sweep, bool) or not isinstance(sweep, (int, float)) or not abs(sweep) <= MAX_WING_SWEEP:
+        raise SpecError(f"{where}: its wing sweep ({sweep!r}) must be a number of radians within ±{MAX_WING_SWEEP:.3g}")
     for servo in spec.servos:
         if servo.joint not in joints:
             raise SpecError(f"{where}: servo '{servo.name}' drives joint '{servo.joint}', which it does not have")

@@ -107,7 +107,8 @@ def test_panel_defaults_are_the_natural_presets_and_the_papers_but_for_the_mass_
 
     settings = bpy.context.scene.flap
     default = presets.settings("natural").creature
-    for key in ("mass_model", "total_mass", "density", "shell_thickness", "motor_force_limit", "forward_axis"):
+    for key in ("mass_model", "total_mass", "density", "shell_thickness", "motor_force_limit", "forward_axis",
+                "wing_sweep"):
         assert getattr(settings, key) == pytest.approx(getattr(default, key)), key
     paper = presets.load("paper")["creature"]
     assert {key: getattr(settings, key) for key in paper if key != "mass_model"} == pytest.approx(

@@ -154,3 +154,35 @@ def test_the_natural_preset_keeps_a_game_rig_honest_in_vacuum(name):
     genomes = np.random.default_rng(14).uniform(-3, 3, (20, controller.genes(flight)))
     drift = vacuum.vacuum_drift(spec, flight, genomes, threads=2)
     assert np.all(np.isfinite(drift)) and drift.max() < vacuum.HONEST_DRIFT, drift
+
+
+def test_a_game_rigs_wings_are_swept_over_its_weight_and_baked_there(tmp_path):
+    """Under natural (Wing Sweep: Balance) Glub's wings, modelled 0.76 m behind its weight and at
+    its height, are turned 48.7° forward at the shoulders; at the flight's first frame the baked
+    wing bones lie turned so about the creature's up axis, and the inspection says why."""
+    armature = import_rig("Glub")
+    bpy.context.scene.flap.preset = "natural"
+    assert bpy.context.scene.flap.wing_sweep == "balance"
+    spec = spec_of(armature)
+    assert np.degrees(spec.wing_sweep) == pytest.approx(48.7, abs=0.05)
+    assert any(line.startswith("Decided: Wings swept 48.7° forward at the shoulders, so that their force, leaning "
+                               "back 45°, passes through the centre of mass (as modelled their centre of area 0.76 m "
+                               "behind the centre of mass and 0.01 m above it)") for line in inspect_lines()), \
+        inspect_lines()
+    settings = bpy.context.scene.flap.run_settings(bpy.context)
+    settings = settings.replace("evolution", population=4, gait_seeds=0).replace("flight", duration=0.5)
+    run = flap_module("flap_addon.evolution.run").EvolutionRun.start(tmp_path, spec, settings, seed=0, threads=1)
+    run.step()
+    flap_module("blender.run_storage").store_run(armature, flap_module("flap_addon.run_record").RunRecord.pack(tmp_path))
+    creature_axes = np.linalg.inv(np.array(armature.matrix_world)[:3, :3]) @ spec.creature_to_world[:3, :3]
+    creature_axes /= np.linalg.norm(creature_axes, axis=0)
+    assert bpy.ops.flap.bake() == {"FINISHED"}
+    bpy.context.scene.frame_set(bpy.context.scene.frame_start)
+    wing_sweep = flap_module("flap_addon.creature.wing_sweep")
+    for body, bone in spec.root_bones().items():
+        if body not in wing_sweep.WINGS:
+            continue
+        posed, rest = (np.array(m)[:3, :3] for m in (armature.pose.bones[bone].matrix, armature.data.bones[bone].matrix_local))
+        turned = (posed / np.linalg.norm(posed, axis=0)) @ (rest / np.linalg.norm(rest, axis=0)).T  # armature axes
+        expected = creature_axes @ wing_sweep.rest_turn(body, spec.wing_sweep) @ creature_axes.T
+        np.testing.assert_allclose(turned, expected, atol=2e-3, err_msg=bone)

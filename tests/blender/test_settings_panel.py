@@ -85,6 +85,9 @@ def test_the_evolution_settings_exist_with_tooltips_and_the_default_presets_valu
     assert sorted(mass_models) == sorted(engine_mass_model.MASS_MODELS)
     assert [item.identifier for item in properties["forward_axis"].enum_items] == list(
         engine_presets.CreatureSettings.FIELDS["forward_axis"].choices)
+    assert settings().wing_sweep == default.creature.wing_sweep == "balance"  # game rigs model wings swept back
+    assert sorted(item.identifier for item in properties["wing_sweep"].enum_items) == sorted(
+        engine_presets.CreatureSettings.FIELDS["wing_sweep"].choices)
 
 
 def test_the_bone_overrides_are_the_engines_roles_labelled_as_in_the_panel():

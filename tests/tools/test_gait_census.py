@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from flap_addon.creature import wing_sweep
 from flap_addon.creature.spec import CreatureSpec
 from tools import gait_census
 
@@ -17,13 +18,13 @@ CREATURE = ROOT / "docs" / "runs" / "natural" / "alpaking-natural-s1" / "creatur
 @pytest.mark.parametrize("fraction", [1.0, 0.5, -0.1])
 def test_balance_moves_the_centre_of_mass_that_share_of_the_way_over_the_wings(fraction):
     spec = CreatureSpec.load(CREATURE)
-    before, wings = gait_census.centre_of_mass(spec), gait_census.wings_centre_of_area(spec)
     moved = gait_census.balanced(spec, fraction)
-    after = gait_census.centre_of_mass(moved)
-    assert after[0] == pytest.approx(before[0] + fraction * (wings[0] - before[0]), abs=1e-12)
-    np.testing.assert_array_equal(after[1:], before[1:])
+    offset, above = wing_sweep.centre_offset(spec.bodies)
+    assert offset < -0.03
+    assert wing_sweep.centre_offset(moved.bodies) == pytest.approx(((1 - fraction) * offset, above), abs=1e-12)
+    torso, moved_torso = spec.body(gait_census.TORSO), moved.body(gait_census.TORSO)
+    np.testing.assert_array_equal(moved_torso.com[1:], torso.com[1:])
     assert moved.total_mass == spec.total_mass
-    assert gait_census.wings_centre_of_area(moved) == pytest.approx(wings, abs=0)
     for old, new in zip(spec.bodies, moved.bodies):
         if new.name != gait_census.TORSO:
             assert new is old
