@@ -87,8 +87,8 @@ class CreatureSettings:
     # flaps like one. The scene is then its scale model, and the flight is baked back to it.
     physical_span: float = 0.0
     # "rest": the wings as modelled; "balance": each turned forward (or back) at its shoulder until
-    # the wings' centre of area lies over the centre of mass (creature/wing_sweep.py), as a bird
-    # holds them: game rigs model them swept back, and then their lift pitches the creature down.
+    # the wings' force, leaning back 45°, passes through the centre of mass (creature/wing_sweep.py),
+    # as a bird holds them: game rigs model them swept back, and their lift pitches the creature down.
     wing_sweep: str = "rest"
 
     FIELDS: ClassVar[dict[str, Kind]] = {

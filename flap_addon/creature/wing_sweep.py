@@ -9,10 +9,10 @@ normal to it, and a wing beating at the angles of attack a flat plate lifts best
 C_N = 3.4·sin α) gets as much drag as lift, so the wings' mean force leans back about LEAN from
 the vertical. Wings above the centre of mass are trimmed behind it, by their height; wings at
 its height, over it. Measured with the gait grid at 1.45× the natural wingbeat (fixed
-wingbeats up of 432): Armabee (wings 0.60 m above) 43 as modelled, 0.70 m behind, and 0 swept
-over its centre of mass; Demon and Squidle (0.49 and 0.40 m above) 0 as modelled and 0 swept
-over it, 14 and 21 swept onto the leaning line; Glub and Goleling (at its height) 0 as
-modelled, 14 and 20 swept over it.
+wingbeats up the whole flight, of 432; docs/natural-flight.md): Armabee (wings 0.60 m above)
+43 as modelled, 0.70 m behind, 0 swept over its centre of mass, 80 swept onto the leaning line;
+Demon and Squidle (0.49 and 0.40 m above) 0 as modelled, 0 over it, 14 and 22 on the line;
+Glub and Goleling (at its height) 0 as modelled, 16 and 13 on the line (for them, over it).
 
 `CreatureSettings.wing_sweep` "balance" turns each wing about the creature's up axis through
 its shoulder joint, forward or back, until the wings' centre of area lies on the line through
