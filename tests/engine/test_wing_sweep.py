@@ -170,3 +170,11 @@ def test_a_stored_creature_keeps_its_sweep(balanced, tmp_path):
     assert again.wing_sweep == balanced.wing_sweep
     for name in wing_sweep.WINGS:
         np.testing.assert_array_equal(again.body(name).vertices, balanced.body(name).vertices)
+
+
+def test_a_creature_flown_at_another_span_is_swept_as_at_its_own(balanced):
+    """The sweep is an angle: the scale model of a rig has the rig's."""
+    small = build_creature(swept_back_rig(), CreatureSettings(wing_sweep="balance", physical_span=1.2))
+    assert small.span == pytest.approx(1.2, rel=1e-12)
+    assert small.wing_sweep == pytest.approx(balanced.wing_sweep, abs=1e-12)
+    assert wing_sweep.trim_offset(small.bodies) == pytest.approx(0.0, abs=1e-9)
