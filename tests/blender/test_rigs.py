@@ -45,8 +45,14 @@ def flap_module(name):
 @pytest.fixture(autouse=True)
 def at_the_density(empty_file):
     """These rigs' masses are checked against their boxes at the density (the default preset's
-    Auto would lighten the bird, 96 N/m², to a pigeon's 60)."""
+    Auto would lighten the bird, 96 N/m², to a pigeon's 60), and their wings where they are
+    modelled (its Balance sweeps the bird's 7.4° back: test_wing_sweep, test_game_rigs)."""
+    as_modelled_at_the_density()
+
+
+def as_modelled_at_the_density():
     bpy.context.scene.flap.mass_model = "density"
+    bpy.context.scene.flap.wing_sweep = "rest"
 
 
 def spec_of(armature=None):
@@ -301,7 +307,7 @@ def test_gltf_round_trip_keeps_roles_frame_and_masses(gltf, tmp_path, build, sha
     assert path.stat().st_size > 0
 
     bpy.ops.wm.read_homefile(use_empty=True)
-    bpy.context.scene.flap.mass_model = "density"  # the new file's scene has the panel's defaults again
+    as_modelled_at_the_density()  # the new file's scene has the panel's defaults again
     assert len(bpy.data.objects) == 0
     bpy.ops.import_scene.gltf(filepath=str(path), bone_heuristic=bone_heuristic)
     armatures = [obj for obj in bpy.context.scene.objects if obj.type == "ARMATURE"]
