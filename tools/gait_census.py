@@ -17,8 +17,8 @@ Flap builds (the point may lie outside the torso, where no mass of it can be).
 """
 
 import argparse
-import math
 import dataclasses
+import math
 import sys
 from pathlib import Path
 

@@ -156,7 +156,7 @@ def test_the_natural_preset_keeps_a_game_rig_honest_in_vacuum(name):
     assert np.all(np.isfinite(drift)) and drift.max() < vacuum.HONEST_DRIFT, drift
 
 
-def test_a_game_rigs_wings_are_swept_over_its_weight_and_baked_there(tmp_path):
+def test_a_game_rigs_wings_are_swept_to_trim_and_baked_there(tmp_path):
     """Under natural (Wing Sweep: Balance) Glub's wings, modelled 0.76 m behind its weight and at
     its height, are turned 48.7° forward at the shoulders; at the flight's first frame the baked
     wing bones lie turned so about the creature's up axis, and the inspection says why."""
