@@ -211,7 +211,7 @@ def _balanced(bodies: tuple[BodySpec, ...]) -> tuple[tuple[BodySpec, ...], float
     ahead, above = wing_sweep.centre_offset(bodies)
     modelled = (f"their centre of area {abs(ahead):.2f} m {'ahead of' if ahead >= 0 else 'behind'} the centre "
                 f"of mass and {abs(above):.2f} m {'above' if above >= 0 else 'below'} it")
-    sweep = wing_sweep.balancing_sweep(bodies, _span(bodies))
+    sweep = wing_sweep.balancing_sweep(bodies)
     if sweep == 0.0:
         return bodies, sweep, f"Wings left as modelled, {modelled}: their force passes near enough through the weight"
     bodies = wing_sweep.swept(bodies, sweep)
@@ -224,11 +224,6 @@ def _balanced(bodies: tuple[BodySpec, ...]) -> tuple[tuple[BodySpec, ...], float
     return bodies, sweep, (f"Wings swept {turned} at the shoulders, as far as Flap sweeps them: their force, leaning "
                            f"back {line}, still passes {abs(short):.2f} m {'ahead of' if short >= 0 else 'behind'} "
                            f"the centre of mass (as modelled {modelled}), and the creature will pitch")
-
-
-def _span(bodies: tuple[BodySpec, ...]) -> float:
-    """Tip to tip at rest, as CreatureSpec.span measures it."""
-    return CreatureSpec(name="", bodies=bodies, joints=(), servos=(), creature_to_world=np.eye(4)).span
 
 
 def _wing_area(pieces: dict[str, list[_Piece]], up: NDArray[np.float64]) -> float:

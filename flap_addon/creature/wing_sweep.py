@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from ..flight import portable_math
 from .portable_linalg import matmul, weighted_sum
-from .spec import BodySpec
+from .spec import BodySpec, CreatureSpec
 
 WINGS = ("wing_left", "wing_right")
 SWEEP_LIMIT = math.radians(60.0)  # past this the wing folds against the head or the tail
@@ -46,17 +46,14 @@ _BISECTIONS = 50  # the angle to below 1e-15 rad
 def centre_offset(bodies: tuple[BodySpec, ...]) -> tuple[float, float]:
     """m: the wings' centre of area from the creature's centre of mass, at rest: (ahead of it along
     the forward axis, above it along the up axis; negative: behind, below)."""
-    origins = _origins(bodies)
-    mass = sum(body.mass for body in bodies)
+    creature = _creature(bodies)
+    com = sum(body.mass * creature.in_creature_frame(body, body.com) for body in bodies) / creature.total_mass
     wings = [body for body in bodies if body.name in WINGS]
     areas = [float(np.add.reduce(body.surface.areas)) for body in wings]
-    offsets = []
-    for axis in (0, 2):
-        com = sum(body.mass * (origins[body.name][axis] + body.com[axis]) for body in bodies) / mass
-        moment = sum(float(weighted_sum(body.surface.areas, body.surface.centroids)[axis])
-                     + origins[body.name][axis] * area for body, area in zip(wings, areas))
-        offsets.append(float(moment / sum(areas) - com))
-    return offsets[0], offsets[1]
+    moment = sum(weighted_sum(body.surface.areas, body.surface.centroids) + creature.body_origin(body) * area
+                 for body, area in zip(wings, areas))
+    offset: NDArray[np.float64] = np.asarray(moment / sum(areas) - com)
+    return float(offset[0]), float(offset[2])
 
 
 def trim_offset(bodies: tuple[BodySpec, ...]) -> float:
@@ -66,11 +63,11 @@ def trim_offset(bodies: tuple[BodySpec, ...]) -> float:
     return ahead + above * LEAN
 
 
-def balancing_sweep(bodies: tuple[BodySpec, ...], span: float) -> float:
+def balancing_sweep(bodies: tuple[BodySpec, ...]) -> float:
     """Radians forward (negative: back) that bring the wings' centre of area onto the leaning line
     through the centre of mass (trim_offset 0), within ±SWEEP_LIMIT; 0 for a creature within
-    BALANCED × span of it, or without two wings."""
-    if sum(body.name in WINGS for body in bodies) < 2 or abs(trim_offset(bodies)) <= BALANCED * span:
+    BALANCED × its span of it, or without two wings."""
+    if sum(body.name in WINGS for body in bodies) < 2 or abs(trim_offset(bodies)) <= BALANCED * _creature(bodies).span:
         return 0.0
     low, high = -SWEEP_LIMIT, SWEEP_LIMIT
     if trim_offset(swept(bodies, high)) <= 0:
@@ -107,9 +104,6 @@ def _turned(body: BodySpec, rotation: NDArray[np.float64]) -> BodySpec:
                    vertices=matmul(body.vertices, rotation.T), surface=surface)
 
 
-def _origins(bodies: tuple[BodySpec, ...]) -> dict[str, NDArray[np.float64]]:
-    """Each body's origin in the creature frame (the parents come first, the torso at 0)."""
-    origins: dict[str, NDArray[np.float64]] = {}
-    for body in bodies:
-        origins[body.name] = body.pos + (origins[body.parent] if body.parent else 0.0)
-    return origins
+def _creature(bodies: tuple[BodySpec, ...]) -> CreatureSpec:
+    """The bodies alone as a creature, for CreatureSpec's measures of them at rest (origins, span)."""
+    return CreatureSpec(name="", bodies=bodies, joints=(), servos=(), creature_to_world=np.eye(4))
