@@ -47,11 +47,11 @@ MASS_MODEL_ITEMS = (
     ("density", "Density", "Every body at the density below (the study: balsa, 100 kg/m³)"),
 )
 WING_SWEEP_ITEMS = (
-    ("balance", "Balance", "Turn each wing forward (or back) at its shoulder until the wings' force passes through "
-     "the creature's weight, as a bird holds them; the bake shows them there. A creature already balanced is left "
-     "alone"),
-    ("rest", "As Modelled", "Fly the wings where the rig has them at rest; wings far behind the weight pitch the "
-     "creature nose down"),
+    ("balance", "Balance", "Hold the wings as a flier does: each pitched level about its span (game rigs model them "
+     "pitched up, as at rest), then turned forward (or back) at its shoulder until the wings' centre of area is over "
+     "the creature's weight; the bake shows them there. Wings already so are left alone"),
+    ("rest", "As Modelled", "Fly the wings as the rig has them at rest; wings pitched up drag more than they lift, "
+     "and wings far behind the weight pitch the creature nose down"),
 )
 
 RUN_ON_ITEMS = (
@@ -138,8 +138,9 @@ class FlapSettings(bpy.types.PropertyGroup):
         "it at the rig's own size. The scene is its scale model (the target too); the bake comes back at the rig's size",
     )
     wing_sweep: bpy.props.EnumProperty(
-        name="Wing Sweep", items=WING_SWEEP_ITEMS, default=CREATURE.wing_sweep,
-        description="Where the wings are held fore and aft (the inspection says how far they were turned)",
+        name="Wing Pose", items=WING_SWEEP_ITEMS, default=CREATURE.wing_sweep,
+        description="How the wings are held at rest in flight: pitch and fore and aft (the inspection says how "
+                    "far they were turned)",
     )
     mass_model: bpy.props.EnumProperty(
         name="Mass", items=MASS_MODEL_ITEMS, default=CREATURE.mass_model,

@@ -69,7 +69,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.balance:
             spec = balanced(spec, args.balance)
         where = f"{offset:.2f} m ahead of" if offset >= 0 else f"{-offset:.2f} m behind"
-        print(f"{path.name}: wings' centre of area {where} the centre of mass and {above:.2f} m above it"
+        pitch = max(math.degrees(wing_sweep.plate_pitch(spec.body(name))) for name in wing_sweep.WINGS)
+        print(f"{path.name}: wings' centre of area {where} the centre of mass and {above:.2f} m above it, "
+              f"their plates pitched {pitch:.1f}° nose up"
               + (f" (swept {math.degrees(spec.wing_sweep):.1f}° forward)" if spec.wing_sweep else "")
               + (f", the mass moved {args.balance:g} of the way under it" if args.balance else ""))
         for multiple, airborne, flown, best in census(spec, flight):

@@ -86,9 +86,10 @@ class CreatureSettings:
     # m tip to tip to fly the creature at (0: the rig's own): a 4 m game rig flown as a pigeon
     # flaps like one. The scene is then its scale model, and the flight is baked back to it.
     physical_span: float = 0.0
-    # "rest": the wings as modelled; "balance": each turned forward (or back) at its shoulder until
-    # the wings' force, leaning back 45°, passes through the centre of mass (creature/wing_sweep.py),
-    # as a bird holds them: game rigs model them swept back, and their lift pitches the creature down.
+    # "rest": the wings as modelled; "balance": held as a flier holds them (creature/wing_sweep.py):
+    # each pitched level (to a few degrees nose up) about its span, then turned forward (or back) at
+    # its shoulder until the wings' centre of area is over the centre of mass. Game rigs model their
+    # wings pitched up and swept back, at rest: flown so, a wing drags more than it lifts.
     wing_sweep: str = "rest"
 
     FIELDS: ClassVar[dict[str, Kind]] = {
@@ -180,10 +181,11 @@ def _build(rig: Rig, settings: CreatureSettings, overrides: dict[str, str] | Non
 
     bodies = tuple(_body(role, roles, pieces[role], properties[role], anchors, origin, rotation)
                    for role in present)
-    sweep = None
+    sweep: float | None = None
+    wing_turns: dict[str, NDArray[np.float64]] = {}
     if settings.wing_sweep == "balance":
-        bodies, sweep, swept = _balanced(bodies)
-        roles = replace(roles, decisions=roles.decisions + (swept,))
+        bodies, sweep, wing_turns, balanced = _balanced(bodies)
+        roles = replace(roles, decisions=roles.decisions + balanced)
     joints, servos = _joints(bodies, settings, sweep or 0.0)
     loading_warning = mass_model.wing_loading_warning(mass_model.wing_loading(bodies)[0])
     if loading_warning:
@@ -199,6 +201,7 @@ def _build(rig: Rig, settings: CreatureSettings, overrides: dict[str, str] | Non
                               "found_by": roles.found_by, "forward_from": forward_from}
     if sweep is not None:
         source["wing_sweep"] = sweep
+        source["wing_rest_turns"] = {name: [float(v) for v in turn.ravel()] for name, turn in wing_turns.items()}
     if roles.decisions:
         source["decisions"] = list(roles.decisions)
     return CreatureSpec(name=rig.name, bodies=bodies, joints=joints, servos=servos,
@@ -206,24 +209,44 @@ def _build(rig: Rig, settings: CreatureSettings, overrides: dict[str, str] | Non
                         dropped={"degenerate triangles": degenerate}, warnings=tuple(warnings))
 
 
-def _balanced(bodies: tuple[BodySpec, ...]) -> tuple[tuple[BodySpec, ...], float, str]:
-    """The bodies with the wings swept to trim, the sweep (radians forward), and the decision."""
+def _balanced(bodies: tuple[BodySpec, ...]) -> tuple[tuple[BodySpec, ...], float, dict[str, NDArray[np.float64]],
+                                                         tuple[str, ...]]:
+    """The bodies with the wings levelled and swept to trim (wing_sweep), the sweep (radians
+    forward), each wing's whole turn from its modelled rest pose, and what was decided."""
+    pitches = [math.degrees(wing_sweep.plate_pitch(body)) for body in bodies if body.name in wing_sweep.WINGS]
+    shadow = mass_model.wing_loading(bodies)[1]
+    bodies, levels = wing_sweep.levelled(bodies)
+    modelled_pitch = "pitched " + " and ".join(f"{pitch:.1f}°" for pitch in pitches) + " nose up"
+    if any(not np.array_equal(turn, np.eye(3)) for turn in levels.values()):
+        level = (f"Wings levelled: each turned about its span from {modelled_pitch} as modelled to "
+                 f"{math.degrees(wing_sweep.INCIDENCE):g}°, as a flier holds them (a wing pitched more than "
+                 f"{math.degrees(wing_sweep.FLYING_PITCH):g}° is held as at rest, and lifts less than it drags); "
+                 f"their planform {shadow:.3g} → {mass_model.wing_loading(bodies)[1]:.3g} m², the mass weighed on "
+                 "the first")
+    else:
+        level = f"Wings left as modelled, {modelled_pitch}"
     ahead, above = wing_sweep.centre_offset(bodies)
     modelled = (f"their centre of area {abs(ahead):.2f} m {'ahead of' if ahead >= 0 else 'behind'} the centre "
                 f"of mass and {abs(above):.2f} m {'above' if above >= 0 else 'below'} it")
     sweep = wing_sweep.balancing_sweep(bodies)
-    if sweep == 0.0:
-        return bodies, sweep, f"Wings left as modelled, {modelled}: their force passes near enough through the weight"
+    squared = sweep == wing_sweep.straightening_sweep(bodies)
     bodies = wing_sweep.swept(bodies, sweep)
+    turns = {name: matmul(wing_sweep.rest_turn(name, sweep), level_turn) for name, level_turn in levels.items()}
     turned = f"{math.degrees(abs(sweep)):.1f}° {'forward' if sweep > 0 else 'back'}"
-    line = f"{math.degrees(math.atan(wing_sweep.LEAN)):.0f}°"
-    if abs(sweep) < wing_sweep.SWEEP_LIMIT:
-        return bodies, sweep, (f"Wings swept {turned} at the shoulders, so that their force, leaning back {line}, "
-                               f"passes through the centre of mass (as modelled {modelled})")
-    short = wing_sweep.trim_offset(bodies)
-    return bodies, sweep, (f"Wings swept {turned} at the shoulders, as far as Flap sweeps them: their force, leaning "
-                           f"back {line}, still passes {abs(short):.2f} m {'ahead of' if short >= 0 else 'behind'} "
-                           f"the centre of mass (as modelled {modelled}), and the creature will pitch")
+    now, _ = wing_sweep.centre_offset(bodies)
+    if sweep == 0.0:
+        sweeping = f"Wings left unswept, {modelled}: square to the flight, and not behind the weight"
+    elif sweep == wing_sweep.SWEEP_LIMIT:
+        sweeping = (f"Wings swept {turned} at the shoulders, as far as Flap sweeps them: their centre of area is "
+                    f"now {abs(now):.2f} m {'ahead of' if now >= 0 else 'behind'} the centre of mass (before, "
+                    f"{modelled})" + (", and the creature will pitch" if now < 0 else ", and still swept back"))
+    elif squared:
+        sweeping = (f"Wings swept {turned} at the shoulders, square to the flight (modelled swept back), their "
+                    f"centre of area now {now:.2f} m ahead of the centre of mass (before, {modelled})")
+    else:
+        sweeping = (f"Wings swept {turned} at the shoulders, so that their centre of area is over the centre of "
+                    f"mass (before, {modelled})")
+    return bodies, sweep, turns, (level, sweeping)
 
 
 def _wing_area(pieces: dict[str, list[_Piece]], up: NDArray[np.float64]) -> float:

@@ -138,6 +138,16 @@ class CreatureSpec:
         "balance", creature/wing_sweep.py; negative: back): the bake turns their bones by it. 0: as modelled."""
         return float(self.source.get("wing_sweep", 0.0))
 
+    def wing_rest_turn(self, body: str) -> NDArray[np.float64]:
+        """The 3×3 rotation that took a wing from its modelled rest pose to the one it flies in
+        (CreatureSettings.wing_sweep "balance": levelled, then swept; creature/wing_sweep.py), which
+        the bake turns its bones by; the identity for a body built as modelled."""
+        turns = self.source.get("wing_rest_turns", {})
+        if body in turns:
+            return np.asarray(turns[body], dtype=float).reshape(3, 3)
+        from .wing_sweep import rest_turn  # a creature stored before wings were levelled: swept only
+        return rest_turn(body, self.wing_sweep)
+
     def root_bones(self) -> dict[str, str]:
         """Body -> the root bone of its chain (its joint is that bone's head), the torso aside."""
         roots = self.source.get("roots", {})
@@ -272,9 +282,23 @@ def _check_links(spec: CreatureSpec, where: str) -> None:
     sweep = spec.source.get("wing_sweep", 0.0)
     if isinstance(sweep, bool) or not isinstance(sweep, (int, float)) or not abs(sweep) <= MAX_WING_SWEEP:
         raise SpecError(f"{where}: its wing sweep ({sweep!r}) must be a number of radians within ±{MAX_WING_SWEEP:.3g}")
+    _check_wing_turns(spec.source.get("wing_rest_turns", {}), where)
     for servo in spec.servos:
         if servo.joint not in joints:
             raise SpecError(f"{where}: servo '{servo.name}' drives joint '{servo.joint}', which it does not have")
+
+
+def _check_wing_turns(turns: object, where: str) -> None:
+    """A stored wing's rest turn is a rotation (9 numbers, orthonormal, not a mirror), or a SpecError."""
+    if not isinstance(turns, dict):
+        raise SpecError(f"{where}: its wing rest turns ({turns!r}) must map wings to rotations")
+    for name, turn in turns.items():
+        values = np.asarray(turn, dtype=float) if isinstance(turn, list) and len(turn) == 9 and not any(
+            isinstance(v, bool) or not isinstance(v, (int, float)) for v in turn) else None
+        matrix = None if values is None else values.reshape(3, 3)
+        if matrix is None or not np.isfinite(matrix).all() or not np.allclose(matrix @ matrix.T, np.eye(3), atol=1e-9) \
+                or not np.linalg.det(matrix) > 0:
+            raise SpecError(f"{where}: the rest turn of '{name}' ({turn!r}) must be a rotation: 9 numbers, row by row")
 
 
 _KINDS = {"f": "numbers", "i": "whole numbers", "b": "booleans"}

@@ -116,14 +116,17 @@ def test_a_rig_with_no_bone_named_wing_flies_the_largest_skinned_side_chains_as_
 
 
 def test_a_game_rig_flown_at_a_pigeons_span_is_baked_back_at_its_own_size(tmp_path):
-    """Physical Span 0.65 m: the 4.3 m Alpaking is built and flown 0.15 times its size, and the
-    bake brings it back: the armature keeps its scale, and its torso starts where the
-    simulation started it, scaled back into the scene (the scene is the flight's scale model)."""
+    """Physical Span 0.65 m: Alpaking, 4.3 m as modelled (wider with its wings held as it flies
+    them, under natural's Balance), is built and flown at 0.65 m, and the bake brings it back:
+    the armature keeps its scale, and its torso starts where the simulation started it, scaled
+    back into the scene (the scene is the flight's scale model)."""
     armature = import_rig("Alpaking")
+    own_span = spec_of(armature).span
+    assert own_span > 4.30
     bpy.context.scene.flap.physical_span = 0.65
     spec = spec_of(armature)
     scale = spec.scene_scale
-    assert spec.span == pytest.approx(0.65, rel=1e-9) and scale == pytest.approx(0.65 / 4.30, rel=0.01)
+    assert spec.span == pytest.approx(0.65, rel=1e-9) and scale == pytest.approx(0.65 / own_span, rel=1e-6)
     settings = bpy.context.scene.flap.run_settings(bpy.context)
     settings = settings.replace("evolution", population=4, gait_seeds=0).replace("flight", duration=1.0)
     run = flap_module("flap_addon.evolution.run").EvolutionRun.start(tmp_path, spec, settings, seed=0, threads=1)
@@ -156,19 +159,22 @@ def test_the_natural_preset_keeps_a_game_rig_honest_in_vacuum(name):
     assert np.all(np.isfinite(drift)) and drift.max() < vacuum.HONEST_DRIFT, drift
 
 
-def test_a_game_rigs_wings_are_swept_to_trim_and_baked_there(tmp_path):
-    """Under natural (Wing Sweep: Balance) Glub's wings, modelled 0.76 m behind its weight and at
-    its height, are turned 48.7° forward at the shoulders; at the flight's first frame the baked
-    wing bones lie turned so about the creature's up axis, and the inspection says why."""
+def test_a_game_rigs_wings_are_levelled_and_swept_to_trim_and_baked_there(tmp_path):
+    """Under natural (Wing Pose: Balance) Glub's wings, modelled pitched 54° nose up, 0.76 m behind
+    its weight and at its height, are levelled to 20° about their span and turned 49.3° forward at
+    the shoulders; at the flight's first frame the baked wing bones lie turned so, and the
+    inspection says why."""
     armature = import_rig("Glub")
     bpy.context.scene.flap.preset = "natural"
     assert bpy.context.scene.flap.wing_sweep == "balance"
     spec = spec_of(armature)
-    assert np.degrees(spec.wing_sweep) == pytest.approx(48.7, abs=0.05)
-    assert any(line.startswith("Decided: Wings swept 48.7° forward at the shoulders, so that their force, leaning "
-                               "back 45°, passes through the centre of mass (as modelled their centre of area 0.76 m "
-                               "behind the centre of mass and 0.01 m above it)") for line in inspect_lines()), \
-        inspect_lines()
+    assert np.degrees(spec.wing_sweep) == pytest.approx(49.3, abs=0.05)
+    lines = inspect_lines()
+    assert "Decided: Wings levelled: each turned about its span from pitched 54.3° and 54.3° nose up as modelled to " \
+           "20°, as a flier holds them (a wing pitched more than 25° is held as at rest, and lifts less than it drags); " \
+           "their planform 0.92 → 1.5 m², the mass weighed on the first" in lines, lines
+    assert "Decided: Wings swept 49.3° forward at the shoulders, so that their centre of area is over the centre of " \
+           "mass (before, their centre of area 0.76 m behind the centre of mass and 0.01 m above it)" in lines, lines
     settings = bpy.context.scene.flap.run_settings(bpy.context)
     settings = settings.replace("evolution", population=4, gait_seeds=0).replace("flight", duration=0.5)
     run = flap_module("flap_addon.evolution.run").EvolutionRun.start(tmp_path, spec, settings, seed=0, threads=1)
@@ -184,5 +190,5 @@ def test_a_game_rigs_wings_are_swept_to_trim_and_baked_there(tmp_path):
             continue
         posed, rest = (np.array(m)[:3, :3] for m in (armature.pose.bones[bone].matrix, armature.data.bones[bone].matrix_local))
         turned = (posed / np.linalg.norm(posed, axis=0)) @ (rest / np.linalg.norm(rest, axis=0)).T  # armature axes
-        expected = creature_axes @ wing_sweep.rest_turn(body, spec.wing_sweep) @ creature_axes.T
+        expected = creature_axes @ spec.wing_rest_turn(body) @ creature_axes.T
         np.testing.assert_allclose(turned, expected, atol=2e-3, err_msg=bone)

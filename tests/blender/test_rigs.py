@@ -46,7 +46,7 @@ def flap_module(name):
 def at_the_density(empty_file):
     """These rigs' masses are checked against their boxes at the density (the default preset's
     Auto would lighten the bird, 96 N/m², to a pigeon's 60), and their wings where they are
-    modelled (its Balance sweeps the bird's 7.4° back: test_wing_sweep, test_game_rigs)."""
+    modelled (Balance would turn them: test_wing_sweep, test_game_rigs)."""
     as_modelled_at_the_density()
 
 
