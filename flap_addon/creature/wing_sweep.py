@@ -31,7 +31,7 @@ Measured with the gait grid (fixed wingbeats up the whole 20 s, of 432 at each o
 - Alpaking, its wings over its weight as modelled: 0, 3, 19 as modelled; levelled and unswept, at
   any incidence of 0–30°, at most 0, 0, 2; levelled to 20° and swept 10°, 20°, 30° and 45°
   forward (0.11–0.66 m ahead of the centre of mass): 0, 0, 3; 0, 9, 24; 44, 111, 155; 25, 111,
-  184. Square (32.8°), CENSUS_ALPAKING. Why a wing swept back flies worse is likely its centre of
+  184; square (32.8°, 0.47 m ahead), as built: 51, 128, 179. Why a wing swept back flies worse is likely its centre of
   area behind the feather hinge, whose soft servo its load twists nose down; not measured.
 
 The turned wing is then the creature's wing at rest: its flap and feather hinges are set from it
