@@ -87,9 +87,9 @@ class CreatureSettings:
     # flaps like one. The scene is then its scale model, and the flight is baked back to it.
     physical_span: float = 0.0
     # "rest": the wings as modelled; "balance": held as a flier holds them (creature/wing_sweep.py):
-    # each pitched level (to a few degrees nose up) about its span, then turned forward (or back) at
-    # its shoulder until the wings' centre of area is over the centre of mass. Game rigs model their
-    # wings pitched up and swept back, at rest: flown so, a wing drags more than it lifts.
+    # each pitched up more than 25° turned about its span to 20° nose up, then both turned forward at
+    # the shoulders until square to the flight and over the centre of mass or ahead of it. Game rigs
+    # model their wings pitched up and swept back, at rest: flown so, a wing drags more than it lifts.
     wing_sweep: str = "rest"
 
     FIELDS: ClassVar[dict[str, Kind]] = {

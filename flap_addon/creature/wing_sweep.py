@@ -31,8 +31,9 @@ Measured with the gait grid (fixed wingbeats up the whole 20 s, of 432 at each o
 - Alpaking, its wings over its weight as modelled: 0, 3, 19 as modelled; levelled and unswept, at
   any incidence of 0–30°, at most 0, 0, 2; levelled to 20° and swept 10°, 20°, 30° and 45°
   forward (0.11–0.66 m ahead of the centre of mass): 0, 0, 3; 0, 9, 24; 44, 111, 155; 25, 111,
-  184; square (32.8°, 0.47 m ahead), as built: 51, 128, 179. Why a wing swept back flies worse is likely its centre of
-  area behind the feather hinge, whose soft servo its load twists nose down; not measured.
+  184; square (32.8°, 0.47 m ahead), as built: 51, 128, 179. Why a wing swept back flies worse
+  is likely its centre of area behind the feather hinge, whose soft servo its load twists nose
+  down; not measured.
 
 The turned wing is then the creature's wing at rest: its flap and feather hinges are set from it
 (the sweep's turn them with it, as if it were a joint at the shoulder before them), its servos
@@ -57,7 +58,9 @@ from .spec import BodySpec, CreatureSpec
 
 WINGS = ("wing_left", "wing_right")
 SWEEP_LIMIT = math.radians(60.0)  # past this the wing folds against the head or the tail
-BALANCED = 0.02  # of the span: the study's creature is 0.08% of it off, Alpaking 0.7%, Hywirl 1.5%
+# Of the span: the study's creature's centre of area is 0.08% of it ahead, Alpaking's 0.75% behind,
+# Hywirl's 1.4% ahead; the study's creature's wings are square, Hywirl's 0.84% forward, Alpaking's 13% back.
+BALANCED = 0.02
 INCIDENCE = math.radians(20.0)  # a levelled wing's plate, nose up: the best of 0°, 10°, 20°, 30° (above)
 FLYING_PITCH = math.radians(25.0)  # a wing pitched less than this from level is held as it flies
 _BISECTIONS = 50  # the angle to below 1e-15 rad
