@@ -47,9 +47,10 @@ MASS_MODEL_ITEMS = (
     ("density", "Density", "Every body at the density below (the study: balsa, 100 kg/m³)"),
 )
 WING_SWEEP_ITEMS = (
-    ("balance", "Balance", "Hold the wings as a flier does: each pitched level about its span (game rigs model them "
-     "pitched up, as at rest), then turned forward (or back) at its shoulder until the wings' centre of area is over "
-     "the creature's weight; the bake shows them there. Wings already so are left alone"),
+    ("balance", "Balance", "Hold the wings as a flier does: each pitched up more than 25° (game rigs model them so, "
+     "as at rest) turned about its span to 20°, then both turned forward at the shoulders, never back, until square "
+     "to the flight and over the creature's weight or ahead of it; the bake shows them there. Wings already so are "
+     "left alone"),
     ("rest", "As Modelled", "Fly the wings as the rig has them at rest; wings pitched up drag more than they lift, "
      "and wings far behind the weight pitch the creature nose down"),
 )
