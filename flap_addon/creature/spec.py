@@ -24,7 +24,7 @@ from ..atomic import write_atomically
 from ..errors import SpecError
 from ..schema import COUNT, FINITE, NON_NEGATIVE, OBJECT, POINT, POSITIVE, TEXT, TEXTS, Listing, Nullable, Record, check
 from .mass_properties import area_vectors
-from .portable_linalg import norm
+from .portable_linalg import norm, sum_of_outer_products, symmetric_eigen
 
 SPEC_VERSION = 1
 SPEC_FORMAT = "flap-creature"
@@ -56,6 +56,13 @@ class DragSurface:
     @property
     def count(self) -> int:
         return len(self.areas)
+
+    def plate_normal(self) -> NDArray[np.float64]:
+        """The axis most of the area faces (unit, either way): the top eigenvector of Σ A·n·nᵀ,
+        a wing's plate normal however its triangles are folded or closed."""
+        _, axes = symmetric_eigen(sum_of_outer_products(self.normals * self.areas[:, None], self.normals))
+        normal: NDArray[np.float64] = axes[:, 2]
+        return normal
 
 
 @dataclass(frozen=True)

@@ -53,7 +53,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..flight import portable_math
-from .portable_linalg import dot, matmul, norm, sum_of_outer_products, symmetric_eigen, weighted_sum
+from .portable_linalg import dot, matmul, norm, weighted_sum
 from .spec import BodySpec, CreatureSpec
 
 WINGS = ("wing_left", "wing_right")
@@ -84,10 +84,10 @@ def centre_offset(bodies: tuple[BodySpec, ...]) -> tuple[float, float]:
 def plate_pitch(body: BodySpec) -> float:
     """Radians a wing's plate is pitched nose up about its span (negative: down): the angle above
     the horizontal of its chord, the direction in the plate across the span, pointing forward.
-    The plate's normal is the axis most of its area faces (drag.bluff_triangles' too). 0 for a
-    wing with no span or chord to measure (its centre of mass at its shoulder, or on its normal)."""
+    The plate's normal is DragSurface.plate_normal (drag.bluff_triangles' too). 0 for a wing with
+    no span or chord to measure (its centre of mass at its shoulder, or on its normal)."""
     axes = _span_and_chord(body)
-    return math.asin(max(-1.0, min(1.0, float(axes[1][2])))) if axes else 0.0
+    return _rise(axes[1]) if axes else 0.0
 
 
 def levelling_turn(body: BodySpec) -> NDArray[np.float64]:
@@ -95,7 +95,7 @@ def levelling_turn(body: BodySpec) -> NDArray[np.float64]:
     INCIDENCE nose up; the identity for a wing within FLYING_PITCH of level, or off the wings.
     Of the two turns that give the chord that rise, the smaller."""
     axes = _span_and_chord(body) if body.name in WINGS else ()
-    if not axes or abs(plate_pitch(body)) <= FLYING_PITCH:
+    if not axes or abs(_rise(axes[1])) <= FLYING_PITCH:
         return np.eye(3)
     span, chord = axes
     across = np.cross(span, chord)  # where the chord goes as the turn begins: c(φ) = c·cos φ + across·sin φ
@@ -184,18 +184,21 @@ def _span_ahead(bodies: tuple[BodySpec, ...]) -> float:
 def _span_and_chord(body: BodySpec) -> tuple[NDArray[np.float64], NDArray[np.float64]] | tuple[()]:
     """A wing's span (unit, shoulder to centre of mass) and chord (unit, in its plate across the
     span, forward), in the body frame; () where they are not defined (below _DEFINED)."""
-    surface = body.surface
-    _, axes = symmetric_eigen(sum_of_outer_products(surface.normals * surface.areas[:, None], surface.normals))
     length = float(norm(body.com))
     if not length > _DEFINED:
         return ()
     span = body.com / length
-    chord = np.cross(axes[:, 2], span)
+    chord = np.cross(body.surface.plate_normal(), span)
     width = float(norm(chord))
     if not width > _DEFINED:
         return ()
     chord = chord / width
     return span, chord if dot(chord, _FORWARD) >= 0 else -chord
+
+
+def _rise(direction: NDArray[np.float64]) -> float:
+    """Radians a unit direction rises above the horizontal."""
+    return math.asin(max(-1.0, min(1.0, float(direction[2]))))
 
 
 def _turned(body: BodySpec, rotation: NDArray[np.float64]) -> BodySpec:

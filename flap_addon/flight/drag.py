@@ -86,13 +86,11 @@ class DragSurfaces:
 
 def bluff_triangles(body_name: str, surface: DragSurface) -> NDArray[np.bool_]:
     """Which of a body's triangles are bluff, not lifting: all of a body not in LIFTING_BODIES;
-    of a wing or the tail, the edges, more than EDGE_ANGLE off its plate's normal (the axis
-    most of its area faces: the top eigenvector of Σ A·n·nᵀ)."""
+    of a wing or the tail, the edges, more than EDGE_ANGLE off its plate's normal
+    (DragSurface.plate_normal)."""
     if body_name not in LIFTING_BODIES:
         return np.ones(surface.count, bool)
-    weighted = surface.normals * surface.areas[:, None]
-    _, axes = portable_linalg.symmetric_eigen(portable_linalg.sum_of_outer_products(weighted, surface.normals))
-    facing = np.abs(portable_linalg.dot(surface.normals, axes[:, 2]))
+    facing = np.abs(portable_linalg.dot(surface.normals, surface.plate_normal()))
     edges: NDArray[np.bool_] = facing < math.cos(EDGE_ANGLE)
     return edges
 
