@@ -228,8 +228,7 @@ def _balanced(bodies: tuple[BodySpec, ...]) -> tuple[tuple[BodySpec, ...], float
     ahead, above = wing_sweep.centre_offset(bodies)
     modelled = (f"their centre of area {abs(ahead):.2f} m {'ahead of' if ahead >= 0 else 'behind'} the centre "
                 f"of mass and {abs(above):.2f} m {'above' if above >= 0 else 'below'} it")
-    sweep = wing_sweep.balancing_sweep(bodies)
-    squared = sweep == wing_sweep.straightening_sweep(bodies)
+    sweep, squared = wing_sweep.balancing_sweep(bodies)
     bodies = wing_sweep.swept(bodies, sweep)
     turns = {name: matmul(wing_sweep.rest_turn(name, sweep), level_turn) for name, level_turn in levels.items()}
     turned = f"{math.degrees(abs(sweep)):.1f}° {'forward' if sweep > 0 else 'back'}"

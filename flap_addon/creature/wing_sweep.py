@@ -119,11 +119,13 @@ def levelled(bodies: tuple[BodySpec, ...]) -> tuple[tuple[BodySpec, ...], dict[s
     return tuple(_turned(body, turns[body.name]) if body.name in turns else body for body in bodies), turns
 
 
-def balancing_sweep(bodies: tuple[BodySpec, ...]) -> float:
+def balancing_sweep(bodies: tuple[BodySpec, ...]) -> tuple[float, bool]:
     """Radians forward that bring the wings square to the flight (straightening_sweep) and their centre
     of area over the centre of mass or ahead of it (centring_sweep): the larger of the two, and never
-    back (wings ahead of the weight stay there), within SWEEP_LIMIT."""
-    return max(straightening_sweep(bodies), centring_sweep(bodies), 0.0)
+    back (wings ahead of the weight stay there), within SWEEP_LIMIT; and whether squaring decided it."""
+    straight = straightening_sweep(bodies)
+    sweep = max(straight, centring_sweep(bodies), 0.0)
+    return sweep, sweep == straight
 
 
 def straightening_sweep(bodies: tuple[BodySpec, ...]) -> float:
