@@ -183,7 +183,7 @@ def rig_motion(spec: CreatureSpec, positions: NDArray[np.float64], orientations:
         # armature -> bone rest frame, after creature -> armature
         to_bone = multiply(conjugate(matrix_quaternion(rest_rotation)), creature_in_armature)
         relative = multiply(relative_torso, orientations[:, names.index(body)])  # in the torso's frame
-        turn = spec.wing_rest_turn(body) if body in wing_sweep.WINGS else None
+        turn = wing_sweep.flown_turn(spec, body) if body in wing_sweep.WINGS else None
         if turn is not None and not np.array_equal(turn, np.eye(3)):  # the bone as modelled, the body as turned
             relative = multiply(relative, matrix_quaternion(turn))
         bones[bone] = continuous(normalized(multiply(multiply(to_bone, relative), conjugate(to_bone))))

@@ -145,16 +145,6 @@ class CreatureSpec:
         "balance", creature/wing_sweep.py; negative: back): the bake turns their bones by it. 0: as modelled."""
         return float(self.source.get("wing_sweep", 0.0))
 
-    def wing_rest_turn(self, body: str) -> NDArray[np.float64]:
-        """The 3×3 rotation that took a wing from its modelled rest pose to the one it flies in
-        (CreatureSettings.wing_sweep "balance": levelled, then swept; creature/wing_sweep.py), which
-        the bake turns its bones by; the identity for a body built as modelled."""
-        turns = self.source.get("wing_rest_turns", {})
-        if body in turns:
-            return np.asarray(turns[body], dtype=float).reshape(3, 3)
-        from .wing_sweep import rest_turn  # a creature stored before wings were levelled: swept only
-        return rest_turn(body, self.wing_sweep)
-
     def root_bones(self) -> dict[str, str]:
         """Body -> the root bone of its chain (its joint is that bone's head), the torso aside."""
         roots = self.source.get("roots", {})

@@ -37,7 +37,7 @@ Measured with the gait grid (fixed wingbeats up the whole 20 s, of 432 at each o
 
 The turned wing is then the creature's wing at rest: its flap and feather hinges are set from it
 (the sweep's turn them with it, as if it were a joint at the shoulder before them), its servos
-too, and the bake turns the wing's bones by the whole turn (`CreatureSpec.wing_rest_turn`), so
+too, and the bake turns the wing's bones by the whole turn (`flown_turn`), so
 that the animation shows the wings where they flew.
 
 In the body frame, like the rest of the build, with portable arithmetic: the same bits on every
@@ -165,6 +165,16 @@ def rest_turn(body: str, sweep: float) -> NDArray[np.float64]:
     sine = float(portable_math.sin(angle))
     cosine = float(portable_math.sin(angle + 0.5 * math.pi))
     return np.array([[cosine, -sine, 0.0], [sine, cosine, 0.0], [0.0, 0.0, 1.0]])
+
+
+def flown_turn(spec: CreatureSpec, body: str) -> NDArray[np.float64]:
+    """The 3×3 rotation that took a wing of `spec` from its modelled rest pose to the one it flies
+    in (levelled, then swept), which the bake turns its bones by; the identity for a body built as
+    modelled. A creature stored before wings were levelled was swept only."""
+    turns = spec.source.get("wing_rest_turns", {})
+    if body in turns:
+        return np.asarray(turns[body], dtype=float).reshape(3, 3)
+    return rest_turn(body, spec.wing_sweep)
 
 
 def swept(bodies: tuple[BodySpec, ...], sweep: float) -> tuple[BodySpec, ...]:

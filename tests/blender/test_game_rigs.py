@@ -190,5 +190,5 @@ def test_a_game_rigs_wings_are_levelled_and_swept_to_trim_and_baked_there(tmp_pa
             continue
         posed, rest = (np.array(m)[:3, :3] for m in (armature.pose.bones[bone].matrix, armature.data.bones[bone].matrix_local))
         turned = (posed / np.linalg.norm(posed, axis=0)) @ (rest / np.linalg.norm(rest, axis=0)).T  # armature axes
-        expected = creature_axes @ spec.wing_rest_turn(body) @ creature_axes.T
+        expected = creature_axes @ wing_sweep.flown_turn(spec, body) @ creature_axes.T
         np.testing.assert_allclose(turned, expected, atol=2e-3, err_msg=bone)

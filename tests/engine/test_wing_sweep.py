@@ -139,7 +139,7 @@ def test_wings_ahead_of_the_weight_are_never_swept_back():
 
 def test_a_swept_wing_is_the_modelled_one_turned_about_its_shoulder(modelled, balanced):
     for name in wing_sweep.WINGS:
-        turn = balanced.wing_rest_turn(name)
+        turn = wing_sweep.flown_turn(balanced, name)
         np.testing.assert_array_equal(turn, wing_sweep.rest_turn(name, balanced.wing_sweep))  # level: not levelled
         before, after = modelled.body(name), balanced.body(name)
         np.testing.assert_allclose(after.vertices, before.vertices @ turn.T, atol=1e-12)
@@ -165,7 +165,7 @@ def test_a_wing_modelled_pitched_up_is_levelled_about_its_span_then_swept(pitche
         assert wing_sweep.plate_pitch(level) == pytest.approx(wing_sweep.INCIDENCE, abs=1e-9)
         np.testing.assert_allclose(levels[name] @ levels[name].T, np.eye(3), atol=1e-12)
         np.testing.assert_allclose(level.com, before.com, atol=1e-12)  # turned about it
-        turn = pitched_balanced.wing_rest_turn(name)
+        turn = wing_sweep.flown_turn(pitched_balanced, name)
         np.testing.assert_allclose(turn, wing_sweep.rest_turn(name, pitched_balanced.wing_sweep) @ levels[name],
                                    atol=1e-15)
         np.testing.assert_allclose(pitched_balanced.body(name).vertices, before.vertices @ turn.T, atol=1e-12)
@@ -181,7 +181,7 @@ def test_a_wing_pitched_as_a_flier_holds_it_is_left_so():
     spec = build_creature(swept_back_rig(pitch=math.radians(24.0)), BALANCE)
     for name in wing_sweep.WINGS:
         assert math.degrees(wing_sweep.plate_pitch(spec.body(name))) == pytest.approx(24.0, abs=0.01)
-        np.testing.assert_array_equal(spec.wing_rest_turn(name), wing_sweep.rest_turn(name, spec.wing_sweep))
+        np.testing.assert_array_equal(wing_sweep.flown_turn(spec, name), wing_sweep.rest_turn(name, spec.wing_sweep))
     assert spec.source["decisions"][-2] == "Wings left as modelled, pitched 24.0° and 24.0° nose up"
 
 
@@ -226,7 +226,7 @@ def test_a_balanced_creature_is_left_alone():
                         r"0\.0\d m (above|below) it: square to the flight, and not behind the weight",
                         left.source["decisions"][-1])
     for name in wing_sweep.WINGS:
-        np.testing.assert_array_equal(left.wing_rest_turn(name), np.eye(3))
+        np.testing.assert_array_equal(wing_sweep.flown_turn(left, name), np.eye(3))
     assert "wing_sweep" not in study.source
 
 
@@ -251,7 +251,7 @@ def test_the_bake_puts_the_rigs_modelled_wings_where_the_turned_ones_flew(creatu
         for name in wing_sweep.WINGS:
             got = rig_points(balanced, armature, bones, rest, armature_world, frame, name, points)
             i = names.index(name)
-            in_body = points @ balanced.wing_rest_turn(name).T
+            in_body = points @ wing_sweep.flown_turn(balanced, name).T
             simulated = in_body @ quaternion_matrix(orientations[frame, i]).T + positions[frame, i]
             np.testing.assert_allclose(got, simulated, rtol=0, atol=1e-9)
 
