@@ -290,12 +290,15 @@ def _check_wing_turns(turns: object, where: str) -> None:
     if not isinstance(turns, dict):
         raise SpecError(f"{where}: its wing rest turns ({turns!r}) must map wings to rotations")
     for name, turn in turns.items():
-        values = np.asarray(turn, dtype=float) if isinstance(turn, list) and len(turn) == 9 and not any(
-            isinstance(v, bool) or not isinstance(v, (int, float)) for v in turn) else None
-        matrix = None if values is None else values.reshape(3, 3)
-        if matrix is None or not np.isfinite(matrix).all() or not np.allclose(matrix @ matrix.T, np.eye(3), atol=1e-9) \
-                or not np.linalg.det(matrix) > 0:
-            raise SpecError(f"{where}: the rest turn of '{name}' ({turn!r}) must be a rotation: 9 numbers, row by row")
+        wrong = f"{where}: the rest turn of '{name}' ({turn!r}) must be a rotation: 9 numbers, row by row"
+        if _NINE.problem(turn) is not None:
+            raise SpecError(wrong)
+        matrix = np.asarray(turn, dtype=float).reshape(3, 3)
+        if not np.allclose(matrix @ matrix.T, np.eye(3), atol=1e-9) or not np.linalg.det(matrix) > 0:
+            raise SpecError(wrong)
+
+
+_NINE = Listing(FINITE, length=9)
 
 
 _KINDS = {"f": "numbers", "i": "whole numbers", "b": "booleans"}
