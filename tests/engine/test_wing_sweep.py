@@ -28,24 +28,24 @@ BALANCE = CreatureSettings(wing_sweep="balance")
 PITCH = math.radians(55.0)  # Quaternius' winged rigs: 53-54°
 
 
-def swept_back_rig(angle=BACK, raised=0.0, pitch=0.0):
+def swept_back_rig(angle=BACK, raised=0.0, pitch=0.0, back=0.0):
     """The paper creature (facing -Y, left wing on +X) with each wing pitched `pitch` nose up about
     its span, then turned `angle` back (+Y) about its bone's head, as game rigs model them, and
-    `raised` m higher (bones too)."""
+    moved `back` m further back and `raised` m higher (bones too)."""
     rig = paper_rig()
     names = [bone.name for bone in rig.bones]
     nose_up = rotation((1, 0, 0), -pitch)  # the leading edge (-Y) up (+Z), on either wing
     turns = {"wing.L": rotation((0, 0, 1), angle) @ nose_up, "wing.R": rotation((0, 0, 1), -angle) @ nose_up}
     shoulders = {name: rig.bones[names.index(name)].head for name in turns}
-    up = np.array([0.0, 0.0, raised])
-    bones = tuple(dataclasses.replace(bone, head=bone.head + up,
-                                      tail=shoulders[bone.name] + up + turns[bone.name] @ (bone.tail - bone.head))
+    shift = np.array([0.0, back, raised])
+    bones = tuple(dataclasses.replace(bone, head=bone.head + shift,
+                                      tail=shoulders[bone.name] + shift + turns[bone.name] @ (bone.tail - bone.head))
                   if bone.name in turns else bone for bone in rig.bones)
     mesh = rig.meshes[0]
     vertices = mesh.vertices.copy()
     for name, turn in turns.items():
         moved = mesh.weight_vertex[mesh.weight_bone == names.index(name)]
-        vertices[moved] = (vertices[moved] - shoulders[name]) @ turn.T + shoulders[name] + up
+        vertices[moved] = (vertices[moved] - shoulders[name]) @ turn.T + shoulders[name] + shift
     return dataclasses.replace(rig, bones=bones, meshes=(dataclasses.replace(mesh, vertices=vertices),))
 
 
@@ -97,26 +97,12 @@ def test_balance_turns_wings_modelled_swept_back_square_to_the_flight(modelled, 
         f"{-ahead(modelled):.2f} m behind the centre of mass and 0.00 m below it)"]
 
 
-def wings_moved_back_rig(back, raised=0.0):
-    """The paper creature with its wings (bones and mesh) moved `back` m (+Y) and `raised` m up, unturned."""
-    rig = paper_rig()
-    names = [bone.name for bone in rig.bones]
-    shift = np.array([0.0, back, raised])
-    bones = tuple(dataclasses.replace(bone, head=bone.head + shift, tail=bone.tail + shift)
-                  if bone.name in ("wing.L", "wing.R") else bone for bone in rig.bones)
-    mesh = rig.meshes[0]
-    vertices = mesh.vertices.copy()
-    for name in ("wing.L", "wing.R"):
-        vertices[mesh.weight_vertex[mesh.weight_bone == names.index(name)]] += shift
-    return dataclasses.replace(rig, bones=bones, meshes=(dataclasses.replace(mesh, vertices=vertices),))
-
-
 @pytest.mark.parametrize("raised", [0.0, 0.25])
 def test_square_wings_behind_the_weight_are_swept_forward_over_it_at_any_height(raised):
     """Levelled, a wing's force is mostly lift: over the centre of mass, whatever their height
     (leaning the line back with the height, as for a 55° plate's drag, kept fewer of Armabee's
     wingbeats up)."""
-    modelled, balanced = (build_creature(wings_moved_back_rig(0.15, raised), settings)
+    modelled, balanced = (build_creature(swept_back_rig(0.0, raised, back=0.15), settings)
                           for settings in (CreatureSettings(), BALANCE))
     behind, above = wing_sweep.centre_offset(modelled.bodies)
     assert behind < -0.05 and above == pytest.approx(raised, abs=0.15)
@@ -132,7 +118,7 @@ def test_square_wings_behind_the_weight_are_swept_forward_over_it_at_any_height(
 
 def test_wings_ahead_of_the_weight_are_never_swept_back():
     """Square wings ahead of the centre of mass stay there (Quaternius' Alpaking flies best so)."""
-    spec = build_creature(wings_moved_back_rig(-0.15), BALANCE)
+    spec = build_creature(swept_back_rig(0.0, back=-0.15), BALANCE)
     assert wing_sweep.centring_sweep(spec.bodies) < 0
     assert spec.wing_sweep == 0.0 and ahead(spec) > 0.05
 
