@@ -124,7 +124,7 @@ def _evolve(args: argparse.Namespace) -> int:
             settings = settings.replace("flight", target=tuple(args.target))
         spec = CreatureSpec.load(args.creature) if args.creature else builtin_creature(settings)
         if settings.evolution.gait_seeds:
-            print(f"Before generation 1: {search_words(settings.evolution.gait_seeds)} (setting "
+            print(f"Before generation 1: {search_words(settings.evolution)} (setting "
                   "'gait_seeds')", flush=True)
         run = EvolutionRun.start(args.out, spec, settings, seed, threads=args.threads, trials=trials)
         print(f"Evolving '{spec.name}' ({spec.triangle_count} triangles) with preset '{preset}', "

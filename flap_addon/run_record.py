@@ -295,8 +295,8 @@ class NewRun:
         """What the run does before its first generation, in words (None: nothing worth saying)."""
         from .evolution.gaits import search_words
 
-        gait_seeds = self.settings.evolution.gait_seeds
-        return search_words(gait_seeds) if gait_seeds else None
+        evolution = self.settings.evolution
+        return search_words(evolution) if evolution.gait_seeds else None
 
 
 class EvolutionHere:

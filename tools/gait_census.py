@@ -3,10 +3,10 @@
     .venv/bin/python tools/gait_census.py CREATURE.npz [CREATURE.npz ...] [--preset natural]
         [--balance FRACTION]
 
-Flies the gait grid of `gait_seeds` (flap_addon.evolution.gaits: 1,296 constant-output
-networks at 0.95, 1.2 and 1.45× the creature's natural wingbeat) once each from the plain
-start under the preset's flight settings, and prints per frequency how many stay airborne
-the whole flight and the best fitness. A rig none of whose wingbeats stays up cannot be
+Flies the gait grid of `gait_seeds` (flap_addon.evolution.gaits: 432 constant-output networks
+at each of the preset's `gait_wingbeats`, multiples of the creature's natural wingbeat) once
+each from the plain start under the preset's flight settings, and prints per frequency how
+many stay airborne the whole flight and the best fitness. A rig none of whose wingbeats stays up cannot be
 evolved from the gait seeds; one that stays up only at the top frequency is short of lift
 at its allometric wingbeat, and its champions will press the controller's ceiling.
 
@@ -20,6 +20,7 @@ import argparse
 import dataclasses
 import math
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
@@ -44,11 +45,12 @@ def balanced(spec: CreatureSpec, fraction: float) -> CreatureSpec:
                                                   for body in spec.bodies))
 
 
-def census(spec: CreatureSpec, flight: FlightSettings) -> list[tuple[float, int, int, float]]:
+def census(spec: CreatureSpec, flight: FlightSettings,
+           wingbeats: Sequence[float]) -> list[tuple[float, int, int, float]]:
     """Per multiple of the natural wingbeat: (multiple, airborne, flown, best fitness)."""
-    search = gaits.search_gaits(spec, flight, threads=1)
+    search = gaits.search_gaits(spec, flight, wingbeats, threads=1)
     rows = []
-    for multiple in gaits.GAIT_WINGBEATS:
+    for multiple in wingbeats:
         chosen = search.multiples == multiple
         rows.append((multiple, int(search.airborne[chosen].sum()), int(chosen.sum()),
                      float(search.fitness[chosen].max())))
@@ -58,11 +60,11 @@ def census(spec: CreatureSpec, flight: FlightSettings) -> list[tuple[float, int,
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("creatures", nargs="+", type=Path, help="creature .npz files (tools/rig_creature.py)")
-    parser.add_argument("--preset", default="natural", help="whose flight settings (default natural)")
+    parser.add_argument("--preset", default="natural", help="whose flight settings and gait wingbeats (default natural)")
     parser.add_argument("--balance", type=float, default=0.0,
                         help="move the centre of mass this fraction of the way over the wings first")
     args = parser.parse_args(argv)
-    flight = presets.settings(args.preset).flight
+    settings = presets.settings(args.preset)
     for path in args.creatures:
         spec = CreatureSpec.load(path)
         offset, above = wing_sweep.centre_offset(spec.bodies)
@@ -74,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
               f"their plates pitched {pitch:.1f}° nose up"
               + (f" (swept {math.degrees(spec.wing_sweep):.1f}° forward)" if spec.wing_sweep else "")
               + (f", the mass moved {args.balance:g} of the way under it" if args.balance else ""))
-        for multiple, airborne, flown, best in census(spec, flight):
+        for multiple, airborne, flown, best in census(spec, settings.flight, settings.evolution.gait_wingbeats):
             print(f"  {multiple:g}× natural: airborne {airborne}/{flown}, best fitness {best:,.0f}")
     return 0
 

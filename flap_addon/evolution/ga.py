@@ -37,6 +37,10 @@ class EvolutionSettings:
     # wingbeats of a grid flown first (gaits.py), in turn, each gene within ±initial_range of
     # theirs; for the modulated and mirrored controllers.
     gait_seeds: int = 0
+    # The grid's wingbeat frequencies, multiples of the creature's natural (allometric) wingbeat.
+    # A champion keeps near the wingbeat it was seeded at, so a seed at the top of the range
+    # ends pinned at the controller's ceiling (docs/natural-flight.md).
+    gait_wingbeats: tuple[float, ...] = (0.95, 1.2, 1.45)
     reevaluate_elites: bool = False  # evaluation is deterministic, so by default they keep their score
     # Flights per genome: the unperturbed start, then start_trials - 1 starts perturbed by
     # up to the jitters (fixed for the run, drawn from its seed); the genome scores the
@@ -53,6 +57,8 @@ class EvolutionSettings:
         "blx_alpha": Number(0, limit=LIMITS["blx_alpha"]), "mutation_probability": Number(0, 1),
         "mutation_scale": NON_NEGATIVE, "initial_range": Number(0, above=True, limit=LIMITS["initial_range"]),
         "gait_seeds": Number(0, whole=True),
+        "gait_wingbeats": Listing(Number(0, above=True), distinct=True,
+                                  wanted="a list of wingbeats (multiples of the natural one)"),
         "reevaluate_elites": Flag(), "start_trials": Number(1, whole=True), "start_position_jitter": NON_NEGATIVE,
         "start_velocity_jitter": NON_NEGATIVE, "trial_fitness": Text(TRIAL_FITNESS),
         "trial_drags": Listing(Text(DRAG_RULES), distinct=True, wanted="a list of drag rules (substep, held)"),
@@ -60,6 +66,9 @@ class EvolutionSettings:
 
     def validate(self) -> None:
         check_settings(self, self.FIELDS)
+        if self.gait_seeds and not self.gait_wingbeats:
+            raise SettingError(f"Setting 'gait_seeds' ({self.gait_seeds}) needs at least one wingbeat in "
+                               "'gait_wingbeats' to fly its grid at: give one, or set 'gait_seeds' to 0")
         # The population is what the panel shows: say what it needs in its terms.
         needed = max(self.elites + 1, self.tournament_size)
         if self.population < needed:

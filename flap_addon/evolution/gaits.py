@@ -9,7 +9,7 @@ best: evolution then begins with creatures that stay up and upright, and learns 
 """
 
 import itertools
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,20 +20,19 @@ from ..errors import SettingError
 from ..flight import controller
 from ..flight.simulator import FlightSimulator
 from ..flight.task import FlightSettings
+from .ga import EvolutionSettings
 
-# The wingbeat frequencies the grid flies, as multiples of the creature's natural (allometric)
-# wingbeat, within the natural flight's 0.5-1.5× and short of its top; and the values of the
-# rest of a symmetric wingbeat, in network output units (0..1; controller.modulated_parameters):
-# the flap's amplitude and offset, the feather's amplitude and offset, and the feather's lead.
-# Chosen where the study's creature's upright fliers were found (docs/natural-flight.md).
-GAIT_WINGBEATS = (0.95, 1.2, 1.45)
+# The values of a symmetric wingbeat besides its frequency (EvolutionSettings.gait_wingbeats), in
+# network output units (0..1; controller.modulated_parameters): the flap's amplitude and offset,
+# the feather's amplitude and offset, and the feather's lead. Chosen where the study's
+# creature's upright fliers were found (docs/natural-flight.md).
 GAIT_SHAPES = ((0.5, 0.6, 0.7, 0.8), (0.4, 0.55, 0.7), (0.2, 0.4, 0.6, 0.8), (0.6, 0.8, 1.0), (0.5, 0.75, 1.0))
 
 
-def grid_gaits() -> NDArray[np.float64]:
-    """(n, 6) every wingbeat of the grid, in its order: its frequency (a multiple of the natural
-    wingbeat), then its shape (GAIT_SHAPES, output units)."""
-    return np.array(list(itertools.product(GAIT_WINGBEATS, *GAIT_SHAPES)), dtype=float)
+def grid_gaits(wingbeats: Sequence[float]) -> NDArray[np.float64]:
+    """(n, 6) every wingbeat of the grid, in its order: its frequency (one of `wingbeats`,
+    multiples of the natural wingbeat), then its shape (GAIT_SHAPES, output units)."""
+    return np.array(list(itertools.product(wingbeats, *GAIT_SHAPES)), dtype=float).reshape(-1, 6)
 
 
 def frequency_output(simulator: FlightSimulator, multiple: float) -> float:
@@ -56,10 +55,11 @@ def gait_outputs(variant: str, gait: NDArray[np.float64]) -> NDArray[np.float64]
     raise ValueError(f"Gaits need the controller 'modulated' or 'mirrored', not '{variant}'")
 
 
-def search_words(gait_seeds: int) -> str:
-    """What a run with `gait_seeds` does before its first generation (a minute or so), for
-    the progress shown meanwhile."""
-    return f"flying {len(grid_gaits()):,} fixed wingbeats to start around the {gait_seeds} best"
+def search_words(evolution: EvolutionSettings) -> str:
+    """What a run with `evolution.gait_seeds` does before its first generation (a minute or so),
+    for the progress shown meanwhile."""
+    return (f"flying {len(grid_gaits(evolution.gait_wingbeats)):,} fixed wingbeats to start around the "
+            f"{evolution.gait_seeds} best")
 
 
 @dataclass(frozen=True)
@@ -103,9 +103,11 @@ def no_flier_warning(creature: str, summary: Mapping[str, int | float]) -> str |
             "its weight (docs/natural-flight.md, Which game rigs fly)")
 
 
-def search_gaits(spec: CreatureSpec, flight: FlightSettings, threads: int = 0) -> GaitSearch:
-    """Every gait of the grid, each flown once from the plain start under `flight`."""
-    gaits = grid_gaits()
+def search_gaits(spec: CreatureSpec, flight: FlightSettings, wingbeats: Sequence[float],
+                 threads: int = 0) -> GaitSearch:
+    """Every gait of the grid at `wingbeats` (EvolutionSettings.gait_wingbeats), each flown once
+    from the plain start under `flight`."""
+    gaits = grid_gaits(wingbeats)
     simulator = FlightSimulator(spec, flight, capacity=len(gaits), threads=threads)
     multiples = gaits[:, 0].copy()
     gaits[:, 0] = [frequency_output(simulator, multiple) for multiple in multiples]  # in output units

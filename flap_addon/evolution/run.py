@@ -198,7 +198,7 @@ class EvolutionRun:
         gaits = settings.evolution.gait_seeds
         if not gaits:
             return cls(directory, spec, settings, seed, threads, trials=trials)
-        search = search_gaits(spec, settings.flight, threads)
+        search = search_gaits(spec, settings.flight, settings.evolution.gait_wingbeats, threads)
         return cls(directory, spec, settings, seed, threads, search.best(gaits)[0], search.summary, trials)
 
     @classmethod

@@ -361,9 +361,10 @@ def _gait_search_cost(name: str, settings: presets.RunSettings, creature: Creatu
     if not settings.evolution.gait_seeds:
         return
     started = time.perf_counter()
-    search_gaits(creature, settings.flight).best(settings.evolution.gait_seeds)
+    wingbeats = settings.evolution.gait_wingbeats
+    search_gaits(creature, settings.flight, wingbeats).best(settings.evolution.gait_seeds)
     spent = time.perf_counter() - started
-    print(f"  {name}'s gait search, once a run ({len(grid_gaits()):,} fixed wingbeats, each flown until it "
+    print(f"  {name}'s gait search, once a run ({len(grid_gaits(wingbeats)):,} fixed wingbeats, each flown until it "
           f"falls, as a run flies them): {spent:.3f} s, {spent / generation:.1f} of its generations above")
 
 

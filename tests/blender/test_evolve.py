@@ -12,6 +12,8 @@ import signal
 import bpy
 import pytest
 
+from flap_addon import presets as engine_presets
+from flap_addon.evolution.gaits import grid_gaits
 from tests.blender.following import follow, small_settings, wait_for_generations
 
 @pytest.fixture(autouse=True)
@@ -87,12 +89,13 @@ def test_a_run_flying_fixed_wingbeats_first_says_so_until_its_first_generation(c
     flap.population, flap.duration, flap.generations = 6, 0.5, 1
     bpy.ops.flap.evolve(mode="CHILD_PROCESS")
     live = session.current()
-    assert sidebar.progress(summary(bpy.context)) == (0.0, "Generation 0 / 1: flying 1,296 fixed wingbeats to "
+    grid = len(grid_gaits(engine_presets.settings("natural").evolution.gait_wingbeats))
+    assert sidebar.progress(summary(bpy.context)) == (0.0, f"Generation 0 / 1: flying {grid:,} fixed wingbeats to "
                                                            "start around the 10 best")
     follow(session)
     assert live.generation == 1 and live.preparing is None  # said only until a generation is in
     bpy.ops.flap.evolve(mode="WAIT")
-    assert "'FlapCreatureRig', before generation 1: flying 1,296 fixed wingbeats" in capfd.readouterr().out
+    assert f"'FlapCreatureRig', before generation 1: flying {grid:,} fixed wingbeats" in capfd.readouterr().out
     small_settings(3)  # the quick preset: no gaits, nothing to say
     bpy.ops.flap.evolve(mode="CHILD_PROCESS")
     assert session.current().preparing is None and sidebar.progress(summary(bpy.context))[1] == "Generation 0 / 3"

@@ -16,6 +16,7 @@ import pytest
 
 from flap_addon import presets as engine_presets
 from flap_addon.creature import mass_model as engine_mass_model
+from flap_addon.evolution.gaits import grid_gaits
 
 EVOLUTION_DEFAULTS = {"target": None, "preset": "natural", "population": 40, "generations": 200, "seed": 0,
                       "duration": 20.0, "air_density": 1.28, "drag_coefficient": 3.4, "show_plot": True,
@@ -481,7 +482,7 @@ def test_results_panel_shows_a_stored_run(tmp_path):
 
 def test_results_panel_warns_when_no_fixed_wingbeat_kept_the_creature_up(tmp_path):
     bpy.ops.flap.add_creature()
-    bpy.ops.flap.apply_preset(name="natural")  # its gait search flies 1,296 fixed wingbeats first
+    bpy.ops.flap.apply_preset(name="natural")  # its gait search flies a grid of fixed wingbeats first
     settings().population, settings().duration = 4, 0.3
     armature, spec = scene_rig.creature_from_scene(bpy.context)
     chosen = settings().run_settings(bpy.context)
@@ -490,7 +491,8 @@ def test_results_panel_warns_when_no_fixed_wingbeat_kept_the_creature_up(tmp_pat
     run_storage.store_run(armature, record)
     shown = run_summary.summary(bpy.context)
     assert shown.warning == record.gait_warning
-    assert shown.warning.startswith(f"None of the 1,296 fixed wingbeats of the gait search kept '{spec.name}' up")
+    grid = len(grid_gaits(chosen.evolution.gait_wingbeats))
+    assert shown.warning.startswith(f"None of the {grid:,} fixed wingbeats of the gait search kept '{spec.name}' up")
     labels = [(given["text"], given.get("icon")) for name, given in draw_all()["FLAP_PT_results"] if name == "label"]
     assert (shown.warning, "ERROR") in labels
 

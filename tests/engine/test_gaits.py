@@ -9,17 +9,18 @@ import pytest
 from flap_addon import cli
 from flap_addon.errors import SettingError
 from flap_addon.evolution.ga import RealCodedGA
-from flap_addon.evolution.gaits import GAIT_WINGBEATS, frequency_output, gait_outputs, grid_gaits, search_gaits
+from flap_addon.evolution.gaits import frequency_output, gait_outputs, grid_gaits, search_gaits
 from flap_addon.evolution.run import EvolutionRun, builtin_creature
 from flap_addon.flight import controller
 from flap_addon.flight.simulator import FlightSimulator
-from flap_addon.presets import PresetLibrary
+from flap_addon.presets import PresetLibrary, RunSettings
 from flap_addon.run_record import RunRecord
 from flap_addon.study.robustness import wingbeat_frequency
 
 # The natural preset's physics and controller, its flights short enough for a test.
 SHORT = PresetLibrary().settings("natural").replace("flight", duration=0.25).replace(
     "evolution", population=8, gait_seeds=3, initial_range=1e-9)
+GRID = len(grid_gaits(SHORT.evolution.gait_wingbeats))  # the preset's gaits
 
 
 @pytest.fixture(scope="module")
@@ -56,8 +57,8 @@ def test_a_gait_beats_both_wings_alike_on_either_steady_controller(creature):
 def test_a_grid_wingbeat_beats_at_its_multiple_of_the_natural_one(creature, wingbeat_range):
     flight = dataclasses.replace(SHORT.flight, duration=4.0, wingbeat_range=wingbeat_range)
     simulator = FlightSimulator(creature, flight, 1, threads=1)
-    multiple = GAIT_WINGBEATS[1]
-    gait = np.r_[frequency_output(simulator, multiple), grid_gaits()[0, 1:]]
+    multiple = SHORT.evolution.gait_wingbeats[-1]
+    gait = np.r_[frequency_output(simulator, multiple), grid_gaits(SHORT.evolution.gait_wingbeats)[0, 1:]]
     flown = simulator.evaluate(controller.constant_genome(flight, gait_outputs("mirrored", gait)),
                                early_stop=False, trace=True).trace
     beat = wingbeat_frequency(flown["time"][:, 0], flown["target_angles"][:, 0, 0])
@@ -67,7 +68,7 @@ def test_a_grid_wingbeat_beats_at_its_multiple_of_the_natural_one(creature, wing
 def test_gait_seeds_need_a_natural_wingbeat(creature):
     airless = dataclasses.replace(SHORT.flight, air_density=0.0, wingbeat_range=(0.0, 0.0))
     with pytest.raises(SettingError, match="'gait_seeds' needs the creature's natural wingbeat"):
-        search_gaits(creature, airless, threads=1)
+        search_gaits(creature, airless, SHORT.evolution.gait_wingbeats, threads=1)
 
 
 def test_the_first_population_is_the_same_draw_around_the_centres():
@@ -79,20 +80,39 @@ def test_the_first_population_is_the_same_draw_around_the_centres():
 
 
 def test_the_best_gaits_are_the_grid_fittest_first_and_fly_as_scored(creature):
-    grid = len(grid_gaits())
-    genomes, fitness = search_gaits(creature, SHORT.flight, threads=1).best(grid)
-    assert len(genomes) == grid and np.all(np.diff(fitness) <= 0) and fitness[0] > fitness[-1]
+    genomes, fitness = search_gaits(creature, SHORT.flight, SHORT.evolution.gait_wingbeats, threads=1).best(GRID)
+    assert len(genomes) == GRID and np.all(np.diff(fitness) <= 0) and fitness[0] > fitness[-1]
     alone = FlightSimulator(creature, SHORT.flight, 1, threads=1).evaluate(genomes[0]).fitness[0]
     assert alone == fitness[0]  # a flight does not depend on the others in its batch
 
 
 def test_a_run_with_gait_seeds_starts_at_the_fittest_gaits(creature, tmp_path):
-    centres, fitness = search_gaits(creature, SHORT.flight, threads=1).best(3)
+    centres, fitness = search_gaits(creature, SHORT.flight, SHORT.evolution.gait_wingbeats, threads=1).best(3)
     run = EvolutionRun.start(tmp_path / "run", creature, SHORT, seed=1, threads=1)
     rows = np.arange(8) % 3
     assert np.abs(run.ga.population - centres[rows]).max() <= 1e-9
     first = FlightSimulator(creature, SHORT.flight, 8, threads=1).evaluate(run.ga.ask()).fitness  # plain start
     np.testing.assert_allclose(first, fitness[rows], rtol=1e-6)
+
+
+def test_the_grid_flies_the_wingbeats_its_setting_names(creature):
+    search = search_gaits(creature, SHORT.flight, (1.2, 0.8), threads=1)
+    assert len(search.multiples) == 2 * len(grid_gaits((1.0,))) == 864
+    assert np.array_equal(np.unique(search.multiples), [0.8, 1.2])
+    assert np.array_equal(search.multiples[:432], np.full(432, 1.2))  # in the setting's order
+    assert np.array_equal(grid_gaits((1.2, 0.8))[:, 1:], np.tile(grid_gaits((1.0,))[:, 1:], (2, 1)))
+
+
+def test_gait_seeds_need_a_wingbeat_to_fly():
+    with pytest.raises(SettingError, match="'gait_seeds' \\(3\\) needs at least one wingbeat in 'gait_wingbeats'"):
+        SHORT.replace("evolution", gait_wingbeats=())
+    assert SHORT.replace("evolution", gait_seeds=0, gait_wingbeats=()).evolution.gait_wingbeats == ()
+
+
+def test_a_run_stored_before_the_setting_flies_the_grid_it_flew():
+    stored = SHORT.to_dict()
+    del stored["evolution"]["gait_wingbeats"]  # as every run before 2026-12-22 stored its settings
+    assert RunSettings.from_dict(stored).evolution.gait_wingbeats == (0.95, 1.2, 1.45)
 
 
 def test_gait_seeds_need_a_steady_controller():
@@ -103,10 +123,10 @@ def test_gait_seeds_need_a_steady_controller():
 def test_a_run_whose_gaits_all_fall_says_so_and_keeps_saying_it_when_resumed(creature, tmp_path):
     # no gait can stay above a floor just under the start: each comes down within the flight
     falling = SHORT.replace("flight", floor=SHORT.flight.start[2] - 0.05, duration=0.5)
-    search = search_gaits(creature, falling.flight, threads=1)
-    assert search.summary["flown"] == len(grid_gaits()) and search.summary["airborne"] == 0
+    search = search_gaits(creature, falling.flight, SHORT.evolution.gait_wingbeats, threads=1)
+    assert search.summary["flown"] == GRID and search.summary["airborne"] == 0
     assert 0 < search.summary["longest"] < 0.5
-    assert f"None of the 1,296 fixed wingbeats of the gait search kept '{creature.name}' up" in search.warning
+    assert f"None of the {GRID:,} fixed wingbeats of the gait search kept '{creature.name}' up" in search.warning
     run = EvolutionRun.start(tmp_path / "run", creature, falling, seed=1, threads=1)
     assert run.gait_warning == search.warning
     run.step()
@@ -115,7 +135,7 @@ def test_a_run_whose_gaits_all_fall_says_so_and_keeps_saying_it_when_resumed(cre
 
 
 def test_a_run_with_a_gait_that_flies_gives_no_warning(creature, tmp_path):
-    search = search_gaits(creature, SHORT.flight, threads=1)
+    search = search_gaits(creature, SHORT.flight, SHORT.evolution.gait_wingbeats, threads=1)
     assert search.summary["airborne"] > 0 and search.warning is None
     run = EvolutionRun.start(tmp_path / "run", creature, SHORT, seed=1, threads=1)
     assert run.gait_warning is None
@@ -130,5 +150,5 @@ def test_the_command_line_prints_the_warning_after_the_search(creature, tmp_path
     assert cli.main(["evolve", "--preset", str(preset), "--generations", "1", "--threads", "1",
                      "--out", str(tmp_path / "run")]) == 0
     lines = capsys.readouterr().out.splitlines()
-    warned = [index for index, line in enumerate(lines) if line.startswith("Warning: None of the 1,296 fixed")]
+    warned = [index for index, line in enumerate(lines) if line.startswith(f"Warning: None of the {GRID:,} fixed")]
     assert len(warned) == 1 and lines[warned[0] + 1].startswith("generation     0")  # before generation 1's line
