@@ -1,13 +1,14 @@
 """Which fixed wingbeats keep a creature up, per frequency: why a rig flies, or does not.
 
     .venv/bin/python tools/gait_census.py CREATURE.npz [CREATURE.npz ...] [--preset natural]
-        [--balance FRACTION]
+        [--wingbeats MULTIPLE ...] [--balance FRACTION]
 
 Flies the gait grid of `gait_seeds` (flap_addon.evolution.gaits: 432 constant-output networks
-at each of the preset's `gait_wingbeats`, multiples of the creature's natural wingbeat) once
-each from the plain start under the preset's flight settings, and prints per frequency how
-many stay airborne the whole flight and the best fitness. A rig none of whose wingbeats stays up cannot be
-evolved from the gait seeds; one that stays up only at the top frequency is short of lift
+at each wingbeat, multiples of the creature's natural wingbeat: the preset's `gait_wingbeats`,
+or `--wingbeats`; docs/natural-flight.md's tables are of 0.95, 1.2 and 1.45) once each from
+the plain start under the preset's flight settings, and prints per frequency how many stay
+airborne the whole flight and the best fitness. A rig none of whose wingbeats stays up cannot
+be evolved from the gait seeds; one that stays up only at the top frequency is short of lift
 at its allometric wingbeat, and its champions will press the controller's ceiling.
 
 `--balance FRACTION` first moves the torso's centre of mass along the creature's forward
@@ -60,11 +61,14 @@ def census(spec: CreatureSpec, flight: FlightSettings,
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("creatures", nargs="+", type=Path, help="creature .npz files (tools/rig_creature.py)")
-    parser.add_argument("--preset", default="natural", help="whose flight settings and gait wingbeats (default natural)")
+    parser.add_argument("--preset", default="natural", help="whose flight settings (default natural)")
+    parser.add_argument("--wingbeats", type=float, nargs="+",
+                        help="the grid's wingbeats, multiples of the natural one (default: the preset's)")
     parser.add_argument("--balance", type=float, default=0.0,
                         help="move the centre of mass this fraction of the way over the wings first")
     args = parser.parse_args(argv)
     settings = presets.settings(args.preset)
+    wingbeats = args.wingbeats or settings.evolution.gait_wingbeats
     for path in args.creatures:
         spec = CreatureSpec.load(path)
         offset, above = wing_sweep.centre_offset(spec.bodies)
@@ -76,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
               f"their plates pitched {pitch:.1f}° nose up"
               + (f" (swept {math.degrees(spec.wing_sweep):.1f}° forward)" if spec.wing_sweep else "")
               + (f", the mass moved {args.balance:g} of the way under it" if args.balance else ""))
-        for multiple, airborne, flown, best in census(spec, settings.flight, settings.evolution.gait_wingbeats):
+        for multiple, airborne, flown, best in census(spec, settings.flight, wingbeats):
             print(f"  {multiple:g}× natural: airborne {airborne}/{flown}, best fitness {best:,.0f}")
     return 0
 

@@ -2,11 +2,14 @@
 the asked share of the way over the wings' centre of area, along the creature's forward axis only,
 by the torso alone."""
 
+import json
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from flap_addon import presets
 from flap_addon.creature import wing_sweep
 from flap_addon.creature.spec import CreatureSpec
 from tools import gait_census
@@ -29,3 +32,15 @@ def test_balance_moves_the_centre_of_mass_that_share_of_the_way_over_the_wings(f
         if new.name != gait_census.TORSO:
             assert new is old
 
+
+
+def test_the_census_flies_the_wingbeats_asked_for_else_the_presets(tmp_path, capsys):
+    short = presets.settings("natural").replace("flight", duration=0.25)
+    preset = tmp_path / "short.json"
+    preset.write_text(json.dumps(short.to_dict()))
+    counted = {}
+    for asked in ([], ["--wingbeats", "1.3"]):
+        assert gait_census.main([str(CREATURE), "--preset", str(preset), *asked]) == 0
+        counted[len(asked)] = re.findall(r"^  ([\d.]+)× natural: airborne \d+/(\d+),", capsys.readouterr().out, re.M)
+    assert counted[0] == [(f"{multiple:g}", "432") for multiple in short.evolution.gait_wingbeats]
+    assert counted[2] == [("1.3", "432")]
