@@ -50,6 +50,12 @@ class RunSettings:
             raise SettingError("Setting 'gait_seeds' needs the controller 'modulated' or 'mirrored' (a gait "
                                "is a wingbeat those controllers beat steadily), not 'paper': set it to 0 "
                                "or choose another controller")
+        low, high = self.flight.wingbeat_range
+        outside = [multiple for multiple in self.evolution.gait_wingbeats if high > 0 and not low <= multiple <= high]
+        if self.evolution.gait_seeds and outside:
+            raise SettingError(f"Setting 'gait_wingbeats' asks for {', '.join(f'{m:g}' for m in outside)} times the "
+                               f"natural wingbeat, outside 'wingbeat_range' ({low:g}-{high:g}), where the controller "
+                               "cannot beat: choose wingbeats within it, or widen the range")
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         return {name: asdict(getattr(self, name)) for name in _SECTIONS}

@@ -109,6 +109,13 @@ def test_gait_seeds_need_a_wingbeat_to_fly():
     assert SHORT.replace("evolution", gait_seeds=0, gait_wingbeats=()).evolution.gait_wingbeats == ()
 
 
+def test_gait_wingbeats_outside_the_wingbeat_range_are_refused():
+    with pytest.raises(SettingError, match="'gait_wingbeats' asks for 0.4, 1.6 times the natural wingbeat, outside "
+                                           "'wingbeat_range' \\(0.5-1.5\\)"):
+        SHORT.replace("evolution", gait_wingbeats=(0.4, 1.0, 1.6))
+    assert SHORT.replace("evolution", gait_wingbeats=(0.5, 1.5)).evolution.gait_wingbeats == (0.5, 1.5)
+
+
 def test_a_run_stored_before_the_setting_flies_the_grid_it_flew():
     stored = SHORT.to_dict()
     del stored["evolution"]["gait_wingbeats"]  # as every run before 2026-12-22 stored its settings
