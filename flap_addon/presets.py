@@ -50,9 +50,9 @@ class RunSettings:
             raise SettingError("Setting 'gait_seeds' needs the controller 'modulated' or 'mirrored' (a gait "
                                "is a wingbeat those controllers beat steadily), not 'paper': set it to 0 "
                                "or choose another controller")
-        low, high = self.flight.wingbeat_range
-        outside = [multiple for multiple in self.evolution.gait_wingbeats if high > 0 and not low <= multiple <= high]
-        if self.evolution.gait_seeds and outside:
+        low, high = self.flight.wingbeat_range  # (0, 0): the controller's own range, in Hz, not multiples
+        outside = [multiple for multiple in self.evolution.gait_wingbeats if not low <= multiple <= high]
+        if self.evolution.gait_seeds and high > 0 and outside:
             raise SettingError(f"Setting 'gait_wingbeats' asks for {', '.join(f'{m:g}' for m in outside)} times the "
                                f"natural wingbeat, outside 'wingbeat_range' ({low:g}-{high:g}), where the controller "
                                "cannot beat: choose wingbeats within it, or widen the range")
